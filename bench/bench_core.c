@@ -11,7 +11,8 @@
 static const char *const cases[][2] = {
     {"in-wheel, generic sedan",
      "{\"vehicle\":\"generic_sedan\",\"duration\":10,\"driveline\":{\"mechanism\":\"in_wheel\"},"
-     "\"driver\":{\"initial_speed\":22.2,\"steer\":[[0,0],[1,0],[1.1,0.03]],\"drive_torque\":200}}"},
+     "\"driver\":{\"initial_speed\":22.2,\"steer\":[[0,0],[1,0],[1.1,0.03]],\"drive_torque\":200}"
+     "}"},
     {"NTU (friction brake), Toyota New EV",
      "{\"vehicle\":\"toyota_new_ev\",\"duration\":10,\"driveline\":{\"mechanism\":\"ntu\","
      "\"params\":{\"brake_model\":\"friction\",\"case_inertia\":0.1}},"
@@ -54,8 +55,7 @@ int main(int argc, char **argv)
                     buf = malloc(sizeof(double) * width * TVSIM_SAMPLE_BUFFER);
                 }
                 while (tvsim_session_time(s) < 10.0 || tvsim_session_pending(s)) {
-                    if (tvsim_session_advance(s, 10.0) != TVSIM_OK)
-                        break;
+                    if (tvsim_session_advance(s, 10.0) != TVSIM_OK) break;
                     tvsim_session_read(s, buf, TVSIM_SAMPLE_BUFFER);
                 }
                 tvsim_session_stats(s, &st);

@@ -123,8 +123,7 @@ static void write_rows(FILE *f, const double *buf, size_t rows, size_t width, ou
 {
     for (size_t r = 0; r < rows; r++) {
         const double *row = &buf[r * width];
-        if (format == FORMAT_JSON)
-            fputs(*written ? ",\n  [" : "\n  [", f);
+        if (format == FORMAT_JSON) fputs(*written ? ",\n  [" : "\n  [", f);
         for (size_t i = 0; i < width; i++)
             fprintf(f, "%s%.10g", i ? "," : "", isfinite(row[i]) ? row[i] : 0.0);
         fputs(format == FORMAT_JSON ? "]" : "\n", f);
@@ -137,8 +136,8 @@ static void print_summary(FILE *f, const tvsim_scenario *sc, const tvsim_session
 {
     fprintf(f, "scenario   %s (%s mode), %.3g s simulated, %zu channels\n", tvsim_scenario_name(sc),
             tvsim_scenario_mode(sc), tvsim_session_time(s), tvsim_session_channel_count(s));
-    static const char *const show[] = {"vx", "yaw_rate", "beta", "ay", "omega_left",
-                                       "omega_right", "torque_left", "torque_right"};
+    static const char *const show[] = {"vx",         "yaw_rate",    "beta",        "ay",
+                                       "omega_left", "omega_right", "torque_left", "torque_right"};
     for (size_t i = 0; i < sizeof show / sizeof show[0]; i++) {
         int c = tvsim_session_channel_index(s, show[i]);
         if (c >= 0)
@@ -147,7 +146,8 @@ static void print_summary(FILE *f, const tvsim_scenario *sc, const tvsim_session
     }
     tvsim_solver_stats st;
     tvsim_session_stats(s, &st);
-    fprintf(f, "solver     %ld steps, %ld rhs evaluations, %ld jacobians, %ld stick/slip switches\n",
+    fprintf(f,
+            "solver     %ld steps, %ld rhs evaluations, %ld jacobians, %ld stick/slip switches\n",
             st.steps, st.rhs_evals, st.jac_evals, st.mode_switches);
     fprintf(f, "kpi        %s\n", kpi);
 }
@@ -160,10 +160,8 @@ static int cmd_run(int argc, char **argv)
         return EXIT_INVALID;
     }
     tvsim_scenario *sc = NULL;
-    if (load(o.scenario, &sc))
-        return EXIT_INVALID;
-    if (o.rate > 0)
-        tvsim_scenario_set_sample_rate(sc, o.rate);
+    if (load(o.scenario, &sc)) return EXIT_INVALID;
+    if (o.rate > 0) tvsim_scenario_set_sample_rate(sc, o.rate);
     tvsim_session *s = NULL;
     tvsim_error err = {0};
     if (tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
@@ -193,17 +191,14 @@ static int cmd_run(int argc, char **argv)
         fprintf(stderr, "tvsim: out of memory\n");
         rc = EXIT_SIMFAIL;
     }
-    if (!rc && write_data)
-        write_header(out, s, o.format);
+    if (!rc && write_data) write_header(out, s, o.format);
     double t_end = tvsim_scenario_duration(sc);
     while (!rc) {
         int a = tvsim_session_advance(s, t_end);
         size_t n = tvsim_session_read(s, buf, TVSIM_SAMPLE_BUFFER);
         tvsim_kpi_add(kpi, buf, n);
-        if (n)
-            memcpy(last, &buf[(n - 1) * width], sizeof(double) * width);
-        if (write_data)
-            write_rows(out, buf, n, width, o.format, &written);
+        if (n) memcpy(last, &buf[(n - 1) * width], sizeof(double) * width);
+        if (write_data) write_rows(out, buf, n, width, o.format, &written);
         if (a != TVSIM_OK) {
             fprintf(stderr, "tvsim: %s: simulation failed: %s\n", o.scenario,
                     tvsim_session_error(s) ? tvsim_session_error(s) : tvsim_strerror(a));
@@ -212,14 +207,11 @@ static int cmd_run(int argc, char **argv)
             break;
         }
     }
-    if (write_data && o.format == FORMAT_JSON)
-        fputs("\n ]}\n", out);
+    if (write_data && o.format == FORMAT_JSON) fputs("\n ]}\n", out);
     if (!rc) {
         char *k = tvsim_kpi_json(kpi, s);
-        if (o.kpi)
-            printf("%s\n", k ? k : "{}");
-        if (o.summary)
-            print_summary(stdout, sc, s, last, k ? k : "{}");
+        if (o.kpi) printf("%s\n", k ? k : "{}");
+        if (o.summary) print_summary(stdout, sc, s, last, k ? k : "{}");
         free(k);
     }
     if (out != stdout && fclose(out) != 0 && !rc) {
@@ -241,16 +233,14 @@ int main(int argc, char **argv)
         return EXIT_INVALID;
     }
     const char *cmd = argv[1];
-    if (strcmp(cmd, "run") == 0)
-        return cmd_run(argc, argv);
+    if (strcmp(cmd, "run") == 0) return cmd_run(argc, argv);
     if (strcmp(cmd, "validate") == 0) {
         if (argc != 3) {
             usage(stderr);
             return EXIT_INVALID;
         }
         tvsim_scenario *sc = NULL;
-        if (load(argv[2], &sc))
-            return EXIT_INVALID;
+        if (load(argv[2], &sc)) return EXIT_INVALID;
         printf("ok: %s (%s mode, %.6g s)\n", tvsim_scenario_name(sc), tvsim_scenario_mode(sc),
                tvsim_scenario_duration(sc));
         tvsim_scenario_free(sc);
@@ -258,8 +248,7 @@ int main(int argc, char **argv)
     }
     if (strcmp(cmd, "presets") == 0) {
         char *p = tvsim_presets_json();
-        if (!p)
-            return EXIT_SIMFAIL;
+        if (!p) return EXIT_SIMFAIL;
         printf("%s\n", p);
         free(p);
         return 0;

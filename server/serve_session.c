@@ -87,8 +87,7 @@ int tvsim__serve_session_create(tvsim__serve_server *srv, tvsim_scenario *sc,
             const char *unit = "";
             double lo = 0, hi = 0, v = 0;
             tvsim_session_input_info(sim, i, &unit, &lo, &hi, &v);
-            if (i)
-                tvsim__serve_buf_str(&ib, ",");
+            if (i) tvsim__serve_buf_str(&ib, ",");
             tvsim__serve_buf_str(&ib, "{\"name\":");
             tvsim__serve_buf_json_str(&ib, s->input_names[i]);
             tvsim__serve_buf_str(&ib, ",\"unit\":");

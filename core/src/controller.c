@@ -20,8 +20,7 @@ static int actuator_gains(tvsim_session *s, tvsim_error *err)
 {
     const tvsim__driveline_def *full = &s->sc.driveline;
     tvsim__driveline_def *def = malloc(sizeof *def);
-    if (!def)
-        return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
+    if (!def) return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     *def = *full;
     for (int w = 0; w < 4; w++) {
         tvsim__element_def *e = tvsim__dl_add_element(def, "hold", TVSIM__ELEM_FRICTION);
@@ -36,25 +35,22 @@ static int actuator_gains(tvsim_session *s, tvsim_error *err)
     if (rc == TVSIM_OK) {
         for (int k = 0; k < dl.n_friction; k++)
             dl.state[k] = dl.friction_element[k] >= full->n_elements ? TVSIM__FRICTION_STICK
-                                                                    : TVSIM__FRICTION_OPEN;
+                                                                     : TVSIM__FRICTION_OPEN;
         tvsim__dl_mode *mode = tvsim__driveline_mode(&dl, err);
         for (int a = 0; mode && a < 2; a++)
             for (int k = 0; k < 4; k++) {
                 int sig = s->sc.axle_signals[a][k];
                 s->ctrl.gain[a][k] = 0.0;
-                if (sig < 0)
-                    continue;
+                if (sig < 0) continue;
                 double tau[TVSIM__MAX_LINKS] = {0}, wdot[TVSIM__MAX_LINKS];
                 double lambda[TVSIM__MAX_ACTIVE_ROWS];
                 for (int e = 0; e < full->n_elements; e++) {
                     const tvsim__element_def *el = &full->elements[e];
-                    if (el->signal != sig || el->role != TVSIM__ROLE_ACTUATOR)
-                        continue;
+                    if (el->signal != sig || el->role != TVSIM__ROLE_ACTUATOR) continue;
                     s->ctrl.element[a][k] = e;
                     if (el->kind == TVSIM__ELEM_FRICTION) {
                         tau[el->link_a] -= el->c_a;
-                        if (el->link_b != TVSIM__GROUND)
-                            tau[el->link_b] += el->c_b;
+                        if (el->link_b != TVSIM__GROUND) tau[el->link_b] += el->c_b;
                     } else {
                         tau[el->link_a] += el->kind == TVSIM__ELEM_MOTOR ? el->ratio : el->gain;
                     }
@@ -65,8 +61,7 @@ static int actuator_gains(tvsim_session *s, tvsim_error *err)
                 int base = mode->n_active - 4;
                 s->ctrl.gain[a][k] = -lambda[base + 2 * a + 1] + lambda[base + 2 * a];
             }
-        if (!mode)
-            rc = TVSIM_ESCENARIO;
+        if (!mode) rc = TVSIM_ESCENARIO;
         tvsim__driveline_release(&dl);
     }
     free(def);
@@ -79,16 +74,14 @@ int tvsim__controller_setup(tvsim_session *s, tvsim_error *err)
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
             s->ctrl.element[a][k] = -1;
-    if (s->sc.mode != TVSIM__MODE_VEHICLE || s->sc.body != TVSIM__BODY_TWO_TRACK)
-        return TVSIM_OK;
+    if (s->sc.mode != TVSIM__MODE_VEHICLE || s->sc.body != TVSIM__BODY_TWO_TRACK) return TVSIM_OK;
     return actuator_gains(s, err);
 }
 
 static int friction_index(const tvsim_session *s, int element)
 {
     for (int k = 0; k < s->dl.n_friction; k++)
-        if (s->dl.friction_element[k] == element)
-            return k;
+        if (s->dl.friction_element[k] == element) return k;
     return -1;
 }
 
@@ -107,8 +100,7 @@ static int allocate_axle(tvsim_session *s, int a, double dT, const double *omega
     double best_gain = 0.0, cmd_max = 0.0, best_fade = 1.0;
     for (int k = 0; k < 4; k++) {
         int sig = s->sc.axle_signals[a][k], e = s->ctrl.element[a][k];
-        if (sig < 0 || e < 0)
-            continue;
+        if (sig < 0 || e < 0) continue;
         s->auto_on[sig] = 1;
         s->auto_value[sig] = 0.0; /* every other actuator of the axle rests */
         const tvsim__element_def *el = &def->elements[e];
@@ -137,20 +129,16 @@ static int allocate_axle(tvsim_session *s, int a, double dT, const double *omega
             best_gain = g;
             best_fade = fade;
             cmd_max = s->sc.signals[sig].max;
-            if (el->kind == TVSIM__ELEM_MOTOR)
-                cmd_max = fmin(cmd_max, el->max_torque);
+            if (el->kind == TVSIM__ELEM_MOTOR) cmd_max = fmin(cmd_max, el->max_torque);
         }
     }
     (void)t;
-    if (fabs(dT) < 1e-9)
-        return 0;
-    if (best < 0)
-        return 1; /* no actuator can move torque that way now */
+    if (fabs(dT) < 1e-9) return 0;
+    if (best < 0) return 1; /* no actuator can move torque that way now */
     int sig = s->sc.axle_signals[a][best];
     const tvsim__element_def *el = &def->elements[s->ctrl.element[a][best]];
     double want = dT / best_gain; /* positive for friction, signed for a motor */
-    if (el->kind == TVSIM__ELEM_MOTOR)
-        want = dT / s->ctrl.gain[a][best];
+    if (el->kind == TVSIM__ELEM_MOTOR) want = dT / s->ctrl.gain[a][best];
     double lo = el->kind == TVSIM__ELEM_MOTOR ? -cmd_max : 0.0;
     double cmd = clamp(el->kind == TVSIM__ELEM_MOTOR ? want : fabs(want), lo, cmd_max);
     s->auto_value[sig] = cmd * best_fade;
@@ -161,12 +149,10 @@ static int allocate_axle(tvsim_session *s, int a, double dT, const double *omega
 /* Does this vehicle have anything the yaw controller can command? */
 static int has_actuators(const tvsim_session *s)
 {
-    if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL)
-        return 1;
+    if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) return 1;
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
-            if (s->ctrl.element[a][k] >= 0)
-                return 1;
+            if (s->ctrl.element[a][k] >= 0) return 1;
     return 0;
 }
 
@@ -212,11 +198,9 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
     if (!enabled) {
         for (int a = 0; a < 2; a++)
             for (int k = 0; k < 4; k++)
-                if (s->sc.axle_signals[a][k] >= 0)
-                    s->auto_on[s->sc.axle_signals[a][k]] = 0;
+                if (s->sc.axle_signals[a][k] >= 0) s->auto_on[s->sc.axle_signals[a][k]] = 0;
         s->ctrl_dT[0] = s->ctrl_dT[1] = 0.0;
-        if (ydot && s->n_ctrl)
-            memcpy(&ydot[s->i_ctrl], dc, sizeof(double) * (size_t)s->n_ctrl);
+        if (ydot && s->n_ctrl) memcpy(&ydot[s->i_ctrl], dc, sizeof(double) * (size_t)s->n_ctrl);
         return;
     }
     double e_yaw = ev->yaw_rate_ref - r;
@@ -231,8 +215,8 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
     if (tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_FEEDFORWARD], t) > 0.5) {
         /* §5 eq. (5): M = I_z gamma_d' - (l_F F_yF cos d - l_R F_yR) + feedback. */
         double fyf = ev->fy[0] + ev->fy[1], fyr = ev->fy[2] + ev->fy[3];
-        mz += v->yaw_inertia * dc[TVSIM__CX_REF] -
-              (s->a_front * fyf * cos(delta) - s->a_rear * fyr);
+        mz +=
+            v->yaw_inertia * dc[TVSIM__CX_REF] - (s->a_front * fyf * cos(delta) - s->a_rear * fyr);
     }
     double mz_c = clamp(mz, -c->mz_max, c->mz_max);
     int saturated = mz_c != mz;
@@ -244,8 +228,7 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
             can[a] |= s->ctrl.element[a][k] >= 0;
-    if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL)
-        can[0] = can[1] = 1;
+    if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) can[0] = can[1] = 1;
     int n_can = can[0] + can[1];
     for (int a = 0; a < 2; a++) {
         double w = a ? v->track_rear : v->track_front;
@@ -254,8 +237,7 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
         double lever = w / (2.0 * rw) * (a ? 1.0 : fmax(cos(delta), 0.1));
         double dT = share / lever;
         s->ctrl_dT[a] = 0.0;
-        if (!can[a])
-            continue;
+        if (!can[a]) continue;
         if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) {
             s->ctrl_dT[a] = dT; /* model.c adds -dT/2, +dT/2 to the left, right motors */
             continue;
@@ -267,7 +249,6 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
         /* Integrate the error unless saturation would wind the integrator up. */
         dc[TVSIM__CX_YAW] = (saturated && c->mode == TVSIM__CTRL_YAW_RATE) ? 0.0 : e_yaw;
         dc[TVSIM__CX_BETA] = (saturated && c->mode == TVSIM__CTRL_SIDESLIP) ? 0.0 : beta;
-        if (ydot)
-            memcpy(&ydot[s->i_ctrl], dc, sizeof(double) * (size_t)s->n_ctrl);
+        if (ydot) memcpy(&ydot[s->i_ctrl], dc, sizeof(double) * (size_t)s->n_ctrl);
     }
 }

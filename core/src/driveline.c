@@ -22,7 +22,8 @@ int tvsim__driveline_init(tvsim__driveline *dl, const tvsim__driveline_def *def,
     for (int e = 0; e < def->n_elements; e++)
         if (def->elements[e].kind == TVSIM__ELEM_FRICTION) {
             if (dl->n_friction >= TVSIM__MAX_FRICTION)
-                return tvsim__fail(err, TVSIM_ESCENARIO, "/driveline", "too many friction elements");
+                return tvsim__fail(err, TVSIM_ESCENARIO, "/driveline",
+                                   "too many friction elements");
             dl->friction_element[dl->n_friction++] = e;
         }
     /* The ideal rows must be independent: a redundant mesh is a modelling error. */
@@ -32,11 +33,9 @@ int tvsim__driveline_init(tvsim__driveline *dl, const tvsim__driveline_def *def,
     for (int r = 0; r < def->n_rows; r++)
         for (int k = 0; k < def->rows[r].n_terms; k++)
             a[r * dl->n + def->rows[r].link[k]] += def->rows[r].coef[k];
-    if (dl->n > 0)
-        tvsim__nullspace(a, def->n_rows, dl->n, nullspace, indep);
+    if (dl->n > 0) tvsim__nullspace(a, def->n_rows, dl->n, nullspace, indep);
     for (int r = 0; r < def->n_rows; r++)
-        if (!indep[r])
-        {
+        if (!indep[r]) {
             /* Rows of a custom mechanism are its constraints, in order. */
             char path[64];
             snprintf(path, sizeof path, "/driveline/constraints/%d", r);
@@ -44,8 +43,7 @@ int tvsim__driveline_init(tvsim__driveline *dl, const tvsim__driveline_def *def,
                                "constraint '%s' is redundant: it follows from the others",
                                def->rows[r].name);
         }
-    if (!tvsim__driveline_mode(dl, err))
-        return TVSIM_ESCENARIO;
+    if (!tvsim__driveline_mode(dl, err)) return TVSIM_ESCENARIO;
     return TVSIM_OK;
 }
 
@@ -63,8 +61,7 @@ uint32_t tvsim__driveline_branch_mask(const tvsim__driveline *dl)
 {
     uint32_t mask = 0;
     for (int k = 0; k < dl->n_lossy; k++)
-        if (dl->branch[k] < 0)
-            mask |= (uint32_t)1 << k;
+        if (dl->branch[k] < 0) mask |= (uint32_t)1 << k;
     return mask;
 }
 
@@ -72,7 +69,8 @@ double tvsim__driveline_mesh_input_power(const tvsim__driveline *dl, int k, doub
                                          const double *omega)
 {
     const tvsim__row_def *r = &dl->def->rows[dl->lossy_row[k]];
-    double rel = omega[r->link[r->input_term]] - (r->ref_term >= 0 ? omega[r->link[r->ref_term]] : 0.0);
+    double rel =
+        omega[r->link[r->input_term]] - (r->ref_term >= 0 ? omega[r->link[r->ref_term]] : 0.0);
     return -lambda * r->coef[r->input_term] * rel;
 }
 
@@ -80,8 +78,7 @@ uint32_t tvsim__driveline_stuck_mask(const tvsim__driveline *dl)
 {
     uint32_t mask = 0;
     for (int k = 0; k < dl->n_friction; k++)
-        if (dl->state[k] == TVSIM__FRICTION_STICK)
-            mask |= (uint32_t)1 << k;
+        if (dl->state[k] == TVSIM__FRICTION_STICK) mask |= (uint32_t)1 << k;
     return mask;
 }
 
@@ -106,13 +103,10 @@ static int build_rows(const tvsim__driveline *dl, uint32_t mask, uint32_t branch
             double f = (branches & ((uint32_t)1 << lk)) ? 1.0 / row->efficiency : row->efficiency;
             double sum = 0.0;
             for (int k = 0; k < row->n_terms; k++) {
-                if (row->scale_mask & (1u << k))
-                    tb[k] *= f;
-                if (k != row->sum_term)
-                    sum += tb[k];
+                if (row->scale_mask & (1u << k)) tb[k] *= f;
+                if (k != row->sum_term) sum += tb[k];
             }
-            if (row->sum_term >= 0)
-                tb[row->sum_term] = -sum;
+            if (row->sum_term >= 0) tb[row->sum_term] = -sum;
             lk++;
             *lossy = 1;
         }
@@ -120,8 +114,7 @@ static int build_rows(const tvsim__driveline *dl, uint32_t mask, uint32_t branch
             b[m * n + row->link[k]] += tb[k];
     }
     for (int k = 0; k < dl->n_friction; k++) {
-        if (!(mask & ((uint32_t)1 << k)))
-            continue;
+        if (!(mask & ((uint32_t)1 << k))) continue;
         const tvsim__element_def *e = &def->elements[dl->friction_element[k]];
         a[m * n + e->link_a] += e->c_a;
         b[m * n + e->link_a] += e->c_a;
@@ -140,10 +133,8 @@ static int lu_solve(double *k, int n, double *rhs, int nrhs)
     for (int c = 0; c < n; c++) {
         int p = c;
         for (int r = c + 1; r < n; r++)
-            if (fabs(k[r * n + c]) > fabs(k[p * n + c]))
-                p = r;
-        if (fabs(k[p * n + c]) < 1e-300)
-            return -1;
+            if (fabs(k[r * n + c]) > fabs(k[p * n + c])) p = r;
+        if (fabs(k[p * n + c]) < 1e-300) return -1;
         if (p != c) {
             for (int j = 0; j < n; j++) {
                 double t = k[c * n + j];
@@ -158,8 +149,7 @@ static int lu_solve(double *k, int n, double *rhs, int nrhs)
         }
         for (int r = c + 1; r < n; r++) {
             double f = k[r * n + c] / k[c * n + c];
-            if (f == 0.0)
-                continue;
+            if (f == 0.0) continue;
             for (int j = c; j < n; j++)
                 k[r * n + j] -= f * k[c * n + j];
             for (int j = 0; j < nrhs; j++)
@@ -199,8 +189,7 @@ static int saddle_point_accel(const tvsim__driveline *dl, const double *a, const
             k[(n + q) * sz + i] = a[idx[q] * n + i];
         }
     int rc = lu_solve(k, sz, rhs, n);
-    if (rc == 0)
-        memcpy(accel, rhs, sizeof(double) * (size_t)(n * n));
+    if (rc == 0) memcpy(accel, rhs, sizeof(double) * (size_t)(n * n));
     free(k);
     free(rhs);
     return rc;
@@ -219,8 +208,7 @@ static int compute_mode(const tvsim__driveline *dl, tvsim__dl_mode *mode, tvsim_
     mode->dof = d;
     mode->accel = calloc((size_t)(n * n) + 1, sizeof(double));
     mode->mult = calloc((size_t)(m * n) + 1, sizeof(double));
-    if (!mode->accel || !mode->mult)
-        return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
+    if (!mode->accel || !mode->mult) return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     if (d > 0) {
         /* M = N^T J N must be positive definite (massless links fixed by rows). */
         double mm[TVSIM__MAX_LINKS * TVSIM__MAX_LINKS];
@@ -256,11 +244,9 @@ static int compute_mode(const tvsim__driveline *dl, tvsim__dl_mode *mode, tvsim_
      * (two stuck elements holding the same motion) carry zero. */
     int idx[TVSIM__MAX_ACTIVE_ROWS], r = 0;
     for (int i = 0; i < m; i++)
-        if (indep[i])
-            idx[r++] = i;
+        if (indep[i]) idx[r++] = i;
     if (lossy && saddle_point_accel(dl, a, bt, idx, r, mode->accel) != 0)
-        return tvsim__fail(err, TVSIM_ESCENARIO, "/driveline",
-                           "the lossy mesh system is singular");
+        return tvsim__fail(err, TVSIM_ESCENARIO, "/driveline", "the lossy mesh system is singular");
     /* The multipliers solve B^T lambda = J w' - tau (B = A for ideal meshes). */
     memcpy(a, bt, sizeof(double) * (size_t)(m * n));
     if (r > 0) {
@@ -277,7 +263,8 @@ static int compute_mode(const tvsim__driveline *dl, tvsim__dl_mode *mode, tvsim_
                 rhs[i * n + k] = a[idx[i] * n + k];
         }
         if (tvsim__cholesky_solve(g, r, rhs, n) != 0)
-            return tvsim__fail(err, TVSIM_ESCENARIO, "/driveline", "constraint rows are degenerate");
+            return tvsim__fail(err, TVSIM_ESCENARIO, "/driveline",
+                               "constraint rows are degenerate");
         for (int i = 0; i < r; i++)
             memcpy(&mode->mult[idx[i] * n], &rhs[i * n], sizeof(double) * (size_t)n);
     }
@@ -299,8 +286,7 @@ tvsim__dl_mode *tvsim__driveline_mode(tvsim__driveline *dl, tvsim_error *err)
     } else { /* evict the least recently used mode */
         slot = &dl->cache[0];
         for (int i = 1; i < dl->n_cached; i++)
-            if (dl->cache[i].last_use < slot->last_use)
-                slot = &dl->cache[i];
+            if (dl->cache[i].last_use < slot->last_use) slot = &dl->cache[i];
         free(slot->accel);
         free(slot->mult);
     }
@@ -358,7 +344,6 @@ double tvsim__driveline_slip(const tvsim__driveline *dl, int k, const double *om
 {
     const tvsim__element_def *e = &dl->def->elements[dl->friction_element[k]];
     double s = e->c_a * omega[e->link_a];
-    if (e->link_b != TVSIM__GROUND)
-        s -= e->c_b * omega[e->link_b];
+    if (e->link_b != TVSIM__GROUND) s -= e->c_b * omega[e->link_b];
     return s;
 }

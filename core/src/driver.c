@@ -38,14 +38,12 @@ void tvsim__dlc_layout(double width, tvsim__dlc *d)
  * transitions over sections 2 and 4. */
 double tvsim__dlc_path(const tvsim__dlc *d, double x)
 {
-    if (x <= d->x[1])
-        return d->centre[0];
+    if (x <= d->x[1]) return d->centre[0];
     if (x < d->x[2]) {
         double u = (x - d->x[1]) / (d->x[2] - d->x[1]);
         return d->centre[0] + (d->centre[1] - d->centre[0]) * 0.5 * (1 - cos(TVSIM__PI * u));
     }
-    if (x <= d->x[3])
-        return d->centre[1];
+    if (x <= d->x[3]) return d->centre[1];
     if (x < d->x[4]) {
         double u = (x - d->x[3]) / (d->x[4] - d->x[3]);
         return d->centre[1] + (d->centre[2] - d->centre[1]) * 0.5 * (1 - cos(TVSIM__PI * u));
@@ -77,22 +75,17 @@ static double path_y(const tvsim__manoeuvre_def *m, const tvsim__dlc *dlc, doubl
 static double swd_steer(const tvsim__manoeuvre_def *m, double t)
 {
     double tau = t - m->start, f = m->frequency, a = m->amplitude * m->direction;
-    if (tau <= 0)
-        return 0.0;
-    if (tau < 0.75 / f)
-        return a * sin(2 * TVSIM__PI * f * tau);
-    if (tau < 0.75 / f + m->dwell)
-        return -a;
-    if (tau < 1.0 / f + m->dwell)
-        return a * sin(2 * TVSIM__PI * f * (tau - m->dwell));
+    if (tau <= 0) return 0.0;
+    if (tau < 0.75 / f) return a * sin(2 * TVSIM__PI * f * tau);
+    if (tau < 0.75 / f + m->dwell) return -a;
+    if (tau < 1.0 / f + m->dwell) return a * sin(2 * TVSIM__PI * f * (tau - m->dwell));
     return 0.0;
 }
 
 void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
 {
     const tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
-    if (m->type == TVSIM__MANOEUVRE_NONE)
-        return;
+    if (m->type == TVSIM__MANOEUVRE_NONE) return;
     const double *b = &y[s->i_body];
     int single = s->sc.body == TVSIM__BODY_SINGLE_TRACK;
     double x = b[0], yy = b[1], psi = b[2], vx = single ? s->sc.initial_speed : b[3];
@@ -103,7 +96,9 @@ void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
         steer = m->amplitude * m->direction * (u <= 0 ? 0.0 : u >= 1 ? 1.0 : u);
         break;
     }
-    case TVSIM__MANOEUVRE_SWD: steer = swd_steer(m, t); break;
+    case TVSIM__MANOEUVRE_SWD:
+        steer = swd_steer(m, t);
+        break;
     case TVSIM__MANOEUVRE_CIRCLE: {
         /* Pure pursuit on the circle: steer = atan(2 l sin(alpha) / L_d) towards
          * the point L_d ahead (preview time times speed, at least 3 m). */
@@ -125,8 +120,9 @@ void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
         double yp = path_y(m, &s->dlc, xf);
         double slope = (path_y(m, &s->dlc, xf + h) - path_y(m, &s->dlc, xf - h)) / (2 * h);
         double xp = xf + m->preview * v;
-        double curv = (path_y(m, &s->dlc, xp + h) - 2 * path_y(m, &s->dlc, xp) +
-                       path_y(m, &s->dlc, xp - h)) / (h * h);
+        double curv =
+            (path_y(m, &s->dlc, xp + h) - 2 * path_y(m, &s->dlc, xp) + path_y(m, &s->dlc, xp - h)) /
+            (h * h);
         double heading_err = atan(slope) - psi;
         heading_err = atan2(sin(heading_err), cos(heading_err));
         double lateral_err = (yp - yf) * cos(atan(slope));
@@ -134,7 +130,8 @@ void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
                 s->sc.vehicle.wheelbase * curv;
         break;
     }
-    default: break;
+    default:
+        break;
     }
     s->auto_on[TVSIM__SIG_STEER] = 1;
     s->auto_value[TVSIM__SIG_STEER] = steer;
@@ -157,8 +154,7 @@ void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
 int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y)
 {
     const tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
-    if (m->type == TVSIM__MANOEUVRE_NONE)
-        return 1;
+    if (m->type == TVSIM__MANOEUVRE_NONE) return 1;
     if (m->type == TVSIM__MANOEUVRE_SWD) /* FMVSS 126: coast from the start of steer */
         return t < m->start;
     if (m->type == TVSIM__MANOEUVRE_DLC) /* ISO 3888-2: pedal released at the entry gate */
@@ -190,8 +186,11 @@ int tvsim__driver_phases(const tvsim_session *s, double *times, const char **nam
         PHASE(m->start + 0.75 / m->frequency + m->dwell, "return to centre");
         PHASE(m->start + 1.0 / m->frequency + m->dwell, "completion of steer");
         break;
-    case TVSIM__MANOEUVRE_CIRCLE: PHASE(m->start, "speed ramp"); break;
-    default: break;
+    case TVSIM__MANOEUVRE_CIRCLE:
+        PHASE(m->start, "speed ramp");
+        break;
+    default:
+        break;
     }
 #undef PHASE
     return n;

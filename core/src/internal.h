@@ -11,15 +11,15 @@
 #define TVSIM__PI      3.14159265358979323846
 #define TVSIM__GRAVITY 9.80665 /* m/s^2 */
 
-#define TVSIM__NAME_MAX      32
-#define TVSIM__MAX_LINKS     24
-#define TVSIM__MAX_ROWS      24
-#define TVSIM__MAX_ELEMENTS  32
-#define TVSIM__MAX_SIGNALS   32
-#define TVSIM__MAX_TABLE     100000 /* points in one time table */
-#define TVSIM__ROW_TERMS     4
+#define TVSIM__NAME_MAX        32
+#define TVSIM__MAX_LINKS       24
+#define TVSIM__MAX_ROWS        24
+#define TVSIM__MAX_ELEMENTS    32
+#define TVSIM__MAX_SIGNALS     32
+#define TVSIM__MAX_TABLE       100000 /* points in one time table */
+#define TVSIM__ROW_TERMS       4
 #define TVSIM__MAX_ACTIVE_ROWS (TVSIM__MAX_ROWS + TVSIM__MAX_ELEMENTS)
-#define TVSIM__GROUND        (-1) /* link index of the casing / ground */
+#define TVSIM__GROUND          (-1) /* link index of the casing / ground */
 
 /* ---------------------------------------------------------------------------
  * Time tables and signals
@@ -92,19 +92,19 @@ typedef struct tvsim__element_def {
     char name[TVSIM__NAME_MAX]; /* channel stem: "tv_brake" gives "brake_tv"... see model.c */
     tvsim__element_kind kind;
     tvsim__element_role role;
-    int link_a;   /* link index */
-    int link_b;   /* friction: second link or TVSIM__GROUND */
-    double c_a;   /* friction: gear factor on link a (slip s = c_a w_a - c_b w_b) */
+    int link_a; /* link index */
+    int link_b; /* friction: second link or TVSIM__GROUND */
+    double c_a; /* friction: gear factor on link a (slip s = c_a w_a - c_b w_b) */
     double c_b;
-    int signal;   /* index of the command signal, or -1 for a constant 1 */
-    double gain;  /* torque (or capacity) = gain * signal, N*m per signal unit */
-    double ratio; /* motor: rotor speed / link speed; torque on the link = ratio * T */
+    int signal;        /* index of the command signal, or -1 for a constant 1 */
+    double gain;       /* torque (or capacity) = gain * signal, N*m per signal unit */
+    double ratio;      /* motor: rotor speed / link speed; torque on the link = ratio * T */
     double max_torque; /* motor: |T| limit at the rotor, N*m */
     double max_speed;  /* motor: rotor speed limit, rad/s */
     double max_power;  /* motor: |T * w| limit, W */
     int wheel;         /* in-wheel motor / service brake: wheel index 0..3, else -1 */
     char channel[TVSIM__NAME_MAX + 16]; /* output channel name, "" for the default */
-    int losses;        /* motor: 1 = vehicle motor's loss model, 2 = control motor's, 0 none */
+    int losses; /* motor: 1 = vehicle motor's loss model, 2 = control motor's, 0 none */
 } tvsim__element_def;
 
 typedef struct tvsim__driveline_def {
@@ -149,7 +149,7 @@ typedef enum tvsim__mechanism {
 typedef struct tvsim__actuator_def {
     const char *name; /* input name, e.g. "tv_brake", "clutch_1" */
     const char *unit;
-    double max;       /* upper limit of the command (lower limit 0, or -max if signed) */
+    double max; /* upper limit of the command (lower limit 0, or -max if signed) */
     int signed_command;
     const char *doc;
 } tvsim__actuator_def;
@@ -163,35 +163,35 @@ typedef enum tvsim__brake_model {
 } tvsim__brake_model;
 
 typedef struct tvsim__mechanism_params {
-    double case_inertia;        /* J_H of the case incl. lumped input side, kg*m^2 */
-    double side_gear_inertia;   /* added to each wheel link, kg*m^2 */
-    double final_drive_ratio;   /* rig: i_FD = input shaft speed / case speed */
-    double in_wheel_ratio;      /* in-wheel: rotor speed / wheel speed */
+    double case_inertia;      /* J_H of the case incl. lumped input side, kg*m^2 */
+    double side_gear_inertia; /* added to each wheel link, kg*m^2 */
+    double final_drive_ratio; /* rig: i_FD = input shaft speed / case speed */
+    double in_wheel_ratio;    /* in-wheel: rotor speed / wheel speed */
     /* NTU TVD ([C] Table 2) */
-    double pinion_inertia;      /* I3, kg*m^2 */
-    double tv_gear_inertia;     /* I4, each, kg*m^2 */
-    double r;                   /* side gear radius, m */
-    double r3;                  /* inner differential gear radius, m */
-    double big_r3;              /* R3, outer differential gear radius, m */
-    double big_r4;              /* R4, torque-vectoring gear radius, m */
+    double pinion_inertia;  /* I3, kg*m^2 */
+    double tv_gear_inertia; /* I4, each, kg*m^2 */
+    double r;               /* side gear radius, m */
+    double r3;              /* inner differential gear radius, m */
+    double big_r3;          /* R3, outer differential gear radius, m */
+    double big_r4;          /* R4, torque-vectoring gear radius, m */
     tvsim__brake_model brake_model;
-    int brake_side;             /* 0: the left TV gear (the paper), 1: the right */
-    double mesh_efficiency;     /* per lossy mesh (eq. 6), 1 = ideal; [H] uses 0.97 */
+    int brake_side;         /* 0: the left TV gear (the paper), 1: the right */
+    double mesh_efficiency; /* per lossy mesh (eq. 6), 1 = ideal; [H] uses 0.97 */
     /* AYC ([A] §2.1) */
-    double u1;                  /* overdrive of aux link 1, omega_1 = u1 omega_H, > 1 */
-    double u2;                  /* underdrive of aux link 2, omega_2 = omega_H / u2, > 1 */
-    double aux_inertia;         /* each auxiliary link (AYC, Magna) or braked member (ZF) */
+    double u1;          /* overdrive of aux link 1, omega_1 = u1 omega_H, > 1 */
+    double u2;          /* underdrive of aux link 2, omega_2 = omega_H / u2, > 1 */
+    double aux_inertia; /* each auxiliary link (AYC, Magna) or braked member (ZF) */
     /* Magna ([A] §2.2): aux link at rho_A omega_H, clutch plate at rho_B omega_k */
-    double u_diff;              /* rho_A = 1 / u_diff */
-    double u_clutch;            /* rho_B = 1 / u_clutch; overdrive u_clutch / u_diff */
+    double u_diff;   /* rho_A = 1 / u_diff */
+    double u_clutch; /* rho_B = 1 / u_clutch; overdrive u_clutch / u_diff */
     /* ZF ([A] §2.3) */
-    double k;                   /* basic ratio: brake member overdrive at lock, < 1 */
+    double k; /* basic ratio: brake member overdrive at lock, < 1 */
     /* Control-motor superposition ([H] §4.2) */
     double superposition_ratio; /* G: omega_M = (G/2)(omega_L - omega_R) */
     double control_motor_inertia;
-    double control_max_torque;  /* N*m */
-    double control_max_speed;   /* rad/s */
-    double control_max_power;   /* W */
+    double control_max_torque; /* N*m */
+    double control_max_speed;  /* rad/s */
+    double control_max_power;  /* W */
 } tvsim__mechanism_params;
 
 /* Add an axle mechanism between wheel links left/right, driven through a case
@@ -209,15 +209,15 @@ int tvsim__build_axle(tvsim__driveline_def *dl, tvsim__mechanism mech,
 #define TVSIM__MAP_MAX 32
 typedef struct tvsim__efficiency_map {
     size_t n_speed, n_torque;
-    double speed[TVSIM__MAP_MAX];  /* rad/s, increasing */
-    double torque[TVSIM__MAP_MAX]; /* N*m, increasing */
+    double speed[TVSIM__MAP_MAX];                       /* rad/s, increasing */
+    double torque[TVSIM__MAP_MAX];                      /* N*m, increasing */
     double efficiency[TVSIM__MAP_MAX * TVSIM__MAP_MAX]; /* 0 < eta <= 1 */
 } tvsim__efficiency_map;
 
 enum { TVSIM__LOSS_NONE = 0, TVSIM__LOSS_PMSM, TVSIM__LOSS_MAP };
 
 typedef struct tvsim__motor_def {
-    int loss_model;       /* TVSIM__LOSS_*: electrical losses for the battery energy */
+    int loss_model; /* TVSIM__LOSS_*: electrical losses for the battery energy */
     tvsim_pmsm pmsm;
     tvsim__efficiency_map map;
     double max_torque;    /* N*m at the rotor */
@@ -247,13 +247,16 @@ typedef struct tvsim__vehicle_def {
     double brake_front_share;     /* front share of the service brake torque, 1 */
     tvsim_tire_params tire_front;
     tvsim_tire_params tire_rear;
-    tvsim__motor_def motor;       /* main (central) or each in-wheel motor */
+    tvsim__motor_def motor;         /* main (central) or each in-wheel motor */
     tvsim__motor_def control_motor; /* losses of a superposition TVD's control motor */
 } tvsim__vehicle_def;
 
 typedef enum tvsim__mode { TVSIM__MODE_VEHICLE = 0, TVSIM__MODE_RIG } tvsim__mode;
 enum { TVSIM__CENTRE_DIFFERENTIAL = 0, TVSIM__CENTRE_LOCKED, TVSIM__CENTRE_COUPLING };
-typedef enum tvsim__body_model { TVSIM__BODY_TWO_TRACK = 0, TVSIM__BODY_SINGLE_TRACK } tvsim__body_model;
+typedef enum tvsim__body_model {
+    TVSIM__BODY_TWO_TRACK = 0,
+    TVSIM__BODY_SINGLE_TRACK
+} tvsim__body_model;
 typedef enum tvsim__axle { TVSIM__AXLE_FRONT = 0, TVSIM__AXLE_REAR } tvsim__axle;
 
 /* Signal indices every scenario has (model.c relies on this order). */
@@ -279,29 +282,29 @@ enum { TVSIM__CTRL_OFF = 0, TVSIM__CTRL_YAW_RATE, TVSIM__CTRL_SIDESLIP };
 
 /* The controller's live parameters are inputs, in this order. */
 enum {
-    TVSIM__CTRL_ENABLE = 0, /* "controller_enable", 0/1 */
-    TVSIM__CTRL_YAW_GAIN,   /* "yaw_gain": K of the reference, 1 */
-    TVSIM__CTRL_KP,         /* "yaw_kp": N*m per rad/s */
-    TVSIM__CTRL_KI,         /* "yaw_ki": N*m per rad */
-    TVSIM__CTRL_BETA_KP,    /* "beta_kp": N*m per rad */
-    TVSIM__CTRL_BETA_KI,    /* "beta_ki": N*m per rad*s */
-    TVSIM__CTRL_FEEDFORWARD,/* "feedforward", 0/1 */
+    TVSIM__CTRL_ENABLE = 0,   /* "controller_enable", 0/1 */
+    TVSIM__CTRL_YAW_GAIN,     /* "yaw_gain": K of the reference, 1 */
+    TVSIM__CTRL_KP,           /* "yaw_kp": N*m per rad/s */
+    TVSIM__CTRL_KI,           /* "yaw_ki": N*m per rad */
+    TVSIM__CTRL_BETA_KP,      /* "beta_kp": N*m per rad */
+    TVSIM__CTRL_BETA_KI,      /* "beta_ki": N*m per rad*s */
+    TVSIM__CTRL_FEEDFORWARD,  /* "feedforward", 0/1 */
     TVSIM__CTRL_SPEED_TARGET, /* "speed_target", m/s */
     TVSIM__CTRL_INPUTS
 };
 
 typedef struct tvsim__controller_def {
-    int mode;             /* TVSIM__CTRL_*: what the yaw controller tracks */
-    double yaw_gain;      /* K in gamma* = K gamma_ss(delta, V), 1 */
-    double kp, ki;        /* yaw-rate PI, N*m/(rad/s), N*m/rad */
+    int mode;                /* TVSIM__CTRL_*: what the yaw controller tracks */
+    double yaw_gain;         /* K in gamma* = K gamma_ss(delta, V), 1 */
+    double kp, ki;           /* yaw-rate PI, N*m/(rad/s), N*m/rad */
     double beta_kp, beta_ki; /* sideslip PI, N*m/rad, N*m/(rad*s) */
-    int feedforward;      /* add the §5 eq. (5) feed-forward yaw moment */
-    double mz_max;        /* limit of the demanded yaw moment, N*m */
-    double reference_tau; /* filter on gamma* for its derivative, s */
-    double sample_rate;   /* ECU mode: Hz; 0 = continuous */
-    int speed_control;    /* speed PI on the main motor(s) */
-    double speed_kp;      /* N*m per m/s */
-    double speed_ki;      /* N*m per m */
+    int feedforward;         /* add the §5 eq. (5) feed-forward yaw moment */
+    double mz_max;           /* limit of the demanded yaw moment, N*m */
+    double reference_tau;    /* filter on gamma* for its derivative, s */
+    double sample_rate;      /* ECU mode: Hz; 0 = continuous */
+    int speed_control;       /* speed PI on the main motor(s) */
+    double speed_kp;         /* N*m per m/s */
+    double speed_ki;         /* N*m per m */
 } tvsim__controller_def;
 
 /* The standard manoeuvres (driver.c, docs/kpi.md). */
@@ -316,22 +319,22 @@ typedef enum tvsim__manoeuvre_type {
 
 typedef struct tvsim__manoeuvre_def {
     tvsim__manoeuvre_type type;
-    double speed;           /* m/s: test (or initial) speed */
-    double start;           /* s: beginning of steer / of the ramp */
-    double amplitude;       /* rad: road-wheel steer amplitude (step, SWD) */
-    double direction;       /* +1 left, -1 right */
+    double speed;                /* m/s: test (or initial) speed */
+    double start;                /* s: beginning of steer / of the ramp */
+    double amplitude;            /* rad: road-wheel steer amplitude (step, SWD) */
+    double direction;            /* +1 left, -1 right */
     double lateral_acceleration; /* m/s^2: step target, gives the amplitude */
-    double rise_time;       /* s: step ramp */
-    double frequency;       /* Hz: SWD sine */
-    double dwell;           /* s: SWD dwell */
-    double amplitude_scale; /* SWD: amplitude / steer at 0.3 g */
-    double steer_03g;       /* rad: SWD reference steer at 0.3 g */
-    double radius;          /* m: ISO 4138 circle */
-    double speed_rate;      /* m/s^2: ISO 4138 speed ramp */
-    double end_speed;       /* m/s: ISO 4138 final speed */
-    double preview;         /* s: path-following preview time */
-    double vehicle_width;   /* m: ISO 3888-2 lane widths */
-    double approach;        /* m: run-up before the first gate */
+    double rise_time;            /* s: step ramp */
+    double frequency;            /* Hz: SWD sine */
+    double dwell;                /* s: SWD dwell */
+    double amplitude_scale;      /* SWD: amplitude / steer at 0.3 g */
+    double steer_03g;            /* rad: SWD reference steer at 0.3 g */
+    double radius;               /* m: ISO 4138 circle */
+    double speed_rate;           /* m/s^2: ISO 4138 speed ramp */
+    double end_speed;            /* m/s: ISO 4138 final speed */
+    double preview;              /* s: path-following preview time */
+    double vehicle_width;        /* m: ISO 3888-2 lane widths */
+    double approach;             /* m: run-up before the first gate */
 } tvsim__manoeuvre_def;
 
 /* ISO 3888-2 gates: section boundaries x[0..5], lane widths and centres of
@@ -362,9 +365,9 @@ struct tvsim_scenario {
     double sample_rate; /* Hz */
     tvsim__solver_def solver;
     tvsim__vehicle_def vehicle;
-    double road_mu[4];     /* per wheel fl, fr, rl, rr */
-    double initial_speed;  /* m/s, vehicle */
-    double initial_case_speed; /* rad/s, rig */
+    double road_mu[4];           /* per wheel fl, fr, rl, rr */
+    double initial_speed;        /* m/s, vehicle */
+    double initial_case_speed;   /* rad/s, rig */
     double rig_wheel_inertia[2]; /* rig: left, right wheel inertia, kg*m^2 */
     tvsim__mechanism mechanism;  /* single-axle form ("mechanism", "axle") */
     tvsim__axle driven_axle;
@@ -372,15 +375,15 @@ struct tvsim_scenario {
     /* Per axle (front, rear), filled from either form; NONE = undriven. */
     tvsim__mechanism axle_mech[2];
     tvsim__mechanism_params axle_params[2];
-    int two_axle;                 /* the "front"/"rear" form: actuators get axle prefixes */
-    int centre_type;              /* TVSIM__CENTRE_* when both axles are driven */
-    double centre_front_share;    /* differential: front share of the drive torque, 1 */
-    double centre_inertia;        /* kg*m^2 */
-    int coupling_primary;         /* coupling: the axle the motor drives (0 front, 1 rear) */
-    int axle_signals[2][4];       /* input index of each actuator of each axle's mechanism */
+    int two_axle;              /* the "front"/"rear" form: actuators get axle prefixes */
+    int centre_type;           /* TVSIM__CENTRE_* when both axles are driven */
+    double centre_front_share; /* differential: front share of the drive torque, 1 */
+    double centre_inertia;     /* kg*m^2 */
+    int coupling_primary;      /* coupling: the axle the motor drives (0 front, 1 rear) */
+    int axle_signals[2][4];    /* input index of each actuator of each axle's mechanism */
     tvsim__controller_def controller;
     tvsim__manoeuvre_def manoeuvre;
-    double initial_x;             /* m, vehicle start position along X */
+    double initial_x;                     /* m, vehicle start position along X */
     int ctrl_signals[TVSIM__CTRL_INPUTS]; /* input index of each live controller parameter */
     tvsim__driveline_def driveline;
     int n_signals;

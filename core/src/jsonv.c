@@ -9,8 +9,7 @@
 
 int tvsim__jv_fail(tvsim__jv *jv, const char *path, const char *fmt, ...)
 {
-    if (jv->failed)
-        return -1;
+    if (jv->failed) return -1;
     jv->failed = 1;
     char text[400];
     va_list ap;
@@ -39,8 +38,7 @@ void tvsim__jv_join(char *out, size_t size, const char *path, const char *key)
 int tvsim__edit_distance(const char *a, const char *b)
 {
     size_t la = strlen(a), lb = strlen(b);
-    if (la > 64 || lb > 64)
-        return 99;
+    if (la > 64 || lb > 64) return 99;
     int prev[65], cur[65];
     for (size_t j = 0; j <= lb; j++)
         prev[j] = (int)j;
@@ -60,25 +58,18 @@ int tvsim__edit_distance(const char *a, const char *b)
 static const char *num(double x, char *buf, size_t size)
 {
     snprintf(buf, size, "%.15g", x);
-    if (strtod(buf, NULL) != x)
-        snprintf(buf, size, "%.17g", x);
+    if (strtod(buf, NULL) != x) snprintf(buf, size, "%.17g", x);
     return buf;
 }
 
 static const char *type_name(const cJSON *v)
 {
-    if (cJSON_IsNumber(v))
-        return "a number";
-    if (cJSON_IsString(v))
-        return "a string";
-    if (cJSON_IsBool(v))
-        return "a boolean";
-    if (cJSON_IsNull(v))
-        return "null";
-    if (cJSON_IsArray(v))
-        return "an array";
-    if (cJSON_IsObject(v))
-        return "an object";
+    if (cJSON_IsNumber(v)) return "a number";
+    if (cJSON_IsString(v)) return "a string";
+    if (cJSON_IsBool(v)) return "a boolean";
+    if (cJSON_IsNull(v)) return "null";
+    if (cJSON_IsArray(v)) return "an array";
+    if (cJSON_IsObject(v)) return "an object";
     return "invalid";
 }
 
@@ -98,21 +89,21 @@ int tvsim__jv_object(tvsim__jv *jv, const cJSON *obj, const char *path, const ch
     if (!cJSON_IsObject(obj)) {
         char d[96];
         describe(obj, d, sizeof d);
-        if (!path[0])
-            return tvsim__jv_fail(jv, "", "the document must be an object, got %s", d);
+        if (!path[0]) return tvsim__jv_fail(jv, "", "the document must be an object, got %s", d);
         return tvsim__jv_fail(jv, path, "must be an object, got %s", d);
     }
     for (const cJSON *c = obj->child; c; c = c->next) {
         char p[256];
         size_t key_len = c->string ? strlen(c->string) : 0;
         if (key_len > 128)
-            return tvsim__jv_fail(jv, path, "a field name is %zu characters long, too long (at "
-                                            "most 128): \"%.40s...\"", key_len, c->string);
+            return tvsim__jv_fail(jv, path,
+                                  "a field name is %zu characters long, too long (at "
+                                  "most 128): \"%.40s...\"",
+                                  key_len, c->string);
         tvsim__jv_join(p, sizeof p, path, c->string ? c->string : "");
         int found = 0;
         for (const char *const *k = known; *k; k++)
-            if (strcmp(*k, c->string) == 0)
-                found = 1;
+            if (strcmp(*k, c->string) == 0) found = 1;
         if (!found) {
             const char *best = NULL;
             int best_d = 3; /* suggest within two edits */
@@ -145,8 +136,7 @@ static int check_number(tvsim__jv *jv, const cJSON *v, const char *path, double 
     }
     double x = v->valuedouble;
     char g[40];
-    if (!isfinite(x))
-        return tvsim__jv_fail(jv, path, "must be finite, got %g", x);
+    if (!isfinite(x)) return tvsim__jv_fail(jv, path, "must be finite, got %g", x);
     if ((flags & TVSIM__JV_GT) ? !(x > min) : !(x >= min))
         return tvsim__jv_fail(jv, path, "must be %s %g, got %s",
                               (flags & TVSIM__JV_GT) ? ">" : ">=", min, num(x, g, sizeof g));
@@ -162,8 +152,7 @@ int tvsim__jv_number(tvsim__jv *jv, const cJSON *obj, const char *path, const ch
                      double *out, double min, double max, int flags)
 {
     const cJSON *v = cJSON_GetObjectItemCaseSensitive(obj, key);
-    if (!v || jv->failed)
-        return jv->failed ? -1 : 0;
+    if (!v || jv->failed) return jv->failed ? -1 : 0;
     char p[256];
     tvsim__jv_join(p, sizeof p, path, key);
     return check_number(jv, v, p, min, max, flags, out);
@@ -178,8 +167,7 @@ int tvsim__jv_value(tvsim__jv *jv, const cJSON *v, const char *path, double *out
 int tvsim__jv_bool(tvsim__jv *jv, const cJSON *obj, const char *path, const char *key, int *out)
 {
     const cJSON *v = cJSON_GetObjectItemCaseSensitive(obj, key);
-    if (!v || jv->failed)
-        return jv->failed ? -1 : 0;
+    if (!v || jv->failed) return jv->failed ? -1 : 0;
     char p[256], d[96];
     tvsim__jv_join(p, sizeof p, path, key);
     if (!cJSON_IsBool(v)) {
@@ -194,8 +182,7 @@ int tvsim__jv_string(tvsim__jv *jv, const cJSON *obj, const char *path, const ch
                      size_t size)
 {
     const cJSON *v = cJSON_GetObjectItemCaseSensitive(obj, key);
-    if (!v || jv->failed)
-        return jv->failed ? -1 : 0;
+    if (!v || jv->failed) return jv->failed ? -1 : 0;
     char p[256], d[96];
     tvsim__jv_join(p, sizeof p, path, key);
     if (!cJSON_IsString(v)) {
@@ -213,8 +200,7 @@ int tvsim__jv_enum(tvsim__jv *jv, const cJSON *obj, const char *path, const char
                    const char *const *choices, int *out)
 {
     const cJSON *v = cJSON_GetObjectItemCaseSensitive(obj, key);
-    if (!v || jv->failed)
-        return jv->failed ? -1 : 0;
+    if (!v || jv->failed) return jv->failed ? -1 : 0;
     char p[256], d[96], list[256] = "";
     tvsim__jv_join(p, sizeof p, path, key);
     for (int i = 0; choices[i]; i++) {
@@ -233,15 +219,14 @@ int tvsim__jv_table(tvsim__jv *jv, const cJSON *obj, const char *path, const cha
                     tvsim__table *out, double min, double max)
 {
     const cJSON *v = cJSON_GetObjectItemCaseSensitive(obj, key);
-    if (!v || jv->failed)
-        return jv->failed ? -1 : 0;
+    if (!v || jv->failed) return jv->failed ? -1 : 0;
     char p[256], q[300], d[96];
     tvsim__jv_join(p, sizeof p, path, key);
     if (cJSON_IsNumber(v)) {
         double x;
-        if (check_number(jv, v, p, min, max, 0, &x))
-            return -1;
-        return tvsim__table_constant(out, x) == TVSIM_OK ? 0 : tvsim__jv_fail(jv, p, "out of memory");
+        if (check_number(jv, v, p, min, max, 0, &x)) return -1;
+        return tvsim__table_constant(out, x) == TVSIM_OK ? 0
+                                                         : tvsim__jv_fail(jv, p, "out of memory");
     }
     if (!cJSON_IsArray(v)) {
         describe(v, d, sizeof d);
@@ -287,7 +272,8 @@ int tvsim__jv_table(tvsim__jv *jv, const cJSON *obj, const char *path, const cha
             return -1;
         }
         if (i > 1 && tb.t[i] == tb.t[i - 1] && tb.t[i] == tb.t[i - 2]) {
-            tvsim__jv_fail(jv, qt, "at most two points may share a time (a step), got three at %.15g",
+            tvsim__jv_fail(jv, qt,
+                           "at most two points may share a time (a step), got three at %.15g",
                            tb.t[i]);
             tvsim__table_free(&tb);
             return -1;

@@ -36,11 +36,9 @@ static double at_battery(const tvsim_kpi *k)
 
 tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
 {
-    if (!s)
-        return NULL;
+    if (!s) return NULL;
     tvsim_kpi *k = calloc(1, sizeof *k);
-    if (!k)
-        return NULL;
+    if (!k) return NULL;
     static const char *const names[K_SERIES] = {"t", "yaw_rate", "steer", "ay", "x",
                                                 "y", "psi",      "beta",  "vx"};
     k->n_channels = (int)tvsim_session_channel_count(s);
@@ -57,14 +55,12 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
 
 void tvsim_kpi_add(tvsim_kpi *k, const double *samples, size_t n)
 {
-    if (!k || !samples)
-        return;
+    if (!k || !samples) return;
     for (size_t j = 0; j < n; j++) {
         const double *row = &samples[j * (size_t)k->n_channels];
         if (k->i_omega_l >= 0)
             k->max_dw = fmax(k->max_dw, fabs(row[k->i_omega_r] - row[k->i_omega_l]));
-        if (k->battery_index >= 0)
-            k->battery_last = row[k->battery_index];
+        if (k->battery_index >= 0) k->battery_last = row[k->battery_index];
         if (k->n == k->cap) {
             if (k->cap >= TVSIM__KPI_MAX_SAMPLES) {
                 k->truncated = 1;
@@ -94,10 +90,8 @@ static double at(const tvsim_kpi *k, size_t i, int what)
 /* Linear interpolation of a series at time t. */
 static double interp(const tvsim_kpi *k, int what, double t)
 {
-    if (k->n == 0)
-        return NAN;
-    if (t <= at(k, 0, K_T))
-        return at(k, 0, what);
+    if (k->n == 0) return NAN;
+    if (t <= at(k, 0, K_T)) return at(k, 0, what);
     for (size_t i = 1; i < k->n; i++)
         if (at(k, i, K_T) >= t) {
             double t0 = at(k, i - 1, K_T), t1 = at(k, i, K_T);
@@ -132,10 +126,8 @@ static void step_kpis(const tvsim_kpi *k, cJSON *o)
     double peak = 0.0, t_peak = NAN, t90 = NAN;
     for (size_t i = 0; i < k->n; i++) {
         double t = at(k, i, K_T), r = at(k, i, K_YAW) * (yaw_ss < 0 ? -1 : 1);
-        if (t < t50)
-            continue;
-        if (isnan(t90) && r >= 0.9 * fabs(yaw_ss))
-            t90 = t;
+        if (t < t50) continue;
+        if (isnan(t90) && r >= 0.9 * fabs(yaw_ss)) t90 = t;
         if (r > peak) {
             peak = r;
             t_peak = t;
@@ -143,8 +135,8 @@ static void step_kpis(const tvsim_kpi *k, cJSON *o)
     }
     put(o, "yaw_rate_steady", yaw_ss, "rad/s");
     put(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s");
-    put(o, "yaw_rate_overshoot", fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN,
-        "%");
+    put(o, "yaw_rate_overshoot",
+        fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN, "%");
     put(o, "yaw_rate_response_time", t90 - t50, "s");
     put(o, "yaw_rate_peak_response_time", t_peak - t50, "s");
     put(o, "lateral_acceleration_steady", at(k, k->n - 1, K_AY), "m/s^2");
@@ -208,10 +200,8 @@ static void dlc_kpis(const tvsim_kpi *k, cJSON *o)
     int reached_end = 0;
     for (size_t i = 0; i < k->n; i++) {
         double x = at(k, i, K_X), y = at(k, i, K_Y), psi = at(k, i, K_PSI);
-        if (x >= d->x[0] && x <= d->x[5])
-            dev = fmax(dev, fabs(y - tvsim__dlc_path(d, x)));
-        if (x >= d->x[5])
-            reached_end = 1;
+        if (x >= d->x[0] && x <= d->x[5]) dev = fmax(dev, fabs(y - tvsim__dlc_path(d, x)));
+        if (x >= d->x[5]) reached_end = 1;
         for (int c = 0; c < n_cones; c++) {
             double dx = cones[c][0] - x, dy = cones[c][1] - y;
             double lx = cos(psi) * dx + sin(psi) * dy, ly = -sin(psi) * dx + cos(psi) * dy;
@@ -239,8 +229,7 @@ static void circle_kpis(const tvsim_kpi *k, cJSON *o)
     int n = 0;
     for (size_t i = 0; i < k->n; i++) {
         double ay = fabs(at(k, i, K_AY)), v = fabs(at(k, i, K_VX));
-        if (at(k, i, K_T) < k->man.start || ay < 0.5 || ay > 4.0 || v < 1.0)
-            continue;
+        if (at(k, i, K_T) < k->man.start || ay < 0.5 || ay > 4.0 || v < 1.0) continue;
         double d = fabs(at(k, i, K_STEER)) - k->wheelbase * fabs(at(k, i, K_YAW)) / v;
         sx += ay;
         sy += d;
@@ -256,8 +245,7 @@ static void circle_kpis(const tvsim_kpi *k, cJSON *o)
 
 char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
 {
-    if (!k || !s)
-        return NULL;
+    if (!k || !s) return NULL;
     cJSON *o = cJSON_CreateObject();
     tvsim_energy e;
     tvsim_session_energy(s, &e);
@@ -279,32 +267,35 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
         put(o, "initial_speed", at(k, 0, K_VX), "m/s");
         put(o, "final_speed", at(k, k->n - 1, K_VX), "m/s");
         put(o, "distance", dist, "m");
-        if (dist > 1.0)
-            put(o, "energy_per_distance", e.work / 3.6e6 / (dist / 1000.0), "kWh/km");
+        if (dist > 1.0) put(o, "energy_per_distance", e.work / 3.6e6 / (dist / 1000.0), "kWh/km");
         if (dist > 1.0 && k->battery_index >= 0)
-            put(o, "battery_energy_per_distance",
-                at_battery(k) / 3.6e6 / (dist / 1000.0), "kWh/km");
-        if (k->battery_index >= 0)
-            put(o, "battery_energy", at_battery(k), "J");
+            put(o, "battery_energy_per_distance", at_battery(k) / 3.6e6 / (dist / 1000.0),
+                "kWh/km");
+        if (k->battery_index >= 0) put(o, "battery_energy", at_battery(k), "J");
         switch (k->man.type) {
-        case TVSIM__MANOEUVRE_STEP: step_kpis(k, o); break;
-        case TVSIM__MANOEUVRE_SWD: swd_kpis(k, o); break;
-        case TVSIM__MANOEUVRE_DLC: dlc_kpis(k, o); break;
+        case TVSIM__MANOEUVRE_STEP:
+            step_kpis(k, o);
+            break;
+        case TVSIM__MANOEUVRE_SWD:
+            swd_kpis(k, o);
+            break;
+        case TVSIM__MANOEUVRE_DLC:
+            dlc_kpis(k, o);
+            break;
         case TVSIM__MANOEUVRE_CIRCLE:
             if (k->man.speed_rate > 0) /* a gradient needs a sweep of a_y */
                 circle_kpis(k, o);
             break;
-        default: break;
+        default:
+            break;
         }
     }
-    if (k->i_omega_l >= 0)
-        put(o, "max_wheel_speed_difference", k->max_dw, "rad/s");
+    if (k->i_omega_l >= 0) put(o, "max_wheel_speed_difference", k->max_dw, "rad/s");
     put(o, "drive_energy", e.work, "J");
     put(o, "dissipated_energy", e.dissipated, "J");
     double scale = fmax(fabs(e.work) + fabs(e.dissipated) + fabs(e.kinetic0), 1e-9);
     put(o, "energy_balance_error", (e.kinetic - e.kinetic0 - e.work + e.dissipated) / scale, "1");
-    if (k->truncated)
-        cJSON_AddBoolToObject(o, "kpi_samples_truncated", 1);
+    if (k->truncated) cJSON_AddBoolToObject(o, "kpi_samples_truncated", 1);
     char *text = cJSON_PrintUnformatted(o);
     cJSON_Delete(o);
     return text;
@@ -312,8 +303,7 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
 
 void tvsim_kpi_free(tvsim_kpi *k)
 {
-    if (!k)
-        return;
+    if (!k) return;
     free(k->series);
     free(k);
 }

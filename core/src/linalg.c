@@ -36,10 +36,8 @@ int tvsim__nullspace(const double *a, int m, int n, double *nullspace, int *row_
                 best_abs = fabs(ri[j]);
                 best = j;
             }
-        if (row_independent)
-            row_independent[i] = best >= 0;
-        if (best < 0)
-            continue;
+        if (row_independent) row_independent[i] = best >= 0;
+        if (best < 0) continue;
         double inv = 1.0 / ri[best];
         for (int j = 0; j < n; j++)
             ri[j] *= inv;
@@ -52,8 +50,7 @@ int tvsim__nullspace(const double *a, int m, int n, double *nullspace, int *row_
                 for (int j = 0; j < n; j++)
                     rk[j] -= f * ri[j];
         }
-        if (rank != i)
-            memcpy(&r[rank * n], ri, sizeof(double) * (size_t)n);
+        if (rank != i) memcpy(&r[rank * n], ri, sizeof(double) * (size_t)n);
         pivot_col[rank] = best;
         is_pivot[best] = 1;
         rank++;
@@ -62,8 +59,7 @@ int tvsim__nullspace(const double *a, int m, int n, double *nullspace, int *row_
     memset(nullspace, 0, sizeof(double) * (size_t)(n * d));
     int col = 0;
     for (int f = 0; f < n; f++) {
-        if (is_pivot[f])
-            continue;
+        if (is_pivot[f]) continue;
         nullspace[f * d + col] = 1.0;
         for (int k = 0; k < rank; k++)
             nullspace[pivot_col[k] * d + col] = -r[k * n + f];
@@ -78,8 +74,7 @@ static int cholesky(double *a, int n)
         double s = a[j * n + j];
         for (int k = 0; k < j; k++)
             s -= a[j * n + k] * a[j * n + k];
-        if (!(s > 0.0))
-            return -1;
+        if (!(s > 0.0)) return -1;
         double ljj = sqrt(s);
         a[j * n + j] = ljj;
         for (int i = j + 1; i < n; i++) {
@@ -94,8 +89,7 @@ static int cholesky(double *a, int n)
 
 int tvsim__cholesky_solve(double *a, int n, double *b, int nrhs)
 {
-    if (cholesky(a, n) != 0)
-        return -1;
+    if (cholesky(a, n) != 0) return -1;
     for (int c = 0; c < nrhs; c++) {
         for (int i = 0; i < n; i++) { /* L y = b */
             double t = b[i * nrhs + c];
@@ -116,13 +110,11 @@ int tvsim__cholesky_solve(double *a, int n, double *b, int nrhs)
 int tvsim__spd_inverse(double *a, int n)
 {
     double id[TVSIM__MAX_LINKS * TVSIM__MAX_LINKS];
-    if (n > TVSIM__MAX_LINKS)
-        return -1;
+    if (n > TVSIM__MAX_LINKS) return -1;
     memset(id, 0, sizeof(double) * (size_t)(n * n));
     for (int i = 0; i < n; i++)
         id[i * n + i] = 1.0;
-    if (tvsim__cholesky_solve(a, n, id, n) != 0)
-        return -1;
+    if (tvsim__cholesky_solve(a, n, id, n) != 0) return -1;
     memcpy(a, id, sizeof(double) * (size_t)(n * n));
     return 0;
 }

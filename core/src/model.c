@@ -18,14 +18,44 @@
 
 enum {
     TVSIM__CH_TIME = 0,
-    TVSIM__CH_X, TVSIM__CH_Y, TVSIM__CH_PSI, TVSIM__CH_VX, TVSIM__CH_VY, TVSIM__CH_YAW_RATE,
-    TVSIM__CH_YAW_RATE_REF, TVSIM__CH_BETA, TVSIM__CH_AX, TVSIM__CH_AY, TVSIM__CH_STEER,
-    TVSIM__CH_OMEGA_WHEEL, TVSIM__CH_TORQUE_WHEEL, TVSIM__CH_FX, TVSIM__CH_FY, TVSIM__CH_FZ,
-    TVSIM__CH_KAPPA, TVSIM__CH_ALPHA, TVSIM__CH_SPLIT_FRONT, TVSIM__CH_SPLIT_REAR,
-    TVSIM__CH_YAW_MOMENT, TVSIM__CH_LINK_OMEGA, TVSIM__CH_ELEMENT, TVSIM__CH_POWER_DRIVE,
-    TVSIM__CH_POWER_LOSS, TVSIM__CH_ENERGY, TVSIM__CH_DISSIPATED, TVSIM__CH_MESH, TVSIM__CH_MZ_DEMAND, TVSIM__CH_SATURATED,
-    TVSIM__CH_ELEMENT_POWER, TVSIM__CH_MOTOR_LOSS, TVSIM__CH_BATTERY_POWER, TVSIM__CH_BATTERY_ENERGY,
-    TVSIM__CH_MESH_LOSS, TVSIM__CH_P_ROLLING, TVSIM__CH_P_AERO, TVSIM__CH_P_CORNERING,
+    TVSIM__CH_X,
+    TVSIM__CH_Y,
+    TVSIM__CH_PSI,
+    TVSIM__CH_VX,
+    TVSIM__CH_VY,
+    TVSIM__CH_YAW_RATE,
+    TVSIM__CH_YAW_RATE_REF,
+    TVSIM__CH_BETA,
+    TVSIM__CH_AX,
+    TVSIM__CH_AY,
+    TVSIM__CH_STEER,
+    TVSIM__CH_OMEGA_WHEEL,
+    TVSIM__CH_TORQUE_WHEEL,
+    TVSIM__CH_FX,
+    TVSIM__CH_FY,
+    TVSIM__CH_FZ,
+    TVSIM__CH_KAPPA,
+    TVSIM__CH_ALPHA,
+    TVSIM__CH_SPLIT_FRONT,
+    TVSIM__CH_SPLIT_REAR,
+    TVSIM__CH_YAW_MOMENT,
+    TVSIM__CH_LINK_OMEGA,
+    TVSIM__CH_ELEMENT,
+    TVSIM__CH_POWER_DRIVE,
+    TVSIM__CH_POWER_LOSS,
+    TVSIM__CH_ENERGY,
+    TVSIM__CH_DISSIPATED,
+    TVSIM__CH_MESH,
+    TVSIM__CH_MZ_DEMAND,
+    TVSIM__CH_SATURATED,
+    TVSIM__CH_ELEMENT_POWER,
+    TVSIM__CH_MOTOR_LOSS,
+    TVSIM__CH_BATTERY_POWER,
+    TVSIM__CH_BATTERY_ENERGY,
+    TVSIM__CH_MESH_LOSS,
+    TVSIM__CH_P_ROLLING,
+    TVSIM__CH_P_AERO,
+    TVSIM__CH_P_CORNERING,
     TVSIM__CH_P_TIRE_LONG
 };
 
@@ -33,13 +63,11 @@ static const char *const wheel_tag[4] = {"fl", "fr", "rl", "rr"};
 
 double tvsim__signal(const tvsim_session *s, int signal, double t)
 {
-    if (signal < 0)
-        return 1.0;
+    if (signal < 0) return 1.0;
     /* The controller drives its actuators; a caller's live steer overrides a driver model. */
     if (s->auto_on[signal] && !(signal == TVSIM__SIG_STEER && s->overridden[signal]))
         return s->auto_value[signal];
-    if (s->overridden[signal])
-        return s->override_value[signal];
+    if (s->overridden[signal]) return s->override_value[signal];
     return tvsim__table_eval(&s->sc.signals[signal].table, t);
 }
 
@@ -52,8 +80,7 @@ static double drive_command(const tvsim_session *s, const tvsim__element_def *e,
     double limit = in_wheel ? 4.0 * e->max_torque : e->max_torque;
     double total = tvsim__signal(s, TVSIM__SIG_DRIVE_TORQUE, t) +
                    tvsim__signal(s, TVSIM__SIG_THROTTLE, t) * limit + s->speed_torque;
-    if (!in_wheel)
-        return total;
+    if (!in_wheel) return total;
     double kf = tvsim__signal(s, TVSIM__SIG_K_F, t);
     double kfl = tvsim__signal(s, TVSIM__SIG_K_FL, t), krl = tvsim__signal(s, TVSIM__SIG_K_RL, t);
     static const int front[4] = {1, 1, 0, 0}, left[4] = {1, 0, 1, 0};
@@ -86,13 +113,10 @@ static double friction_capacity(const tvsim_session *s, int k, double t)
 static double motor_torque(const tvsim__element_def *e, double command, double rotor_speed)
 {
     double tq = command;
-    if (tq > e->max_torque)
-        tq = e->max_torque;
-    if (tq < -e->max_torque)
-        tq = -e->max_torque;
+    if (tq > e->max_torque) tq = e->max_torque;
+    if (tq < -e->max_torque) tq = -e->max_torque;
     double w = fabs(rotor_speed);
-    if (w * fabs(tq) > e->max_power)
-        tq = copysign(e->max_power / w, tq);
+    if (w * fabs(tq) > e->max_power) tq = copysign(e->max_power / w, tq);
     /* Taper the motoring torque to zero over the last 2 % below the speed limit. */
     if (tq * rotor_speed > 0.0 && w > 0.98 * e->max_speed) {
         double f = (e->max_speed - w) / (0.02 * e->max_speed);
@@ -110,10 +134,8 @@ static void body_forces(tvsim_session *s, double t, const double *y, tvsim__eval
     double vx = b[3], vy = b[4], r = b[5], axf = b[6], ayf = b[7];
     double m = v->mass, l = v->wheelbase, h = v->cg_height;
     double delta = tvsim__signal(s, TVSIM__SIG_STEER, t);
-    if (delta > v->max_steer)
-        delta = v->max_steer;
-    if (delta < -v->max_steer)
-        delta = -v->max_steer;
+    if (delta > v->max_steer) delta = v->max_steer;
+    if (delta < -v->max_steer) delta = -v->max_steer;
     ev->steer[0] = ev->steer[1] = delta;
     ev->steer[2] = ev->steer[3] = 0.0;
     if (v->ackermann && fabs(delta) > 1e-9) {
@@ -153,8 +175,8 @@ static void body_forces(tvsim_session *s, double t, const double *y, tvsim__eval
         ev->mu[i] = s->sc.road_mu[i] * mu_all;
         /* Relaxed slips where this tyre has a relaxation length, else the slips now. */
         double kr = s->relax_long && tp->relaxation_long > 0 ? y[s->i_relax + i] : kappa;
-        double ar = s->relax_lat && tp->relaxation_lat > 0 ? y[s->i_relax + 4 * s->relax_long + i]
-                                                           : alpha;
+        double ar =
+            s->relax_lat && tp->relaxation_lat > 0 ? y[s->i_relax + 4 * s->relax_long + i] : alpha;
         tvsim_tire_force f = tvsim_tire_eval(&s->tires[i], kr, ar, ev->fz[i], ev->mu[i]);
         ev->fx[i] = f.fx;
         ev->fy[i] = f.fy;
@@ -166,8 +188,8 @@ static void body_forces(tvsim_session *s, double t, const double *y, tvsim__eval
         ev->p_tire_long += f.fx * (omega * tp->radius - vxw);
         ev->p_cornering += -f.fy * vyw; /* §4.5 P_sy from the actual forces and slips */
         ev->p_dissipated += f.fx * (omega * tp->radius - vxw) - f.fy * vyw;
-        double mrr = tp->rolling_resistance * ev->fz[i] * tp->radius *
-                     tanh(omega / TVSIM__OMEGA_RR);
+        double mrr =
+            tp->rolling_resistance * ev->fz[i] * tp->radius * tanh(omega / TVSIM__OMEGA_RR);
         ev->p_rolling += mrr * omega;
         ev->p_dissipated += mrr * omega;
         ev->tau_road[i] = -f.fx * tp->radius - mrr;
@@ -219,8 +241,7 @@ static void driveline_torques(tvsim_session *s, double t, const double *y, tvsim
                 tq = -cap;
             if (st != TVSIM__FRICTION_STICK) {
                 *ta -= el->c_a * tq;
-                if (el->link_b != TVSIM__GROUND)
-                    ev->tau[el->link_b] += el->c_b * tq;
+                if (el->link_b != TVSIM__GROUND) ev->tau[el->link_b] += el->c_b * tq;
                 ev->p_dissipated += tq * tvsim__driveline_slip(&s->dl, fk, omega);
             }
             ev->element_torque[e] = tq;
@@ -273,13 +294,11 @@ void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval 
             ev->yaw_moment_demand = s->ecu_ev.yaw_moment_demand;
             ev->saturated = s->ecu_ev.saturated;
             ev->speed_torque = s->speed_torque = s->ecu_ev.speed_torque;
-            if (ydot)
-                memcpy(&ydot[s->i_ctrl], s->ecu_dc, sizeof(double) * (size_t)s->n_ctrl);
+            if (ydot) memcpy(&ydot[s->i_ctrl], s->ecu_dc, sizeof(double) * (size_t)s->n_ctrl);
         }
     }
     driveline_torques(s, t, y, ev);
-    if (s->dl.current)
-        tvsim__driveline_accel(s->dl.current, n, ev->tau, ev->omega_dot);
+    if (s->dl.current) tvsim__driveline_accel(s->dl.current, n, ev->tau, ev->omega_dot);
     if (s->dl.n_lossy) {
         /* Mesh loss = -(power of the constraint torques) = -w^T (J w' - tau) (§1). */
         double p = 0.0;
@@ -309,14 +328,14 @@ void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval 
             d[7] = (ev->ay - b[7]) / s->sc.vehicle.load_transfer_tau;
             /* First-order relaxation of slip: sigma x' = |v| (x_ss - x). */
             for (int i = 0; i < 4; i++) {
-                const tvsim_tire_params *tp = i < 2 ? &s->sc.vehicle.tire_front
-                                                    : &s->sc.vehicle.tire_rear;
+                const tvsim_tire_params *tp =
+                    i < 2 ? &s->sc.vehicle.tire_front : &s->sc.vehicle.tire_rear;
                 double rate_v = fmax(fabs(ev->vxw[i]), TVSIM__V_LOW);
                 if (s->relax_long)
-                    ydot[s->i_relax + i] = tp->relaxation_long > 0
-                                               ? rate_v / tp->relaxation_long *
-                                                     (ev->kappa[i] - y[s->i_relax + i])
-                                               : 0.0;
+                    ydot[s->i_relax + i] =
+                        tp->relaxation_long > 0
+                            ? rate_v / tp->relaxation_long * (ev->kappa[i] - y[s->i_relax + i])
+                            : 0.0;
                 if (s->relax_lat) {
                     int j = s->i_relax + 4 * s->relax_long + i;
                     ydot[j] = tp->relaxation_lat > 0
@@ -355,8 +374,7 @@ double tvsim__model_kinetic_energy(const tvsim_session *s, const double *y)
 static void stuck_torques(tvsim_session *s, const tvsim__eval *ev, double *torque, double *lambda)
 {
     const tvsim__dl_mode *mode = s->dl.current;
-    if (!mode)
-        return;
+    if (!mode) return;
     tvsim__driveline_multipliers(&s->dl, mode, ev->omega_dot, ev->tau, lambda);
     int row = s->sc.driveline.n_rows;
     for (int k = 0; k < s->dl.n_friction; k++)
@@ -385,10 +403,18 @@ void tvsim__model_roots(tvsim_session *s, double t, const double *y, double *g)
         double slip = tvsim__driveline_slip(&s->dl, k, &y[s->i_omega]);
         double cap = friction_capacity(s, k, t);
         switch (s->dl.state[k]) {
-        case TVSIM__FRICTION_OPEN: g[k] = cap - 1e-9; break; /* capacity appears */
-        case TVSIM__FRICTION_SLIP_POS: g[k] = slip; break;   /* slip reaches zero */
-        case TVSIM__FRICTION_SLIP_NEG: g[k] = -slip; break;
-        case TVSIM__FRICTION_STICK: g[k] = cap - fabs(tc[k]); break; /* break-away */
+        case TVSIM__FRICTION_OPEN:
+            g[k] = cap - 1e-9;
+            break; /* capacity appears */
+        case TVSIM__FRICTION_SLIP_POS:
+            g[k] = slip;
+            break; /* slip reaches zero */
+        case TVSIM__FRICTION_SLIP_NEG:
+            g[k] = -slip;
+            break;
+        case TVSIM__FRICTION_STICK:
+            g[k] = cap - fabs(tc[k]);
+            break; /* break-away */
         }
     }
 }
@@ -421,9 +447,9 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
             double cap = friction_capacity(s, k, t);
             const tvsim__element_def *e = &s->sc.driveline.elements[s->dl.friction_element[k]];
             double slip = tvsim__driveline_slip(&s->dl, k, &y[s->i_omega]);
-            double scale = fabs(e->c_a * y[s->i_omega + e->link_a]) +
-                           (e->link_b != TVSIM__GROUND ? fabs(e->c_b * y[s->i_omega + e->link_b])
-                                                       : 0.0);
+            double scale =
+                fabs(e->c_a * y[s->i_omega + e->link_a]) +
+                (e->link_b != TVSIM__GROUND ? fabs(e->c_b * y[s->i_omega + e->link_b]) : 0.0);
             int at_zero = fabs(slip) <= 1e-9 * (1.0 + scale) ||
                           (slip_root[k] && fabs(slip) <= 1e-6 * (1.0 + scale));
             if (cap <= 0.0) {
@@ -449,8 +475,7 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
         for (int k = 0; k < s->dl.n_friction; k++)
             if (s->dl.state[k] == TVSIM__FRICTION_STICK)
                 s->stuck_sign[k] = tc[k] > 0 ? 1 : tc[k] < 0 ? -1 : 0;
-        if (!changed)
-            break;
+        if (!changed) break;
         changed_any = 1;
         tvsim_error err;
         if (!tvsim__driveline_mode(&s->dl, &err)) {
@@ -499,8 +524,7 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
 
 static int add_channel(tvsim_session *s, const char *name, const char *unit, int source, int index)
 {
-    if (s->n_channels >= TVSIM__MAX_CHANNELS)
-        return -1;
+    if (s->n_channels >= TVSIM__MAX_CHANNELS) return -1;
     tvsim__channel *c = &s->channels[s->n_channels++];
     snprintf(c->name, sizeof c->name, "%s", name);
     c->unit = unit;
@@ -517,7 +541,9 @@ static void element_channel_name(const tvsim__element_def *e, char *out, size_t 
         return;
     }
     switch (e->role) {
-    case TVSIM__ROLE_SERVICE_BRAKE: snprintf(out, size, "brake_%s", wheel_tag[e->wheel]); break;
+    case TVSIM__ROLE_SERVICE_BRAKE:
+        snprintf(out, size, "brake_%s", wheel_tag[e->wheel]);
+        break;
     case TVSIM__ROLE_DRIVE:
         if (e->wheel >= 0)
             snprintf(out, size, "motor_%s", wheel_tag[e->wheel]);
@@ -526,11 +552,13 @@ static void element_channel_name(const tvsim__element_def *e, char *out, size_t 
         else
             snprintf(out, size, "motor_%s", e->name);
         break;
-    case TVSIM__ROLE_LOAD: snprintf(out, size, "load_%s", e->name); break;
+    case TVSIM__ROLE_LOAD:
+        snprintf(out, size, "load_%s", e->name);
+        break;
     default: {
         /* Custom elements: <kind>_<name>, unless the name already says its kind. */
-        const char *kind = e->kind == TVSIM__ELEM_FRICTION ? (e->link_b == TVSIM__GROUND ? "brake"
-                                                                                      : "clutch")
+        const char *kind = e->kind == TVSIM__ELEM_FRICTION
+                               ? (e->link_b == TVSIM__GROUND ? "brake" : "clutch")
                            : e->kind == TVSIM__ELEM_MOTOR ? "motor"
                                                           : "torque";
         static const char *const words[] = {"clutch_", "brake_", "motor_", "torque_"};
@@ -597,8 +625,7 @@ static void setup_channels(tvsim_session *s)
         add_channel(s, "torque_right", "N*m", TVSIM__CH_TORQUE_WHEEL, 1);
     }
     for (int e = 0; e < def->n_elements; e++) {
-        if (def->elements[e].role == TVSIM__ROLE_LOAD)
-            continue;
+        if (def->elements[e].role == TVSIM__ROLE_LOAD) continue;
         element_channel_name(&def->elements[e], name, sizeof name);
         add_channel(s, name, "N*m", TVSIM__CH_ELEMENT, e);
         /* Slip dissipation of each clutch and brake, T * s >= 0 (physics.md §1). */
@@ -640,8 +667,7 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err)
 {
     const tvsim__vehicle_def *v = &s->sc.vehicle;
     int rc = tvsim__driveline_init(&s->dl, &s->sc.driveline, err);
-    if (rc != TVSIM_OK)
-        return rc;
+    if (rc != TVSIM_OK) return rc;
     int n = s->dl.n;
     s->i_omega = 0;
     s->i_body = n;
@@ -675,8 +701,7 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err)
                 m->steer_03g = tvsim__steer_for_lateral(&s->ref, m->speed, 0.3 * TVSIM__GRAVITY);
             m->amplitude = m->amplitude_scale * m->steer_03g;
         }
-        if (m->type == TVSIM__MANOEUVRE_DLC)
-            tvsim__dlc_layout(m->vehicle_width, &s->dlc);
+        if (m->type == TVSIM__MANOEUVRE_DLC) tvsim__dlc_layout(m->vehicle_width, &s->dlc);
         if (s->sc.body == TVSIM__BODY_TWO_TRACK) {
             s->relax_long = v->tire_front.relaxation_long > 0 || v->tire_rear.relaxation_long > 0;
             s->relax_lat = v->tire_front.relaxation_lat > 0 || v->tire_rear.relaxation_lat > 0;
@@ -724,8 +749,7 @@ static void consistent_speeds(const tvsim_session *s, const double *target, cons
             mm[i * d + j] = acc;
         }
     }
-    if (d > 0 && tvsim__cholesky_solve(mm, d, q, 1) != 0)
-        memset(q, 0, sizeof(double) * (size_t)d);
+    if (d > 0 && tvsim__cholesky_solve(mm, d, q, 1) != 0) memset(q, 0, sizeof(double) * (size_t)d);
     for (int k = 0; k < n; k++) {
         omega[k] = 0.0;
         for (int i = 0; i < d; i++)
@@ -754,8 +778,7 @@ void tvsim__model_initial_state(tvsim_session *s, double *y)
     }
     for (int i = 0; i < 4; i++) {
         int w = def->wheel_link[i];
-        if (w < 0)
-            continue;
+        if (w < 0) continue;
         const tvsim_tire_params *tp = i < 2 ? &s->sc.vehicle.tire_front : &s->sc.vehicle.tire_rear;
         target[w] = s->sc.mode == TVSIM__MODE_VEHICLE ? s->sc.initial_speed / tp->radius : spin;
         weight[w] = 1.0;
@@ -790,8 +813,7 @@ void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *o
         road[i] = s->sc.mode == TVSIM__MODE_VEHICLE ? ev.tau_road[i] : 0.0;
     for (int e = 0; e < def->n_elements; e++) {
         const tvsim__element_def *el = &def->elements[e];
-        if (el->role != TVSIM__ROLE_LOAD && el->role != TVSIM__ROLE_SERVICE_BRAKE)
-            continue;
+        if (el->role != TVSIM__ROLE_LOAD && el->role != TVSIM__ROLE_SERVICE_BRAKE) continue;
         for (int i = 0; i < n_wheels; i++)
             if (def->wheel_link[i] == el->link_a)
                 road[i] += el->kind == TVSIM__ELEM_FRICTION ? -el->c_a * ev.element_torque[e]
@@ -820,25 +842,63 @@ void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *o
         int i = ch->index;
         double val = 0.0;
         switch (ch->source) {
-        case TVSIM__CH_TIME: val = t; break;
-        case TVSIM__CH_X: val = b[0]; break;
-        case TVSIM__CH_Y: val = b[1]; break;
-        case TVSIM__CH_PSI: val = b[2]; break;
-        case TVSIM__CH_VX: val = vx; break;
-        case TVSIM__CH_VY: val = vy; break;
-        case TVSIM__CH_YAW_RATE: val = r; break;
-        case TVSIM__CH_YAW_RATE_REF: val = ev.yaw_rate_ref; break;
-        case TVSIM__CH_BETA: val = single ? b[3] : atan2(vy, fmax(fabs(vx), 1e-9)); break;
-        case TVSIM__CH_AX: val = ev.ax; break;
-        case TVSIM__CH_AY: val = ev.ay; break;
-        case TVSIM__CH_STEER: val = 0.5 * (ev.steer[0] + ev.steer[1]); break;
-        case TVSIM__CH_OMEGA_WHEEL: val = y[s->i_omega + def->wheel_link[i]]; break;
-        case TVSIM__CH_TORQUE_WHEEL: val = ths[i]; break;
-        case TVSIM__CH_FX: val = ev.fx[i]; break;
-        case TVSIM__CH_FY: val = ev.fy[i]; break;
-        case TVSIM__CH_FZ: val = ev.fz[i]; break;
-        case TVSIM__CH_KAPPA: val = ev.kappa[i]; break;
-        case TVSIM__CH_ALPHA: val = ev.alpha[i]; break;
+        case TVSIM__CH_TIME:
+            val = t;
+            break;
+        case TVSIM__CH_X:
+            val = b[0];
+            break;
+        case TVSIM__CH_Y:
+            val = b[1];
+            break;
+        case TVSIM__CH_PSI:
+            val = b[2];
+            break;
+        case TVSIM__CH_VX:
+            val = vx;
+            break;
+        case TVSIM__CH_VY:
+            val = vy;
+            break;
+        case TVSIM__CH_YAW_RATE:
+            val = r;
+            break;
+        case TVSIM__CH_YAW_RATE_REF:
+            val = ev.yaw_rate_ref;
+            break;
+        case TVSIM__CH_BETA:
+            val = single ? b[3] : atan2(vy, fmax(fabs(vx), 1e-9));
+            break;
+        case TVSIM__CH_AX:
+            val = ev.ax;
+            break;
+        case TVSIM__CH_AY:
+            val = ev.ay;
+            break;
+        case TVSIM__CH_STEER:
+            val = 0.5 * (ev.steer[0] + ev.steer[1]);
+            break;
+        case TVSIM__CH_OMEGA_WHEEL:
+            val = y[s->i_omega + def->wheel_link[i]];
+            break;
+        case TVSIM__CH_TORQUE_WHEEL:
+            val = ths[i];
+            break;
+        case TVSIM__CH_FX:
+            val = ev.fx[i];
+            break;
+        case TVSIM__CH_FY:
+            val = ev.fy[i];
+            break;
+        case TVSIM__CH_FZ:
+            val = ev.fz[i];
+            break;
+        case TVSIM__CH_KAPPA:
+            val = ev.kappa[i];
+            break;
+        case TVSIM__CH_ALPHA:
+            val = ev.alpha[i];
+            break;
         case TVSIM__CH_SPLIT_FRONT:
         case TVSIM__CH_SPLIT_REAR: {
             /* Right wheel's share of the axle's drive torque, 0..1 (0.5 at zero). */
@@ -855,31 +915,67 @@ void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *o
                   v->track_rear / (2 * v->tire_rear.radius) * (ths[3] - ths[2]);
             break;
         }
-        case TVSIM__CH_LINK_OMEGA: val = y[s->i_omega + i]; break;
-        case TVSIM__CH_ELEMENT: val = ev.element_torque[i]; break;
+        case TVSIM__CH_LINK_OMEGA:
+            val = y[s->i_omega + i];
+            break;
+        case TVSIM__CH_ELEMENT:
+            val = ev.element_torque[i];
+            break;
         case TVSIM__CH_ELEMENT_POWER: {
             const tvsim__element_def *el = &def->elements[i];
-            double slip = el->c_a * y[s->i_omega + el->link_a] -
-                          (el->link_b != TVSIM__GROUND ? el->c_b * y[s->i_omega + el->link_b] : 0.0);
+            double slip =
+                el->c_a * y[s->i_omega + el->link_a] -
+                (el->link_b != TVSIM__GROUND ? el->c_b * y[s->i_omega + el->link_b] : 0.0);
             val = ev.element_torque[i] * slip;
             break;
         }
-        case TVSIM__CH_POWER_DRIVE: val = ev.p_work; break;
-        case TVSIM__CH_POWER_LOSS: val = ev.p_dissipated; break;
-        case TVSIM__CH_ENERGY: val = y[s->i_work]; break;
-        case TVSIM__CH_DISSIPATED: val = y[s->i_work + 1]; break;
-        case TVSIM__CH_MOTOR_LOSS: val = ev.p_motor_loss; break;
-        case TVSIM__CH_MESH_LOSS: val = ev.p_mesh_loss; break;
-        case TVSIM__CH_P_ROLLING: val = ev.p_rolling; break;
-        case TVSIM__CH_P_AERO: val = ev.p_aero; break;
-        case TVSIM__CH_P_CORNERING: val = ev.p_cornering; break;
-        case TVSIM__CH_P_TIRE_LONG: val = ev.p_tire_long; break;
-        case TVSIM__CH_BATTERY_POWER: val = ev.p_battery; break;
-        case TVSIM__CH_BATTERY_ENERGY: val = y[s->i_work + 2]; break;
-        case TVSIM__CH_MESH: val = lambda[i]; break;
-        case TVSIM__CH_MZ_DEMAND: val = ev.yaw_moment_demand; break;
-        case TVSIM__CH_SATURATED: val = ev.saturated; break;
-        default: val = 0.0;
+        case TVSIM__CH_POWER_DRIVE:
+            val = ev.p_work;
+            break;
+        case TVSIM__CH_POWER_LOSS:
+            val = ev.p_dissipated;
+            break;
+        case TVSIM__CH_ENERGY:
+            val = y[s->i_work];
+            break;
+        case TVSIM__CH_DISSIPATED:
+            val = y[s->i_work + 1];
+            break;
+        case TVSIM__CH_MOTOR_LOSS:
+            val = ev.p_motor_loss;
+            break;
+        case TVSIM__CH_MESH_LOSS:
+            val = ev.p_mesh_loss;
+            break;
+        case TVSIM__CH_P_ROLLING:
+            val = ev.p_rolling;
+            break;
+        case TVSIM__CH_P_AERO:
+            val = ev.p_aero;
+            break;
+        case TVSIM__CH_P_CORNERING:
+            val = ev.p_cornering;
+            break;
+        case TVSIM__CH_P_TIRE_LONG:
+            val = ev.p_tire_long;
+            break;
+        case TVSIM__CH_BATTERY_POWER:
+            val = ev.p_battery;
+            break;
+        case TVSIM__CH_BATTERY_ENERGY:
+            val = y[s->i_work + 2];
+            break;
+        case TVSIM__CH_MESH:
+            val = lambda[i];
+            break;
+        case TVSIM__CH_MZ_DEMAND:
+            val = ev.yaw_moment_demand;
+            break;
+        case TVSIM__CH_SATURATED:
+            val = ev.saturated;
+            break;
+        default:
+            val = 0.0;
         }
         out[c] = val;
     }

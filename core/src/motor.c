@@ -7,15 +7,15 @@
 tvsim_motor_losses tvsim_pmsm_losses(const tvsim_pmsm *m, double torque, double speed)
 {
     tvsim_motor_losses l = {0, 0, 0, 0};
-    double we = m->pole_pairs * speed;                   /* electrical speed, rad/s */
-    double ioq = torque / (m->pole_pairs * m->flux);     /* T = p_n psi_a i_oq at i_od = 0 */
+    double we = m->pole_pairs * speed;               /* electrical speed, rad/s */
+    double ioq = torque / (m->pole_pairs * m->flux); /* T = p_n psi_a i_oq at i_od = 0 */
     double vod = -we * m->inductance_q * ioq, voq = we * m->flux; /* eq. (11) */
-    double id = vod / m->iron_resistance;                /* eq. (9): i_d = i_od + i_cd */
+    double id = vod / m->iron_resistance;                         /* eq. (9): i_d = i_od + i_cd */
     double iq = ioq + voq / m->iron_resistance;
-    l.copper = m->resistance * (id * id + iq * iq);      /* eq. (7) */
+    l.copper = m->resistance * (id * id + iq * iq);        /* eq. (7) */
     l.iron = (vod * vod + voq * voq) / m->iron_resistance; /* eq. (8) */
     l.current = sqrt(id * id + iq * iq);
-    l.inverter = m->inverter_drop * l.current;           /* eq. (12) */
+    l.inverter = m->inverter_drop * l.current; /* eq. (12) */
     return l;
 }
 
@@ -29,7 +29,8 @@ double tvsim__map_efficiency(const tvsim__efficiency_map *map, double speed, dou
     while (j + 2 < map->n_torque && map->torque[j + 1] < t)
         j++;
     double u = map->n_speed > 1 ? (w - map->speed[i]) / (map->speed[i + 1] - map->speed[i]) : 0.0;
-    double v = map->n_torque > 1 ? (t - map->torque[j]) / (map->torque[j + 1] - map->torque[j]) : 0.0;
+    double v =
+        map->n_torque > 1 ? (t - map->torque[j]) / (map->torque[j + 1] - map->torque[j]) : 0.0;
     u = u < 0 ? 0 : u > 1 ? 1 : u;
     v = v < 0 ? 0 : v > 1 ? 1 : v;
     size_t nt = map->n_torque;
@@ -49,10 +50,10 @@ double tvsim__motor_loss(const tvsim__motor_def *m, double torque, double speed)
     case TVSIM__LOSS_MAP: {
         /* Motoring draws P / eta, generating returns P * eta (eta from the map). */
         double eta = tvsim__map_efficiency(&m->map, speed, torque), p = torque * speed;
-        if (eta <= 0.0)
-            return 0.0;
+        if (eta <= 0.0) return 0.0;
         return p >= 0 ? p * (1.0 / eta - 1.0) : -p * (1.0 - eta);
     }
-    default: return 0.0;
+    default:
+        return 0.0;
     }
 }

@@ -12,7 +12,7 @@ static int vehicle_preset(const char *name, tvsim__vehicle_def *v);
 static void base_vehicle(tvsim__vehicle_def *v)
 {
     memset(v, 0, sizeof *v);
-    v->air_density = 1.20;        /* [H] default, §4.1 */
+    v->air_density = 1.20;          /* [H] default, §4.1 */
     v->roll_stiffness_front = 0.55; /* typical: slightly more front roll stiffness */
     v->load_transfer_tau = 0.05;
     v->ackermann = 0;
@@ -23,11 +23,18 @@ static void base_vehicle(tvsim__vehicle_def *v)
     /* PMSM loss defaults (physics.md §4.4 gives no electrical data): a small
      * surface-magnet machine, about 96 % efficient at part load. */
     v->motor.loss_model = TVSIM__LOSS_PMSM;
-    v->motor.pmsm = (tvsim_pmsm){.pole_pairs = 4, .flux = 0.08, .resistance = 0.015,
-                                 .inductance_q = 2e-4, .iron_resistance = 100, .inverter_drop = 1.0};
+    v->motor.pmsm = (tvsim_pmsm){.pole_pairs = 4,
+                                 .flux = 0.08,
+                                 .resistance = 0.015,
+                                 .inductance_q = 2e-4,
+                                 .iron_resistance = 100,
+                                 .inverter_drop = 1.0};
     v->control_motor.loss_model = TVSIM__LOSS_PMSM;
-    v->control_motor.pmsm = (tvsim_pmsm){.pole_pairs = 4, .flux = 0.1, .resistance = 0.03,
-                                         .inductance_q = 3e-4, .iron_resistance = 50,
+    v->control_motor.pmsm = (tvsim_pmsm){.pole_pairs = 4,
+                                         .flux = 0.1,
+                                         .resistance = 0.03,
+                                         .inductance_q = 3e-4,
+                                         .iron_resistance = 50,
                                          .inverter_drop = 1.0};
 }
 
@@ -42,8 +49,7 @@ static void size_pmsm(tvsim__vehicle_def *v)
 int tvsim__vehicle_preset(const char *name, tvsim__vehicle_def *v)
 {
     int rc = vehicle_preset(name, v);
-    if (rc == 0)
-        size_pmsm(v);
+    if (rc == 0) size_pmsm(v);
     return rc;
 }
 
@@ -178,8 +184,8 @@ void tvsim__mechanism_defaults(tvsim__mechanism mech, tvsim__mechanism_params *p
 
 const char *tvsim__mechanism_name(tvsim__mechanism mech)
 {
-    static const char *const names[] = {"open",  "locked", "ntu", "in_wheel",      "custom", "none",
-                                        "ayc",   "magna",  "zf",  "superposition", "elsd"};
+    static const char *const names[] = {"open", "locked", "ntu", "in_wheel",      "custom", "none",
+                                        "ayc",  "magna",  "zf",  "superposition", "elsd"};
     return (unsigned)mech < sizeof names / sizeof names[0] ? names[mech] : "?";
 }
 
@@ -223,18 +229,24 @@ char *tvsim_presets_json(void)
         param(o, "mass", v.mass, "kg", "vehicle mass");
         param(o, "yaw_inertia", v.yaw_inertia, "kg*m^2", "yaw moment of inertia I_z");
         param(o, "wheelbase", v.wheelbase, "m", "wheelbase l");
-        param(o, "front_weight_fraction", v.front_weight_fraction, "1", "static front axle load share");
+        param(o, "front_weight_fraction", v.front_weight_fraction, "1",
+              "static front axle load share");
         param(o, "cg_height", v.cg_height, "m", "centre of gravity height");
         param(o, "track_front", v.track_front, "m", "front tread");
         param(o, "track_rear", v.track_rear, "m", "rear tread");
         param(o, "drag_area", v.drag_area, "m^2", "C_d * A");
         param(o, "air_density", v.air_density, "kg/m^3", "air density");
-        param(o, "wheel_inertia", v.wheel_inertia, "kg*m^2", "each wheel with hub, disc, half-shaft");
-        param(o, "roll_stiffness_front", v.roll_stiffness_front, "1", "front share of lateral load transfer");
-        param(o, "load_transfer_tau", v.load_transfer_tau, "s", "filter on a_x, a_y for load transfer");
+        param(o, "wheel_inertia", v.wheel_inertia, "kg*m^2",
+              "each wheel with hub, disc, half-shaft");
+        param(o, "roll_stiffness_front", v.roll_stiffness_front, "1",
+              "front share of lateral load transfer");
+        param(o, "load_transfer_tau", v.load_transfer_tau, "s",
+              "filter on a_x, a_y for load transfer");
         param(o, "max_steer", v.max_steer, "rad", "road-wheel angle limit");
-        param(o, "max_brake_torque", v.max_brake_torque, "N*m", "limit of the total service brake torque");
-        param(o, "brake_front_share", v.brake_front_share, "1", "front share of the service brake torque");
+        param(o, "max_brake_torque", v.max_brake_torque, "N*m",
+              "limit of the total service brake torque");
+        param(o, "brake_front_share", v.brake_front_share, "1",
+              "front share of the service brake torque");
         cJSON *m = cJSON_AddObjectToObject(o, "motor");
         param(m, "max_torque", v.motor.max_torque, "N*m", "rotor torque limit");
         param(m, "max_speed", v.motor.max_speed, "rad/s", "rotor speed limit");
@@ -282,8 +294,7 @@ char *tvsim_presets_json(void)
             param(pp, "motor_ratio", p.in_wheel_ratio, "1", "rotor speed / wheel speed");
             continue;
         }
-        if (k == TVSIM__MECH_CUSTOM || k == TVSIM__MECH_NONE)
-            continue;
+        if (k == TVSIM__MECH_CUSTOM || k == TVSIM__MECH_NONE) continue;
         param(pp, "case_inertia", p.case_inertia, "kg*m^2", "case and lumped input side");
         param(pp, "side_gear_inertia", p.side_gear_inertia, "kg*m^2", "added to each wheel link");
         param(pp, "final_drive_ratio", p.final_drive_ratio, "1", "rig input shaft / case speed");
@@ -294,7 +305,8 @@ char *tvsim_presets_json(void)
             param(pp, "r3", p.r3, "m", "inner differential gear radius");
             param(pp, "R3", p.big_r3, "m", "outer differential gear radius");
             param(pp, "R4", p.big_r4, "m", "torque-vectoring gear radius");
-            cJSON_AddStringToObject(pp, "brake_model", "prescribed | friction (default prescribed)");
+            cJSON_AddStringToObject(pp, "brake_model",
+                                    "prescribed | friction (default prescribed)");
             cJSON_AddStringToObject(pp, "brake_side", "left | right (default left)");
         } else if (k == TVSIM__MECH_AYC) {
             param(pp, "u1", p.u1, "1", "aux 1 overdrive, omega_1 = u1 omega_H (> 1)");
@@ -302,14 +314,16 @@ char *tvsim_presets_json(void)
             param(pp, "aux_inertia", p.aux_inertia, "kg*m^2", "each aux link");
         } else if (k == TVSIM__MECH_MAGNA) {
             param(pp, "u_diff", p.u_diff, "1", "aux link at omega_H / u_diff");
-            param(pp, "u_clutch", p.u_clutch, "1", "clutch plate at omega_k / u_clutch; overdrive u_clutch / u_diff");
+            param(pp, "u_clutch", p.u_clutch, "1",
+                  "clutch plate at omega_k / u_clutch; overdrive u_clutch / u_diff");
             param(pp, "aux_inertia", p.aux_inertia, "kg*m^2", "each aux link");
         } else if (k == TVSIM__MECH_ZF) {
             param(pp, "k", p.k, "1", "basic ratio: braked-member overdrive at lock (< 1)");
             param(pp, "aux_inertia", p.aux_inertia, "kg*m^2", "each braked member");
         } else if (k == TVSIM__MECH_SUPERPOSITION) {
             param(pp, "ratio", p.superposition_ratio, "1", "G: omega_M = (G/2)(omega_L - omega_R)");
-            param(pp, "control_motor_inertia", p.control_motor_inertia, "kg*m^2", "control motor rotor");
+            param(pp, "control_motor_inertia", p.control_motor_inertia, "kg*m^2",
+                  "control motor rotor");
             param(pp, "control_max_torque", p.control_max_torque, "N*m", "[H] Table 2: 40");
             param(pp, "control_max_speed", p.control_max_speed, "rad/s", "[H] Table 2: 1050 rpm");
             param(pp, "control_max_power", p.control_max_power, "W", "[H] Table 2: 2 kW");
@@ -327,7 +341,8 @@ char *tvsim_presets_json(void)
     if (sc) {
         tvsim__scenario_defaults(sc);
         const tvsim__controller_def *c = &sc->controller;
-        param(cp, "yaw_gain", c->yaw_gain, "1", "K: gamma* = K gamma_ss(delta, V), |gamma*| <= mu g / V");
+        param(cp, "yaw_gain", c->yaw_gain, "1",
+              "K: gamma* = K gamma_ss(delta, V), |gamma*| <= mu g / V");
         param(cp, "kp", c->kp, "N*m/(rad/s)", "yaw-rate P gain (input yaw_kp)");
         param(cp, "ki", c->ki, "N*m/rad", "yaw-rate I gain (input yaw_ki)");
         param(cp, "beta_kp", c->beta_kp, "N*m/rad", "sideslip P gain (input beta_kp)");
@@ -341,11 +356,13 @@ char *tvsim_presets_json(void)
     cJSON *man = cJSON_AddObjectToObject(root, "manoeuvres");
     static const struct {
         const char *name, *doc;
-    } mans[] = {{"step_steer", "ISO 7401 step steer: speed, lateral_acceleration or steer, start, rise_time"},
-                {"sine_with_dwell", "FMVSS 126: speed, amplitude_scale x steer at 0.3 g, frequency, dwell"},
-                {"double_lane_change", "ISO 3888-2: speed, vehicle_width, preview, approach"},
-                {"steady_state_circular", "ISO 4138 constant radius: radius, speed, end_speed, speed_rate"},
-                {"split_mu_acceleration", "full throttle on mu_left / mu_right from speed"}};
+    } mans[] = {
+        {"step_steer",
+         "ISO 7401 step steer: speed, lateral_acceleration or steer, start, rise_time"},
+        {"sine_with_dwell", "FMVSS 126: speed, amplitude_scale x steer at 0.3 g, frequency, dwell"},
+        {"double_lane_change", "ISO 3888-2: speed, vehicle_width, preview, approach"},
+        {"steady_state_circular", "ISO 4138 constant radius: radius, speed, end_speed, speed_rate"},
+        {"split_mu_acceleration", "full throttle on mu_left / mu_right from speed"}};
     for (size_t i = 0; i < sizeof mans / sizeof mans[0]; i++)
         cJSON_AddStringToObject(man, mans[i].name, mans[i].doc);
     char *text = cJSON_Print(root);

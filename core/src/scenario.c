@@ -97,20 +97,32 @@ int tvsim__scenario_copy(tvsim_scenario *dst, const tvsim_scenario *src)
 
 /* ------------------------------------------------------------------------- */
 
-static const char *const tire_keys[] = {
-    "model", "cornering_stiffness", "longitudinal_stiffness", "mu", "shape_lat", "curvature_lat",
-    "shape_long", "curvature_long", "relaxation_lat", "relaxation_long", "radius",
-    "rolling_resistance", NULL};
+static const char *const tire_keys[] = {"model",
+                                        "cornering_stiffness",
+                                        "longitudinal_stiffness",
+                                        "mu",
+                                        "shape_lat",
+                                        "curvature_lat",
+                                        "shape_long",
+                                        "curvature_long",
+                                        "relaxation_lat",
+                                        "relaxation_long",
+                                        "radius",
+                                        "rolling_resistance",
+                                        NULL};
 
 static int parse_tire(tvsim__jv *jv, const cJSON *o, const char *path, tvsim_tire_params *t)
 {
     static const char *const models[] = {"magic_formula", "linear", NULL};
     int model = (int)t->model;
-    if (tvsim__jv_object(jv, o, path, tire_keys) || tvsim__jv_enum(jv, o, path, "model", models, &model))
+    if (tvsim__jv_object(jv, o, path, tire_keys) ||
+        tvsim__jv_enum(jv, o, path, "model", models, &model))
         return -1;
     t->model = (tvsim_tire_model)model;
-    tvsim__jv_number(jv, o, path, "cornering_stiffness", &t->cornering_stiffness, 0, 100, TVSIM__JV_GT);
-    tvsim__jv_number(jv, o, path, "longitudinal_stiffness", &t->longitudinal_stiffness, 0, 200, TVSIM__JV_GT);
+    tvsim__jv_number(jv, o, path, "cornering_stiffness", &t->cornering_stiffness, 0, 100,
+                     TVSIM__JV_GT);
+    tvsim__jv_number(jv, o, path, "longitudinal_stiffness", &t->longitudinal_stiffness, 0, 200,
+                     TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "mu", &t->mu, 0, 3, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "shape_lat", &t->shape_lat, 1, 2, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "curvature_lat", &t->curvature_lat, -10, 0.99, 0);
@@ -123,27 +135,28 @@ static int parse_tire(tvsim__jv *jv, const cJSON *o, const char *path, tvsim_tir
     return jv->failed ? -1 : 0;
 }
 
-static const char *const motor_keys[] = {"max_torque", "max_speed", "max_power", "rotor_inertia",
-                                         "gear_ratio", "loss_model", "pmsm", "efficiency_map",
-                                         NULL};
+static const char *const motor_keys[] = {"max_torque",    "max_speed",      "max_power",
+                                         "rotor_inertia", "gear_ratio",     "loss_model",
+                                         "pmsm",          "efficiency_map", NULL};
 
 static int parse_losses(tvsim__jv *jv, const cJSON *o, const char *path, tvsim__motor_def *m)
 {
     static const char *const models[] = {"none", "pmsm", "map", NULL};
     char p[256], q[300];
-    if (tvsim__jv_enum(jv, o, path, "loss_model", models, &m->loss_model))
-        return -1;
+    if (tvsim__jv_enum(jv, o, path, "loss_model", models, &m->loss_model)) return -1;
     const cJSON *pm = cJSON_GetObjectItemCaseSensitive(o, "pmsm");
     if (pm) {
-        static const char *const k[] = {"pole_pairs", "flux", "resistance", "inductance_q",
-                                        "iron_resistance", "inverter_drop", NULL};
+        static const char *const k[] = {
+            "pole_pairs",      "flux",          "resistance", "inductance_q",
+            "iron_resistance", "inverter_drop", NULL};
         tvsim__jv_join(p, sizeof p, path, "pmsm");
         if (tvsim__jv_object(jv, pm, p, k) ||
             tvsim__jv_number(jv, pm, p, "pole_pairs", &m->pmsm.pole_pairs, 1, 50, TVSIM__JV_INT) ||
             tvsim__jv_number(jv, pm, p, "flux", &m->pmsm.flux, 0, 10, TVSIM__JV_GT) ||
             tvsim__jv_number(jv, pm, p, "resistance", &m->pmsm.resistance, 0, 10, 0) ||
             tvsim__jv_number(jv, pm, p, "inductance_q", &m->pmsm.inductance_q, 0, 1, 0) ||
-            tvsim__jv_number(jv, pm, p, "iron_resistance", &m->pmsm.iron_resistance, 0, 1e6, TVSIM__JV_GT) ||
+            tvsim__jv_number(jv, pm, p, "iron_resistance", &m->pmsm.iron_resistance, 0, 1e6,
+                             TVSIM__JV_GT) ||
             tvsim__jv_number(jv, pm, p, "inverter_drop", &m->pmsm.inverter_drop, 0, 100, 0))
             return -1;
     }
@@ -151,8 +164,7 @@ static int parse_losses(tvsim__jv *jv, const cJSON *o, const char *path, tvsim__
     if (mp) {
         static const char *const k[] = {"speed", "torque", "efficiency", NULL};
         tvsim__jv_join(p, sizeof p, path, "efficiency_map");
-        if (tvsim__jv_object(jv, mp, p, k))
-            return -1;
+        if (tvsim__jv_object(jv, mp, p, k)) return -1;
         const char *axes[2] = {"speed", "torque"};
         double *dst[2] = {m->map.speed, m->map.torque};
         size_t *cnt[2] = {&m->map.n_speed, &m->map.n_torque};
@@ -167,8 +179,10 @@ static int parse_losses(tvsim__jv *jv, const cJSON *o, const char *path, tvsim__
             for (const cJSON *c = arr->child; c; c = c->next, i++) {
                 if (!cJSON_IsNumber(c) || !isfinite(c->valuedouble) || c->valuedouble < 0 ||
                     (i && c->valuedouble <= dst[a][i - 1]))
-                    return tvsim__jv_fail(jv, q, "entry %d must be a finite number >= 0 above the "
-                                                 "one before it", i);
+                    return tvsim__jv_fail(jv, q,
+                                          "entry %d must be a finite number >= 0 above the "
+                                          "one before it",
+                                          i);
                 dst[a][i] = c->valuedouble;
             }
             *cnt[a] = (size_t)n;
@@ -199,23 +213,39 @@ static int parse_losses(tvsim__jv *jv, const cJSON *o, const char *path, tvsim__
 
 static int parse_motor(tvsim__jv *jv, const cJSON *o, const char *path, tvsim__motor_def *m)
 {
-    if (tvsim__jv_object(jv, o, path, motor_keys))
-        return -1;
+    if (tvsim__jv_object(jv, o, path, motor_keys)) return -1;
     tvsim__jv_number(jv, o, path, "max_torque", &m->max_torque, 0, 1e5, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "max_speed", &m->max_speed, 0, 1e5, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "max_power", &m->max_power, 0, 1e7, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "rotor_inertia", &m->rotor_inertia, 0, 100, 0);
     tvsim__jv_number(jv, o, path, "gear_ratio", &m->gear_ratio, 0, 100, TVSIM__JV_GT);
-    if (!jv->failed)
-        parse_losses(jv, o, path, m);
+    if (!jv->failed) parse_losses(jv, o, path, m);
     return jv->failed ? -1 : 0;
 }
 
-static const char *const vehicle_keys[] = {
-    "preset", "mass", "yaw_inertia", "wheelbase", "front_weight_fraction", "cg_height",
-    "track_front", "track_rear", "drag_area", "air_density", "wheel_inertia",
-    "roll_stiffness_front", "load_transfer_tau", "ackermann", "max_steer", "max_brake_torque",
-    "brake_front_share", "tire", "tire_front", "tire_rear", "motor", "control_motor", NULL};
+static const char *const vehicle_keys[] = {"preset",
+                                           "mass",
+                                           "yaw_inertia",
+                                           "wheelbase",
+                                           "front_weight_fraction",
+                                           "cg_height",
+                                           "track_front",
+                                           "track_rear",
+                                           "drag_area",
+                                           "air_density",
+                                           "wheel_inertia",
+                                           "roll_stiffness_front",
+                                           "load_transfer_tau",
+                                           "ackermann",
+                                           "max_steer",
+                                           "max_brake_torque",
+                                           "brake_front_share",
+                                           "tire",
+                                           "tire_front",
+                                           "tire_rear",
+                                           "motor",
+                                           "control_motor",
+                                           NULL};
 
 static int parse_vehicle(tvsim__jv *jv, const cJSON *o, tvsim__vehicle_def *v)
 {
@@ -242,7 +272,8 @@ static int parse_vehicle(tvsim__jv *jv, const cJSON *o, tvsim__vehicle_def *v)
     tvsim__jv_number(jv, o, path, "mass", &v->mass, 0, 1e5, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "yaw_inertia", &v->yaw_inertia, 0, 1e6, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "wheelbase", &v->wheelbase, 0.5, 20, 0);
-    tvsim__jv_number(jv, o, path, "front_weight_fraction", &v->front_weight_fraction, 0.05, 0.95, 0);
+    tvsim__jv_number(jv, o, path, "front_weight_fraction", &v->front_weight_fraction, 0.05, 0.95,
+                     0);
     tvsim__jv_number(jv, o, path, "cg_height", &v->cg_height, 0, 5, 0);
     tvsim__jv_number(jv, o, path, "track_front", &v->track_front, 0.3, 5, 0);
     tvsim__jv_number(jv, o, path, "track_rear", &v->track_rear, 0.3, 5, 0);
@@ -258,8 +289,7 @@ static int parse_vehicle(tvsim__jv *jv, const cJSON *o, tvsim__vehicle_def *v)
     const cJSON *t = cJSON_GetObjectItemCaseSensitive(o, "tire");
     if (t && !jv->failed) {
         tvsim__jv_join(p, sizeof p, path, "tire");
-        if (parse_tire(jv, t, p, &v->tire_front) == 0)
-            parse_tire(jv, t, p, &v->tire_rear);
+        if (parse_tire(jv, t, p, &v->tire_front) == 0) parse_tire(jv, t, p, &v->tire_rear);
     }
     const char *axle_keys[2] = {"tire_front", "tire_rear"};
     tvsim_tire_params *axle[2] = {&v->tire_front, &v->tire_rear};
@@ -280,43 +310,62 @@ static int parse_vehicle(tvsim__jv *jv, const cJSON *o, tvsim__vehicle_def *v)
         /* Only the losses: the limits are the mechanism's (control_max_*). */
         static const char *const k[] = {"loss_model", "pmsm", "efficiency_map", NULL};
         tvsim__jv_join(p, sizeof p, path, "control_motor");
-        if (tvsim__jv_object(jv, t, p, k) == 0)
-            parse_losses(jv, t, p, &v->control_motor);
+        if (tvsim__jv_object(jv, t, p, k) == 0) parse_losses(jv, t, p, &v->control_motor);
     }
     return jv->failed ? -1 : 0;
 }
 
 /* ------------------------------------------------------------------------- */
 
-static const char *const mechanism_names[] = {"open", "locked", "ntu", "in_wheel",      "custom", "none",
-                                              "ayc",  "magna",  "zf",  "superposition", "elsd",   NULL};
+static const char *const mechanism_names[] = {"open",   "locked",        "ntu",  "in_wheel",
+                                              "custom", "none",          "ayc",  "magna",
+                                              "zf",     "superposition", "elsd", NULL};
 
 static int parse_mechanism_params(tvsim__jv *jv, const cJSON *o, const char *path,
                                   tvsim__mechanism mech, tvsim__mechanism_params *m)
 {
     static const char *const common[] = {"case_inertia", "side_gear_inertia", "final_drive_ratio",
                                          NULL};
-    static const char *const ntu[] = {"case_inertia", "side_gear_inertia", "final_drive_ratio",
-                                      "pinion_inertia", "tv_gear_inertia", "r", "r3", "R3", "R4",
-                                      "brake_model", "brake_side", "mesh_efficiency", NULL};
-    static const char *const in_wheel[] = {"motor_ratio", NULL};
-    static const char *const ayc[] = {"case_inertia", "side_gear_inertia", "final_drive_ratio",
-                                      "u1", "u2", "aux_inertia", "mesh_efficiency", NULL};
-    static const char *const magna[] = {"case_inertia", "side_gear_inertia", "final_drive_ratio",
-                                        "u_diff", "u_clutch", "aux_inertia", "mesh_efficiency", NULL};
-    static const char *const zf[] = {"case_inertia", "side_gear_inertia", "final_drive_ratio",
-                                     "k", "aux_inertia", "mesh_efficiency", NULL};
-    static const char *const sup[] = {"case_inertia", "side_gear_inertia", "final_drive_ratio",
-                                      "ratio", "control_motor_inertia", "control_max_torque",
-                                      "control_max_speed", "control_max_power", "mesh_efficiency",
+    static const char *const ntu[] = {"case_inertia",
+                                      "side_gear_inertia",
+                                      "final_drive_ratio",
+                                      "pinion_inertia",
+                                      "tv_gear_inertia",
+                                      "r",
+                                      "r3",
+                                      "R3",
+                                      "R4",
+                                      "brake_model",
+                                      "brake_side",
+                                      "mesh_efficiency",
                                       NULL};
+    static const char *const in_wheel[] = {"motor_ratio", NULL};
+    static const char *const ayc[] = {
+        "case_inertia", "side_gear_inertia", "final_drive_ratio", "u1",
+        "u2",           "aux_inertia",       "mesh_efficiency",   NULL};
+    static const char *const magna[] = {
+        "case_inertia", "side_gear_inertia", "final_drive_ratio", "u_diff",
+        "u_clutch",     "aux_inertia",       "mesh_efficiency",   NULL};
+    static const char *const zf[] = {"case_inertia",
+                                     "side_gear_inertia",
+                                     "final_drive_ratio",
+                                     "k",
+                                     "aux_inertia",
+                                     "mesh_efficiency",
+                                     NULL};
+    static const char *const sup[] = {"case_inertia",          "side_gear_inertia",
+                                      "final_drive_ratio",     "ratio",
+                                      "control_motor_inertia", "control_max_torque",
+                                      "control_max_speed",     "control_max_power",
+                                      "mesh_efficiency",       NULL};
     static const char *const none[] = {NULL};
     for (const cJSON *f = o->child; mech == TVSIM__MECH_CUSTOM && f; f = f->next)
         if (strcmp(f->string, "final_drive_ratio") != 0) {
             char q[256];
             tvsim__jv_join(q, sizeof q, path, f->string);
-            return tvsim__jv_fail(jv, q, "is not used by a custom mechanism: give the links their "
-                                         "inertia in /driveline/links");
+            return tvsim__jv_fail(jv, q,
+                                  "is not used by a custom mechanism: give the links their "
+                                  "inertia in /driveline/links");
         }
     static const char *const brake_models[] = {"prescribed", "friction", NULL};
     static const char *const sides[] = {"left", "right", NULL};
@@ -328,8 +377,7 @@ static int parse_mechanism_params(tvsim__jv *jv, const cJSON *o, const char *pat
                               : mech == TVSIM__MECH_SUPERPOSITION ? sup
                               : mech == TVSIM__MECH_NONE          ? none
                                                                   : common;
-    if (tvsim__jv_object(jv, o, path, keys))
-        return -1;
+    if (tvsim__jv_object(jv, o, path, keys)) return -1;
     tvsim__jv_number(jv, o, path, "case_inertia", &m->case_inertia, 0, 1000, 0);
     tvsim__jv_number(jv, o, path, "side_gear_inertia", &m->side_gear_inertia, 0, 100, 0);
     tvsim__jv_number(jv, o, path, "final_drive_ratio", &m->final_drive_ratio, 0, 100, TVSIM__JV_GT);
@@ -342,8 +390,10 @@ static int parse_mechanism_params(tvsim__jv *jv, const cJSON *o, const char *pat
     tvsim__jv_number(jv, o, path, "u_clutch", &m->u_clutch, 0.2, 5, 0);
     tvsim__jv_number(jv, o, path, "k", &m->k, 0, 1, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "ratio", &m->superposition_ratio, 0, 100, TVSIM__JV_GT);
-    tvsim__jv_number(jv, o, path, "control_motor_inertia", &m->control_motor_inertia, 0, 10, TVSIM__JV_GT);
-    tvsim__jv_number(jv, o, path, "control_max_torque", &m->control_max_torque, 0, 1e4, TVSIM__JV_GT);
+    tvsim__jv_number(jv, o, path, "control_motor_inertia", &m->control_motor_inertia, 0, 10,
+                     TVSIM__JV_GT);
+    tvsim__jv_number(jv, o, path, "control_max_torque", &m->control_max_torque, 0, 1e4,
+                     TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "control_max_speed", &m->control_max_speed, 0, 1e4, TVSIM__JV_GT);
     tvsim__jv_number(jv, o, path, "control_max_power", &m->control_max_power, 0, 1e6, TVSIM__JV_GT);
     if (mech == TVSIM__MECH_MAGNA && !jv->failed && !(m->u_clutch > m->u_diff)) {
@@ -372,8 +422,7 @@ static int parse_mechanism_params(tvsim__jv *jv, const cJSON *o, const char *pat
 static int signal_index(const tvsim_scenario *sc, const char *name)
 {
     for (int i = 0; i < sc->n_signals; i++)
-        if (strcmp(sc->signals[i].name, name) == 0)
-            return i;
+        if (strcmp(sc->signals[i].name, name) == 0) return i;
     return -1;
 }
 
@@ -382,17 +431,14 @@ static int link_ref(tvsim__jv *jv, const cJSON *o, const char *path, const char 
 {
     char p[256], name[TVSIM__NAME_MAX] = "";
     tvsim__jv_join(p, sizeof p, path, key);
-    if (!cJSON_GetObjectItemCaseSensitive(o, key))
-        return tvsim__jv_fail(jv, p, "is required");
-    if (tvsim__jv_string(jv, o, path, key, name, sizeof name))
-        return -1;
+    if (!cJSON_GetObjectItemCaseSensitive(o, key)) return tvsim__jv_fail(jv, p, "is required");
+    if (tvsim__jv_string(jv, o, path, key, name, sizeof name)) return -1;
     if (allow_ground && strcmp(name, "ground") == 0) {
         *out = TVSIM__GROUND;
         return 0;
     }
     *out = tvsim__dl_find_link(dl, name);
-    if (*out < 0)
-        return tvsim__jv_fail(jv, p, "no link named \"%s\"", name);
+    if (*out < 0) return tvsim__jv_fail(jv, p, "no link named \"%s\"", name);
     return 0;
 }
 
@@ -410,7 +456,8 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
         char name[TVSIM__NAME_MAX] = "";
         double inertia = 0.0;
         snprintf(p, sizeof p, "/driveline/links/%d", i);
-        if (tvsim__jv_object(jv, l, p, keys) || tvsim__jv_string(jv, l, p, "name", name, sizeof name) ||
+        if (tvsim__jv_object(jv, l, p, keys) ||
+            tvsim__jv_string(jv, l, p, "name", name, sizeof name) ||
             tvsim__jv_number(jv, l, p, "inertia", &inertia, 0, 1000, 0))
             return -1;
         snprintf(q, sizeof q, "%s/name", p);
@@ -426,11 +473,12 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
         return tvsim__jv_fail(jv, "/driveline/constraints", "must be an array of constraints");
     i = 0;
     for (const cJSON *r = rows ? rows->child : NULL; r; r = r->next, i++) {
-        static const char *const types[] = {"ratio", "bevel", "willis", "superposition",
-                                            "gear_on_carrier", NULL};
-        static const char *const keys[] = {"type", "a", "b", "ratio", "left", "right", "case",
-                                           "sun", "ring", "carrier", "k", "motor", "gear",
-                                           "planet", "gear_radius", "planet_radius", "sign", NULL};
+        static const char *const types[] = {"ratio",         "bevel",           "willis",
+                                            "superposition", "gear_on_carrier", NULL};
+        static const char *const keys[] = {
+            "type", "a",      "b",           "ratio",         "left", "right",
+            "case", "sun",    "ring",        "carrier",       "k",    "motor",
+            "gear", "planet", "gear_radius", "planet_radius", "sign", NULL};
         int type = -1, l[4] = {0};
         double c[4] = {0}, u = 1.0, k = 2.0, ra = 1.0, rp = 1.0, sign = 1.0;
         int n = 0;
@@ -439,8 +487,9 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
             return -1;
         snprintf(q, sizeof q, "%s/type", p);
         if (type < 0)
-            return tvsim__jv_fail(jv, q, "is required: one of ratio, bevel, willis, superposition, "
-                                         "gear_on_carrier");
+            return tvsim__jv_fail(jv, q,
+                                  "is required: one of ratio, bevel, willis, superposition, "
+                                  "gear_on_carrier");
         /* Each type takes only its own fields. */
         static const char *const used[5][7] = {
             {"type", "a", "b", "ratio", NULL},
@@ -465,27 +514,31 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
             n = 2, c[0] = 1.0, c[1] = -u;
             break;
         case 1: /* w_L + w_R - 2 w_H = 0 */
-            if (link_ref(jv, r, p, "left", dl, 0, &l[0]) || link_ref(jv, r, p, "right", dl, 0, &l[1]) ||
+            if (link_ref(jv, r, p, "left", dl, 0, &l[0]) ||
+                link_ref(jv, r, p, "right", dl, 0, &l[1]) ||
                 link_ref(jv, r, p, "case", dl, 0, &l[2]))
                 return -1;
             n = 3, c[0] = 1.0, c[1] = 1.0, c[2] = -2.0;
             break;
         case 2: /* w_s + k w_r - (1 + k) w_c = 0 */
-            if (link_ref(jv, r, p, "sun", dl, 0, &l[0]) || link_ref(jv, r, p, "ring", dl, 0, &l[1]) ||
+            if (link_ref(jv, r, p, "sun", dl, 0, &l[0]) ||
+                link_ref(jv, r, p, "ring", dl, 0, &l[1]) ||
                 link_ref(jv, r, p, "carrier", dl, 0, &l[2]) ||
                 tvsim__jv_number(jv, r, p, "k", &k, 0, 1e3, TVSIM__JV_GT))
                 return -1;
             n = 3, c[0] = 1.0, c[1] = k, c[2] = -(1.0 + k);
             break;
         case 3: /* w_M - (G/2)(w_L - w_R) = 0 */
-            if (link_ref(jv, r, p, "motor", dl, 0, &l[0]) || link_ref(jv, r, p, "left", dl, 0, &l[1]) ||
+            if (link_ref(jv, r, p, "motor", dl, 0, &l[0]) ||
+                link_ref(jv, r, p, "left", dl, 0, &l[1]) ||
                 link_ref(jv, r, p, "right", dl, 0, &l[2]) ||
                 tvsim__jv_number(jv, r, p, "ratio", &u, 0, 1e3, TVSIM__JV_GT))
                 return -1;
             n = 3, c[0] = 1.0, c[1] = -u / 2.0, c[2] = u / 2.0;
             break;
         case 4: /* r_a (w_a - w_c) + sign r_p w_p = 0 */
-            if (link_ref(jv, r, p, "gear", dl, 0, &l[0]) || link_ref(jv, r, p, "carrier", dl, 0, &l[1]) ||
+            if (link_ref(jv, r, p, "gear", dl, 0, &l[0]) ||
+                link_ref(jv, r, p, "carrier", dl, 0, &l[1]) ||
                 link_ref(jv, r, p, "planet", dl, 0, &l[2]) ||
                 tvsim__jv_number(jv, r, p, "gear_radius", &ra, 0, 10, TVSIM__JV_GT) ||
                 tvsim__jv_number(jv, r, p, "planet_radius", &rp, 0, 10, TVSIM__JV_GT) ||
@@ -500,8 +553,7 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
         }
         for (int a = 0; a < n; a++)
             for (int b = a + 1; b < n; b++)
-                if (l[a] == l[b])
-                    return tvsim__jv_fail(jv, p, "names the same link twice");
+                if (l[a] == l[b]) return tvsim__jv_fail(jv, p, "names the same link twice");
         snprintf(q, sizeof q, "%s%d", types[type], i);
         if (tvsim__dl_add_row(dl, q, n, l, c) < 0)
             return tvsim__jv_fail(jv, p, "too many constraints (at most %d)", TVSIM__MAX_ROWS);
@@ -513,9 +565,9 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
     i = 0;
     for (const cJSON *e = els ? els->child : NULL; e; e = e->next, i++) {
         static const char *const types[] = {"torque", "friction", "motor", NULL};
-        static const char *const keys[] = {"type", "name", "link", "a", "b", "c_a", "c_b", "signal",
-                                           "gain", "ratio", "max_torque", "max_speed", "max_power",
-                                           NULL};
+        static const char *const keys[] = {"type",       "name",      "link",      "a",    "b",
+                                           "c_a",        "c_b",       "signal",    "gain", "ratio",
+                                           "max_torque", "max_speed", "max_power", NULL};
         int type = -1;
         char name[TVSIM__NAME_MAX] = "", sig[TVSIM__NAME_MAX] = "";
         snprintf(p, sizeof p, "/driveline/elements/%d", i);
@@ -541,14 +593,16 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
                 return tvsim__jv_fail(jv, q, "is not used by a '%s' element", types[type]);
             }
         }
-        if (!name[0])
-            snprintf(name, sizeof name, "%s%d", types[type], i);
-        tvsim__element_def *el = tvsim__dl_add_element(
-            dl, name, type == 0 ? TVSIM__ELEM_TORQUE : type == 1 ? TVSIM__ELEM_FRICTION : TVSIM__ELEM_MOTOR);
+        if (!name[0]) snprintf(name, sizeof name, "%s%d", types[type], i);
+        tvsim__element_def *el = tvsim__dl_add_element(dl, name,
+                                                       type == 0   ? TVSIM__ELEM_TORQUE
+                                                       : type == 1 ? TVSIM__ELEM_FRICTION
+                                                                   : TVSIM__ELEM_MOTOR);
         if (!el)
             return tvsim__jv_fail(jv, p, "too many elements (at most %d)", TVSIM__MAX_ELEMENTS);
         if (type == 1) {
-            if (link_ref(jv, e, p, "a", dl, 0, &el->link_a) || link_ref(jv, e, p, "b", dl, 1, &el->link_b))
+            if (link_ref(jv, e, p, "a", dl, 0, &el->link_a) ||
+                link_ref(jv, e, p, "b", dl, 1, &el->link_b))
                 return -1;
             tvsim__jv_number(jv, e, p, "c_a", &el->c_a, -1e3, 1e3, 0);
             tvsim__jv_number(jv, e, p, "c_b", &el->c_b, -1e3, 1e3, 0);
@@ -561,14 +615,12 @@ static int parse_custom(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc)
         tvsim__jv_number(jv, e, p, "max_torque", &el->max_torque, 0, 1e5, TVSIM__JV_GT);
         tvsim__jv_number(jv, e, p, "max_speed", &el->max_speed, 0, 1e5, TVSIM__JV_GT);
         tvsim__jv_number(jv, e, p, "max_power", &el->max_power, 0, 1e7, TVSIM__JV_GT);
-        if (jv->failed)
-            return -1;
+        if (jv->failed) return -1;
         snprintf(q, sizeof q, "%s/signal", p);
         if (!sig[0])
             return tvsim__jv_fail(jv, q, "is required: the input that commands this element");
         el->signal = signal_index(sc, sig);
-        if (el->signal < 0)
-            return tvsim__jv_fail(jv, q, "no input named \"%s\"", sig);
+        if (el->signal < 0) return tvsim__jv_fail(jv, q, "no input named \"%s\"", sig);
     }
     return 0;
 }
@@ -598,8 +650,7 @@ static int register_signal(tvsim_scenario *sc, const char *name, const char *uni
                            double max)
 {
     int i = signal_index(sc, name);
-    if (i >= 0 || sc->n_signals >= TVSIM__MAX_SIGNALS)
-        return i;
+    if (i >= 0 || sc->n_signals >= TVSIM__MAX_SIGNALS) return i;
     tvsim__signal_def *s = &sc->signals[sc->n_signals];
     memset(s, 0, sizeof *s);
     snprintf(s->name, sizeof s->name, "%s", name);
@@ -622,10 +673,11 @@ static int register_actuators(tvsim__jv *jv, tvsim_scenario *sc, int a, int *sig
     for (int k = 0; k < n; k++) {
         char name[TVSIM__NAME_MAX];
         snprintf(name, sizeof name, "%s%s", both ? axle_prefix[a] : "", act[k].name);
-        signals[k] = register_signal(sc, name, act[k].unit, act[k].signed_command ? -act[k].max : 0.0,
-                                     act[k].max);
+        signals[k] = register_signal(sc, name, act[k].unit,
+                                     act[k].signed_command ? -act[k].max : 0.0, act[k].max);
         if (signals[k] < 0)
-            return tvsim__jv_fail(jv, "/driveline", "too many inputs (at most %d)", TVSIM__MAX_SIGNALS);
+            return tvsim__jv_fail(jv, "/driveline", "too many inputs (at most %d)",
+                                  TVSIM__MAX_SIGNALS);
     }
     return 0;
 }
@@ -634,8 +686,7 @@ static int register_actuators(tvsim__jv *jv, tvsim_scenario *sc, int a, int *sig
  * includes its powertrain, which the vehicle lumps from the motor instead. */
 static void vehicle_case_default(const tvsim_scenario *sc, tvsim__mechanism_params *p)
 {
-    if (sc->mode == TVSIM__MODE_VEHICLE)
-        p->case_inertia = 0.1;
+    if (sc->mode == TVSIM__MODE_VEHICLE) p->case_inertia = 0.1;
 }
 
 static int parse_axle(tvsim__jv *jv, const cJSON *o, const char *path, tvsim_scenario *sc, int a)
@@ -648,42 +699,43 @@ static int parse_axle(tvsim__jv *jv, const cJSON *o, const char *path, tvsim_sce
         return -1;
     if (mech == TVSIM__MECH_CUSTOM || mech == TVSIM__MECH_IN_WHEEL) {
         tvsim__jv_join(p, sizeof p, path, "mechanism");
-        return tvsim__jv_fail(jv, p, "\"%s\" describes the whole driveline: use "
-                                     "/driveline/mechanism instead", mechanism_names[mech]);
+        return tvsim__jv_fail(jv, p,
+                              "\"%s\" describes the whole driveline: use "
+                              "/driveline/mechanism instead",
+                              mechanism_names[mech]);
     }
     sc->axle_mech[a] = (tvsim__mechanism)mech;
     tvsim__mechanism_defaults(sc->axle_mech[a], &sc->axle_params[a]);
     vehicle_case_default(sc, &sc->axle_params[a]);
     const cJSON *params = cJSON_GetObjectItemCaseSensitive(o, "params");
     tvsim__jv_join(p, sizeof p, path, "params");
-    if (params)
-        return parse_mechanism_params(jv, params, p, sc->axle_mech[a], &sc->axle_params[a]);
+    if (params) return parse_mechanism_params(jv, params, p, sc->axle_mech[a], &sc->axle_params[a]);
     return 0;
 }
 
-static int parse_driveline(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc,
-                           const cJSON **custom)
+static int parse_driveline(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc, const cJSON **custom)
 {
-    static const char *const keys[] = {"mechanism", "axle", "params", "links", "constraints",
-                                       "elements", "input", "front", "rear", "centre", NULL};
+    static const char *const keys[] = {"mechanism",   "axle",     "params", "links",
+                                       "constraints", "elements", "input",  "front",
+                                       "rear",        "centre",   NULL};
     static const char *const axles[] = {"front", "rear", NULL};
     const char *path = "/driveline";
     int mech = (int)sc->mechanism, axle = (int)sc->driven_axle;
-    if (tvsim__jv_object(jv, d, path, keys))
-        return -1;
+    if (tvsim__jv_object(jv, d, path, keys)) return -1;
     const cJSON *front = cJSON_GetObjectItemCaseSensitive(d, "front");
     const cJSON *rear = cJSON_GetObjectItemCaseSensitive(d, "rear");
     const cJSON *centre = cJSON_GetObjectItemCaseSensitive(d, "centre");
     if (front || rear) {
         /* Per-axle form: a mechanism on each axle, a centre unit between them. */
-        static const char *const single[] = {"mechanism", "axle", "params", "links",
+        static const char *const single[] = {"mechanism",   "axle",     "params", "links",
                                              "constraints", "elements", "input"};
         for (size_t i = 0; i < sizeof single / sizeof single[0]; i++)
             if (cJSON_GetObjectItemCaseSensitive(d, single[i])) {
                 char p[256];
                 tvsim__jv_join(p, sizeof p, path, single[i]);
-                return tvsim__jv_fail(jv, p, "cannot be combined with /driveline/front or "
-                                             "/driveline/rear; give each axle its mechanism");
+                return tvsim__jv_fail(jv, p,
+                                      "cannot be combined with /driveline/front or "
+                                      "/driveline/rear; give each axle its mechanism");
             }
         if (sc->mode == TVSIM__MODE_RIG)
             return tvsim__jv_fail(jv, front ? "/driveline/front" : "/driveline/rear",
@@ -705,14 +757,14 @@ static int parse_driveline(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc,
                 tvsim__jv_enum(jv, centre, "/driveline/centre", "type", types, &sc->centre_type) ||
                 tvsim__jv_number(jv, centre, "/driveline/centre", "front_share",
                                  &sc->centre_front_share, 0, 1, TVSIM__JV_GT) ||
-                tvsim__jv_number(jv, centre, "/driveline/centre", "inertia", &sc->centre_inertia,
-                                 0, 100, 0) ||
+                tvsim__jv_number(jv, centre, "/driveline/centre", "inertia", &sc->centre_inertia, 0,
+                                 100, 0) ||
                 tvsim__jv_enum(jv, centre, "/driveline/centre", "primary", axles,
                                &sc->coupling_primary))
                 return -1;
             if (sc->centre_front_share >= 1.0)
-                return tvsim__jv_fail(jv, "/driveline/centre/front_share",
-                                      "must be < 1, got %g", sc->centre_front_share);
+                return tvsim__jv_fail(jv, "/driveline/centre/front_share", "must be < 1, got %g",
+                                      sc->centre_front_share);
         }
         if (both && sc->centre_type == TVSIM__CENTRE_COUPLING &&
             register_signal(sc, "coupling", "N*m", 0, 1e4) < 0)
@@ -720,7 +772,8 @@ static int parse_driveline(tvsim__jv *jv, const cJSON *d, tvsim_scenario *sc,
         return 0;
     }
     if (centre)
-        return tvsim__jv_fail(jv, "/driveline/centre", "needs /driveline/front and /driveline/rear");
+        return tvsim__jv_fail(jv, "/driveline/centre",
+                              "needs /driveline/front and /driveline/rear");
     if (tvsim__jv_enum(jv, d, path, "mechanism", mechanism_names, &mech) ||
         tvsim__jv_enum(jv, d, path, "axle", axles, &axle))
         return -1;
@@ -766,7 +819,8 @@ static int reject_unused(tvsim__jv *jv, const cJSON *root, const tvsim_scenario 
                               "is not used: a direct yaw moment acts only on the single-track "
                               "model (the two-track model makes it from the tyre forces)");
     const cJSON *p = d ? cJSON_GetObjectItemCaseSensitive(d, "params") : NULL;
-    if (p && sc->mode == TVSIM__MODE_VEHICLE && cJSON_GetObjectItemCaseSensitive(p, "final_drive_ratio"))
+    if (p && sc->mode == TVSIM__MODE_VEHICLE &&
+        cJSON_GetObjectItemCaseSensitive(p, "final_drive_ratio"))
         return tvsim__jv_fail(jv, "/driveline/params/final_drive_ratio",
                               "is not used in vehicle mode: set /vehicle/motor/gear_ratio");
     static const char *const axle_key[2] = {"front", "rear"};
@@ -776,7 +830,8 @@ static int reject_unused(tvsim__jv *jv, const cJSON *root, const tvsim_scenario 
         if (ap && cJSON_GetObjectItemCaseSensitive(ap, "final_drive_ratio")) {
             char q[96];
             snprintf(q, sizeof q, "/driveline/%s/params/final_drive_ratio", axle_key[x]);
-            return tvsim__jv_fail(jv, q, "is not used in vehicle mode: set /vehicle/motor/gear_ratio");
+            return tvsim__jv_fail(jv, q,
+                                  "is not used in vehicle mode: set /vehicle/motor/gear_ratio");
         }
     }
     const cJSON *ctl = cJSON_GetObjectItemCaseSensitive(root, "controller");
@@ -809,15 +864,12 @@ static int reject_unused(tvsim__jv *jv, const cJSON *root, const tvsim_scenario 
                                        TVSIM__SIG_K_RL};
     for (size_t i = 0; a && i < sizeof only_if_used / sizeof only_if_used[0]; i++) {
         int sig = only_if_used[i], used = 0;
-        if (!cJSON_GetObjectItemCaseSensitive(a, sc->signals[sig].name))
-            continue;
+        if (!cJSON_GetObjectItemCaseSensitive(a, sc->signals[sig].name)) continue;
         for (int x = 0; x < 2; x++)
             for (int k = 0; k < 4; k++)
                 used |= sc->axle_signals[x][k] == sig;
-        if (sig != TVSIM__SIG_TV_BRAKE)
-            used = sc->mechanism == TVSIM__MECH_IN_WHEEL;
-        if (sc->mechanism == TVSIM__MECH_CUSTOM)
-            used = 1; /* custom elements may read any input */
+        if (sig != TVSIM__SIG_TV_BRAKE) used = sc->mechanism == TVSIM__MECH_IN_WHEEL;
+        if (sc->mechanism == TVSIM__MECH_CUSTOM) used = 1; /* custom elements may read any input */
         if (!used) {
             char q[96];
             snprintf(q, sizeof q, "/actuators/%s", sc->signals[sig].name);
@@ -838,12 +890,13 @@ static int register_controller_inputs(tvsim__jv *jv, tvsim_scenario *sc, int ena
         const char *name, *unit;
         double min, max;
     } inputs[TVSIM__CTRL_INPUTS] = {
-        {"controller_enable", "1", 0, 1},   {"yaw_gain", "1", 0, 5},
-        {"yaw_kp", "N*m/(rad/s)", 0, 1e7},  {"yaw_ki", "N*m/rad", 0, 1e8},
-        {"beta_kp", "N*m/rad", 0, 1e8},     {"beta_ki", "N*m/(rad*s)", 0, 1e9},
-        {"feedforward", "1", 0, 1},         {"speed_target", "m/s", 0, 100}};
-    double values[TVSIM__CTRL_INPUTS] = {enabled, c->yaw_gain, c->kp, c->ki, c->beta_kp,
-                                         c->beta_ki, c->feedforward, sc->initial_speed};
+        {"controller_enable", "1", 0, 1},  {"yaw_gain", "1", 0, 5},
+        {"yaw_kp", "N*m/(rad/s)", 0, 1e7}, {"yaw_ki", "N*m/rad", 0, 1e8},
+        {"beta_kp", "N*m/rad", 0, 1e8},    {"beta_ki", "N*m/(rad*s)", 0, 1e9},
+        {"feedforward", "1", 0, 1},        {"speed_target", "m/s", 0, 100}};
+    double values[TVSIM__CTRL_INPUTS] = {enabled,        c->yaw_gain,      c->kp,
+                                         c->ki,          c->beta_kp,       c->beta_ki,
+                                         c->feedforward, sc->initial_speed};
     for (int i = 0; i < TVSIM__CTRL_INPUTS; i++) {
         sc->ctrl_signals[i] = register_signal_default(sc, inputs[i].name, inputs[i].unit,
                                                       inputs[i].min, inputs[i].max, values[i]);
@@ -859,16 +912,17 @@ static int register_controller_inputs(tvsim__jv *jv, tvsim_scenario *sc, int ena
  * gains become live inputs. */
 static int parse_controller(tvsim__jv *jv, const cJSON *o, tvsim_scenario *sc)
 {
-    static const char *const keys[] = {"mode", "enabled", "yaw_gain", "kp", "ki", "beta_kp",
-                                       "beta_ki", "feedforward", "mz_max", "reference_tau",
-                                       "sample_rate", "speed", NULL};
+    static const char *const keys[] = {
+        "mode",        "enabled", "yaw_gain",      "kp",          "ki",    "beta_kp", "beta_ki",
+        "feedforward", "mz_max",  "reference_tau", "sample_rate", "speed", NULL};
     static const char *const modes[] = {"off", "yaw_rate", "sideslip", NULL};
     const char *path = "/controller";
     tvsim__controller_def *c = &sc->controller;
     int enabled = 1;
     if (sc->mode != TVSIM__MODE_VEHICLE || sc->body != TVSIM__BODY_TWO_TRACK)
         return tvsim__jv_fail(jv, path, "needs the two-track vehicle model");
-    if (tvsim__jv_object(jv, o, path, keys) || tvsim__jv_enum(jv, o, path, "mode", modes, &c->mode) ||
+    if (tvsim__jv_object(jv, o, path, keys) ||
+        tvsim__jv_enum(jv, o, path, "mode", modes, &c->mode) ||
         tvsim__jv_bool(jv, o, path, "enabled", &enabled) ||
         tvsim__jv_number(jv, o, path, "yaw_gain", &c->yaw_gain, 0, 5, 0) ||
         tvsim__jv_number(jv, o, path, "kp", &c->kp, 0, 1e7, 0) ||
@@ -889,8 +943,7 @@ static int parse_controller(tvsim__jv *jv, const cJSON *o, tvsim_scenario *sc)
             tvsim__jv_number(jv, sp, "/controller/speed", "ki", &c->speed_ki, 0, 1e6, 0))
             return -1;
     }
-    if (register_controller_inputs(jv, sc, enabled))
-        return -1;
+    if (register_controller_inputs(jv, sc, enabled)) return -1;
     /* The speed target may be a table: /controller/speed/target. */
     if (sp) {
         tvsim__signal_def *st = &sc->signals[sc->ctrl_signals[TVSIM__CTRL_SPEED_TARGET]];
@@ -906,15 +959,19 @@ static int parse_controller(tvsim__jv *jv, const cJSON *o, tvsim_scenario *sc)
  * worked out on the linear single-track model at set-up. */
 static int parse_manoeuvre(tvsim__jv *jv, const cJSON *o, tvsim_scenario *sc)
 {
-    static const char *const types[] = {"none", "step_steer", "sine_with_dwell",
-                                        "double_lane_change", "steady_state_circular",
-                                        "split_mu_acceleration", NULL};
+    static const char *const types[] = {"none",
+                                        "step_steer",
+                                        "sine_with_dwell",
+                                        "double_lane_change",
+                                        "steady_state_circular",
+                                        "split_mu_acceleration",
+                                        NULL};
     static const char *const dirs[] = {"left", "right", NULL};
     static const char *const used[6][12] = {
         {"type", NULL},
         {"type", "speed", "start", "steer", "lateral_acceleration", "rise_time", "direction", NULL},
-        {"type", "speed", "start", "frequency", "dwell", "amplitude_scale", "steer_03g", "direction",
-         NULL},
+        {"type", "speed", "start", "frequency", "dwell", "amplitude_scale", "steer_03g",
+         "direction", NULL},
         {"type", "speed", "preview", "vehicle_width", "approach", NULL},
         {"type", "radius", "speed", "end_speed", "speed_rate", "start", "preview", NULL},
         {"type", "speed", "start", "preview", "mu_left", "mu_right", NULL}};
@@ -922,24 +979,23 @@ static int parse_manoeuvre(tvsim__jv *jv, const cJSON *o, tvsim_scenario *sc)
     tvsim__manoeuvre_def *m = &sc->manoeuvre;
     int type = 0, dir = 0;
     char q[256];
-    if (!cJSON_IsObject(o))
-        return tvsim__jv_object(jv, o, path, used[0]);
-    if (tvsim__jv_enum(jv, o, path, "type", types, &type))
-        return -1;
+    if (!cJSON_IsObject(o)) return tvsim__jv_object(jv, o, path, used[0]);
+    if (tvsim__jv_enum(jv, o, path, "type", types, &type)) return -1;
     if (!cJSON_GetObjectItemCaseSensitive(o, "type")) {
         snprintf(q, sizeof q, "%s/type", path);
-        return tvsim__jv_fail(jv, q, "is required: one of step_steer, sine_with_dwell, "
-                                     "double_lane_change, steady_state_circular, "
-                                     "split_mu_acceleration");
+        return tvsim__jv_fail(jv, q,
+                              "is required: one of step_steer, sine_with_dwell, "
+                              "double_lane_change, steady_state_circular, "
+                              "split_mu_acceleration");
     }
-    if (tvsim__jv_object(jv, o, path, used[type]))
-        return -1;
+    if (tvsim__jv_object(jv, o, path, used[type])) return -1;
     m->type = (tvsim__manoeuvre_type)type;
     /* Defaults by the standards: ISO 7401 and FMVSS 126 at 80 km/h, ISO 7401
      * a_y 4 m/s^2, FMVSS 0.7 Hz with a 500 ms dwell. */
-    m->speed = type == TVSIM__MANOEUVRE_CIRCLE ? 5.0 : type == TVSIM__MANOEUVRE_SPLIT_MU ? 2.0
-               : type == TVSIM__MANOEUVRE_DLC  ? 50.0 / 3.6
-                                               : 80.0 / 3.6;
+    m->speed = type == TVSIM__MANOEUVRE_CIRCLE     ? 5.0
+               : type == TVSIM__MANOEUVRE_SPLIT_MU ? 2.0
+               : type == TVSIM__MANOEUVRE_DLC      ? 50.0 / 3.6
+                                                   : 80.0 / 3.6;
     m->start = type == TVSIM__MANOEUVRE_CIRCLE ? 2.0 : 1.0;
     m->direction = 1.0;
     m->lateral_acceleration = 4.0;
@@ -957,12 +1013,14 @@ static int parse_manoeuvre(tvsim__jv *jv, const cJSON *o, tvsim_scenario *sc)
     if (tvsim__jv_number(jv, o, path, "speed", &m->speed, 0.5, 70, 0) ||
         tvsim__jv_number(jv, o, path, "start", &m->start, 0, 600, 0) ||
         tvsim__jv_number(jv, o, path, "steer", &m->amplitude, 0, 0.6, TVSIM__JV_GT) ||
-        tvsim__jv_number(jv, o, path, "lateral_acceleration", &m->lateral_acceleration, 0, 15, TVSIM__JV_GT) ||
+        tvsim__jv_number(jv, o, path, "lateral_acceleration", &m->lateral_acceleration, 0, 15,
+                         TVSIM__JV_GT) ||
         tvsim__jv_number(jv, o, path, "rise_time", &m->rise_time, 0.001, 5, 0) ||
         tvsim__jv_enum(jv, o, path, "direction", dirs, &dir) ||
         tvsim__jv_number(jv, o, path, "frequency", &m->frequency, 0.05, 5, 0) ||
         tvsim__jv_number(jv, o, path, "dwell", &m->dwell, 0, 5, 0) ||
-        tvsim__jv_number(jv, o, path, "amplitude_scale", &m->amplitude_scale, 0, 20, TVSIM__JV_GT) ||
+        tvsim__jv_number(jv, o, path, "amplitude_scale", &m->amplitude_scale, 0, 20,
+                         TVSIM__JV_GT) ||
         tvsim__jv_number(jv, o, path, "steer_03g", &m->steer_03g, 0, 0.6, TVSIM__JV_GT) ||
         tvsim__jv_number(jv, o, path, "radius", &m->radius, 5, 10000, 0) ||
         tvsim__jv_number(jv, o, path, "speed_rate", &m->speed_rate, 0, 5, 0) ||
@@ -975,15 +1033,13 @@ static int parse_manoeuvre(tvsim__jv *jv, const cJSON *o, tvsim_scenario *sc)
         return -1;
     m->direction = dir ? -1.0 : 1.0;
     sc->initial_speed = m->speed;
-    if (type == TVSIM__MANOEUVRE_DLC)
-        sc->initial_x = -m->approach;
+    if (type == TVSIM__MANOEUVRE_DLC) sc->initial_x = -m->approach;
     if (type == TVSIM__MANOEUVRE_SPLIT_MU) {
         sc->road_mu[0] = sc->road_mu[2] = mu_left;
         sc->road_mu[1] = sc->road_mu[3] = mu_right;
     }
     /* The driver holds the speed with the speed PI (defaults unless given). */
-    if (type != TVSIM__MANOEUVRE_SPLIT_MU)
-        sc->controller.speed_control = 1;
+    if (type != TVSIM__MANOEUVRE_SPLIT_MU) sc->controller.speed_control = 1;
     return 0;
 }
 
@@ -991,8 +1047,7 @@ static int parse_signal_tables(tvsim__jv *jv, const cJSON *o, const char *path,
                                const char *const *keys, const int *signals, tvsim_scenario *sc)
 {
     for (int i = 0; keys[i] && !jv->failed; i++) {
-        if (signals[i] < 0)
-            continue;
+        if (signals[i] < 0) continue;
         tvsim__signal_def *s = &sc->signals[signals[i]];
         tvsim__jv_table(jv, o, path, keys[i], &s->table, s->min, s->max);
     }
@@ -1005,15 +1060,13 @@ static int parse_signal_tables(tvsim__jv *jv, const cJSON *o, const char *path,
 /* Both axles driven: a centre differential (omega_C = s omega_F + (1 - s) omega_R,
  * so the front gets the share s of the torque), a locked centre, or a coupling
  * clutch from the primary axle's case to the other. */
-static int assemble_centre(tvsim_scenario *sc, const int *axle_case, int *drive_link,
-                           tvsim__jv *jv)
+static int assemble_centre(tvsim_scenario *sc, const int *axle_case, int *drive_link, tvsim__jv *jv)
 {
     tvsim__driveline_def *dl = &sc->driveline;
     if (sc->centre_type == TVSIM__CENTRE_COUPLING) {
         int primary = axle_case[sc->coupling_primary], other = axle_case[1 - sc->coupling_primary];
         tvsim__element_def *e = tvsim__dl_add_element(dl, "coupling", TVSIM__ELEM_FRICTION);
-        if (!e)
-            return tvsim__jv_fail(jv, "/driveline", "too many elements");
+        if (!e) return tvsim__jv_fail(jv, "/driveline", "too many elements");
         e->role = TVSIM__ROLE_ACTUATOR;
         e->link_a = primary;
         e->link_b = other;
@@ -1023,8 +1076,7 @@ static int assemble_centre(tvsim_scenario *sc, const int *axle_case, int *drive_
         return 0;
     }
     int c = tvsim__dl_add_link(dl, "centre_case", sc->centre_inertia);
-    if (c < 0)
-        return tvsim__jv_fail(jv, "/driveline", "too many links");
+    if (c < 0) return tvsim__jv_fail(jv, "/driveline", "too many links");
     double s = sc->centre_front_share;
     int l[3] = {axle_case[0], axle_case[1], c};
     double coef[3] = {s, 1.0 - s, -1.0};
@@ -1034,8 +1086,7 @@ static int assemble_centre(tvsim_scenario *sc, const int *axle_case, int *drive_
                     tvsim__dl_add_row(dl, "centre_rear", 2, (int[]){axle_case[1], c},
                                       (double[]){1.0, -1.0}) < 0)
                  : tvsim__dl_add_row(dl, "centre", 3, l, coef) < 0;
-    if (rc)
-        return tvsim__jv_fail(jv, "/driveline", "too many constraints");
+    if (rc) return tvsim__jv_fail(jv, "/driveline", "too many constraints");
     *drive_link = c;
     return 0;
 }
@@ -1056,8 +1107,7 @@ static int normalise_axles(tvsim__jv *jv, tvsim_scenario *sc)
         sc->mech = sc->axle_params[a];
     }
     for (int a = 0; a < 2; a++)
-        if (register_actuators(jv, sc, a, sc->axle_signals[a]))
-            return -1;
+        if (register_actuators(jv, sc, a, sc->axle_signals[a])) return -1;
     return 0;
 }
 
@@ -1069,8 +1119,7 @@ static int assemble(tvsim_scenario *sc, const cJSON *custom, tvsim__jv *jv)
     for (int i = 0; i < 4; i++)
         dl->wheel_link[i] = -1;
     dl->case_link = -1;
-    if (sc->body == TVSIM__BODY_SINGLE_TRACK)
-        return 0; /* the reference model has no driveline */
+    if (sc->body == TVSIM__BODY_SINGLE_TRACK) return 0; /* the reference model has no driveline */
     static const char *const vehicle_wheels[4] = {"wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"};
     if (sc->mode == TVSIM__MODE_VEHICLE) {
         for (int i = 0; i < 4; i++)
@@ -1082,11 +1131,9 @@ static int assemble(tvsim_scenario *sc, const cJSON *custom, tvsim__jv *jv)
     tvsim_error *err = jv->err;
     int case_link = -1;
     if (sc->mechanism == TVSIM__MECH_CUSTOM) {
-        if (parse_custom(jv, custom, sc))
-            return -1;
+        if (parse_custom(jv, custom, sc)) return -1;
         char name[TVSIM__NAME_MAX] = "case";
-        if (tvsim__jv_string(jv, custom, "/driveline", "input", name, sizeof name))
-            return -1;
+        if (tvsim__jv_string(jv, custom, "/driveline", "input", name, sizeof name)) return -1;
         case_link = tvsim__dl_find_link(dl, name);
         if (case_link < 0 && cJSON_GetObjectItemCaseSensitive(custom, "input"))
             return tvsim__jv_fail(jv, "/driveline/input", "no link named \"%s\"", name);
@@ -1102,8 +1149,7 @@ static int assemble(tvsim_scenario *sc, const cJSON *custom, tvsim__jv *jv)
                    sc->axle_mech[1] != TVSIM__MECH_NONE;
         for (int a = 0; a < 2; a++) {
             int l = dl->wheel_link[2 * a], r = dl->wheel_link[2 * a + 1];
-            if (sc->mode == TVSIM__MODE_RIG)
-                l = dl->wheel_link[0], r = dl->wheel_link[1];
+            if (sc->mode == TVSIM__MODE_RIG) l = dl->wheel_link[0], r = dl->wheel_link[1];
             if (sc->axle_mech[a] == TVSIM__MECH_NONE || sc->axle_mech[a] == TVSIM__MECH_IN_WHEEL)
                 continue;
             if (tvsim__build_axle(dl, sc->axle_mech[a], &sc->axle_params[a], l, r,
@@ -1114,8 +1160,7 @@ static int assemble(tvsim_scenario *sc, const cJSON *custom, tvsim__jv *jv)
             }
         }
         case_link = axle_case[0] >= 0 ? axle_case[0] : axle_case[1];
-        if (both && assemble_centre(sc, axle_case, &case_link, jv))
-            return -1;
+        if (both && assemble_centre(sc, axle_case, &case_link, jv)) return -1;
     }
     dl->case_link = case_link;
     tvsim__element_def *e;
@@ -1166,8 +1211,7 @@ static int assemble(tvsim_scenario *sc, const cJSON *custom, tvsim__jv *jv)
     }
     for (int i = 0; i < 4; i++) {
         e = tvsim__dl_add_element(dl, vehicle_wheels[i] + 6, TVSIM__ELEM_FRICTION);
-        if (!e)
-            return tvsim__jv_fail(jv, "/driveline", "too many elements");
+        if (!e) return tvsim__jv_fail(jv, "/driveline", "too many elements");
         e->role = TVSIM__ROLE_SERVICE_BRAKE;
         e->link_a = dl->wheel_link[i];
         e->link_b = TVSIM__GROUND;
@@ -1182,9 +1226,9 @@ static int assemble(tvsim_scenario *sc, const cJSON *custom, tvsim__jv *jv)
 
 static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
 {
-    static const char *const keys[] = {"name", "description", "mode", "model", "duration",
-                                       "output", "solver", "vehicle", "road", "driveline",
-                                       "driver", "rig", "actuators", "controller", NULL};
+    static const char *const keys[] = {
+        "name", "description", "mode",   "model", "duration",  "output",     "solver", "vehicle",
+        "road", "driveline",   "driver", "rig",   "actuators", "controller", NULL};
     static const char *const modes[] = {"vehicle", "rig", NULL};
     static const char *const models[] = {"two_track", "single_track", NULL};
     char description[2048];
@@ -1226,15 +1270,13 @@ static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
     if ((o = cJSON_GetObjectItemCaseSensitive(root, "vehicle"))) {
         if (sc->mode == TVSIM__MODE_RIG)
             return tvsim__jv_fail(jv, "/vehicle", "is not used in rig mode; remove it");
-        if (parse_vehicle(jv, o, &sc->vehicle))
-            return -1;
+        if (parse_vehicle(jv, o, &sc->vehicle)) return -1;
     }
     if ((o = cJSON_GetObjectItemCaseSensitive(root, "road"))) {
         static const char *const k[] = {"mu", NULL};
         if (sc->mode == TVSIM__MODE_RIG)
             return tvsim__jv_fail(jv, "/road", "is not used in rig mode; remove it");
-        if (tvsim__jv_object(jv, o, "/road", k))
-            return -1;
+        if (tvsim__jv_object(jv, o, "/road", k)) return -1;
         const cJSON *mu = cJSON_GetObjectItemCaseSensitive(o, "mu");
         if (cJSON_IsArray(mu)) {
             if (cJSON_GetArraySize(mu) != 4)
@@ -1245,13 +1287,11 @@ static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
             for (const cJSON *m = mu->child; m; m = m->next, i++) {
                 char p[32];
                 snprintf(p, sizeof p, "/road/mu/%d", i);
-                if (tvsim__jv_value(jv, m, p, &sc->road_mu[i], 0, 3, 0))
-                    return -1;
+                if (tvsim__jv_value(jv, m, p, &sc->road_mu[i], 0, 3, 0)) return -1;
             }
         } else if (mu) {
             double m = 1.0;
-            if (tvsim__jv_number(jv, o, "/road", "mu", &m, 0, 3, 0))
-                return -1;
+            if (tvsim__jv_number(jv, o, "/road", "mu", &m, 0, 3, 0)) return -1;
             for (int i = 0; i < 4; i++)
                 sc->road_mu[i] = m;
         }
@@ -1273,13 +1313,13 @@ static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
         sc->centre_type = TVSIM__CENTRE_DIFFERENTIAL;
         sc->centre_front_share = 0.5;
     }
-    if (normalise_axles(jv, sc))
-        return -1;
+    if (normalise_axles(jv, sc)) return -1;
     if ((o = cJSON_GetObjectItemCaseSensitive(root, "driver"))) {
-        static const char *const k[] = {"initial_speed", "steer", "drive_torque", "throttle",
-                                        "brake", "manoeuvre", NULL};
-        static const int sig[] = {-1, TVSIM__SIG_STEER, TVSIM__SIG_DRIVE_TORQUE,
-                                  TVSIM__SIG_THROTTLE, TVSIM__SIG_BRAKE, -1};
+        static const char *const k[] = {
+            "initial_speed", "steer", "drive_torque", "throttle", "brake", "manoeuvre", NULL};
+        static const int sig[] = {
+            -1, TVSIM__SIG_STEER, TVSIM__SIG_DRIVE_TORQUE, TVSIM__SIG_THROTTLE, TVSIM__SIG_BRAKE,
+            -1};
         if (sc->mode == TVSIM__MODE_RIG)
             return tvsim__jv_fail(jv, "/driver", "is not used in rig mode; use \"rig\"");
         if (tvsim__jv_object(jv, o, "/driver", k) ||
@@ -1295,8 +1335,7 @@ static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
             if (cJSON_GetObjectItemCaseSensitive(o, "initial_speed"))
                 return tvsim__jv_fail(jv, "/driver/initial_speed",
                                       "is set by /driver/manoeuvre/speed");
-            if (parse_manoeuvre(jv, man, sc))
-                return -1;
+            if (parse_manoeuvre(jv, man, sc)) return -1;
         }
     }
     if (sc->manoeuvre.type != TVSIM__MANOEUVRE_NONE && sc->body == TVSIM__BODY_SINGLE_TRACK &&
@@ -1306,17 +1345,20 @@ static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
                               "needs the two-track model (the single-track model has one speed)");
     }
     if ((o = cJSON_GetObjectItemCaseSensitive(root, "rig"))) {
-        static const char *const k[] = {"input_torque", "load_left", "load_right",
-                                        "initial_case_speed", "wheel_inertia_left",
-                                        "wheel_inertia_right", NULL};
-        static const int sig[] = {TVSIM__SIG_INPUT_TORQUE, TVSIM__SIG_LOAD_LEFT,
-                                  TVSIM__SIG_LOAD_RIGHT, -1, -1, -1};
+        static const char *const k[] = {
+            "input_torque",       "load_left",           "load_right", "initial_case_speed",
+            "wheel_inertia_left", "wheel_inertia_right", NULL};
+        static const int sig[] = {
+            TVSIM__SIG_INPUT_TORQUE, TVSIM__SIG_LOAD_LEFT, TVSIM__SIG_LOAD_RIGHT, -1, -1, -1};
         if (sc->mode != TVSIM__MODE_RIG)
             return tvsim__jv_fail(jv, "/rig", "is only used with \"mode\": \"rig\"");
         if (tvsim__jv_object(jv, o, "/rig", k) ||
-            tvsim__jv_number(jv, o, "/rig", "initial_case_speed", &sc->initial_case_speed, -1e4, 1e4, 0) ||
-            tvsim__jv_number(jv, o, "/rig", "wheel_inertia_left", &sc->rig_wheel_inertia[0], 0, 100, TVSIM__JV_GT) ||
-            tvsim__jv_number(jv, o, "/rig", "wheel_inertia_right", &sc->rig_wheel_inertia[1], 0, 100, TVSIM__JV_GT) ||
+            tvsim__jv_number(jv, o, "/rig", "initial_case_speed", &sc->initial_case_speed, -1e4,
+                             1e4, 0) ||
+            tvsim__jv_number(jv, o, "/rig", "wheel_inertia_left", &sc->rig_wheel_inertia[0], 0, 100,
+                             TVSIM__JV_GT) ||
+            tvsim__jv_number(jv, o, "/rig", "wheel_inertia_right", &sc->rig_wheel_inertia[1], 0,
+                             100, TVSIM__JV_GT) ||
             parse_signal_tables(jv, o, "/rig", k, sig, sc))
             return -1;
     }
@@ -1331,8 +1373,8 @@ static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
         /* The built-in actuator inputs and those the mechanisms added. */
         const char *k[TVSIM__MAX_SIGNALS + 1];
         int sig[TVSIM__MAX_SIGNALS], n = 0;
-        static const int builtin[] = {TVSIM__SIG_TV_BRAKE, TVSIM__SIG_K_F, TVSIM__SIG_K_FL,
-                                      TVSIM__SIG_K_RL, TVSIM__SIG_YAW_MOMENT, TVSIM__SIG_MU};
+        static const int builtin[] = {TVSIM__SIG_TV_BRAKE, TVSIM__SIG_K_F,        TVSIM__SIG_K_FL,
+                                      TVSIM__SIG_K_RL,     TVSIM__SIG_YAW_MOMENT, TVSIM__SIG_MU};
         for (size_t i = 0; i < sizeof builtin / sizeof builtin[0]; i++)
             sig[n] = builtin[i], k[n] = sc->signals[builtin[i]].name, n++;
         for (int i = TVSIM__SIG_BUILTIN_COUNT; i < sc->n_signals; i++)
@@ -1342,14 +1384,13 @@ static int parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scenario *sc)
             parse_signal_tables(jv, o, "/actuators", k, sig, sc))
             return -1;
     }
-    if (reject_unused(jv, root, sc))
-        return -1;
-    if (assemble(sc, custom, jv))
-        return -1;
+    if (reject_unused(jv, root, sc)) return -1;
+    if (assemble(sc, custom, jv)) return -1;
     /* A superposition TVD's control motor takes the control motor's losses. */
     for (int e = 0; e < sc->driveline.n_elements; e++)
         if (sc->driveline.elements[e].kind == TVSIM__ELEM_MOTOR &&
-            sc->driveline.elements[e].role == TVSIM__ROLE_ACTUATOR && sc->mode == TVSIM__MODE_VEHICLE)
+            sc->driveline.elements[e].role == TVSIM__ROLE_ACTUATOR &&
+            sc->mode == TVSIM__MODE_VEHICLE)
             sc->driveline.elements[e].losses = 2;
     return 0;
 }
@@ -1358,9 +1399,8 @@ int tvsim__scenario_finalize(tvsim_scenario *sc, tvsim_error *err)
 {
     /* Untouched signals take their defaults as constants. */
     for (int i = 0; i < sc->n_signals; i++) {
-        if (sc->signals[i].table.n > 0)
-            continue;
-        double v = sc->signals[i].has_default           ? sc->signals[i].value
+        if (sc->signals[i].table.n > 0) continue;
+        double v = sc->signals[i].has_default     ? sc->signals[i].value
                    : i < TVSIM__SIG_BUILTIN_COUNT ? builtin_signals[i].value
                                                   : 0.0;
         if (i == TVSIM__SIG_K_F) /* in-wheel front share: the static load share (§5) */
@@ -1379,8 +1419,7 @@ int tvsim__scenario_finalize(tvsim_scenario *sc, tvsim_error *err)
  * own links without inertia, the usual cause. */
 static void name_singular_link(const tvsim_scenario *sc, tvsim_error *err)
 {
-    if (sc->mechanism != TVSIM__MECH_CUSTOM || strstr(err->message, "singular") == NULL)
-        return;
+    if (sc->mechanism != TVSIM__MECH_CUSTOM || strstr(err->message, "singular") == NULL) return;
     int first = sc->mode == TVSIM__MODE_RIG ? 2 : 4; /* the wheel links come first */
     /* Motions with every massive link still: their non-zero entries are the
      * massless links the constraints leave free. */
@@ -1393,8 +1432,7 @@ static void name_singular_link(const tvsim_scenario *sc, tvsim_error *err)
         for (int k = 0; k < def->rows[r].n_terms; k++)
             a[m * n + def->rows[r].link[k]] += def->rows[r].coef[k];
     for (int i = 0; i < n; i++)
-        if (def->links[i].inertia > 0.0 && m < TVSIM__MAX_ACTIVE_ROWS)
-            a[(m++) * n + i] = 1.0;
+        if (def->links[i].inertia > 0.0 && m < TVSIM__MAX_ACTIVE_ROWS) a[(m++) * n + i] = 1.0;
     int d = tvsim__nullspace(a, m, n, nsp, NULL);
     for (int i = 0; i < n; i++)
         for (int j = 0; j < d; j++)
@@ -1413,13 +1451,10 @@ static void name_singular_link(const tvsim_scenario *sc, tvsim_error *err)
 
 int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvsim_error *err)
 {
-    if (err)
-        memset(err, 0, sizeof *err);
-    if (!out)
-        return tvsim__fail(err, TVSIM_EINVAL, NULL, "out must not be NULL");
+    if (err) memset(err, 0, sizeof *err);
+    if (!out) return tvsim__fail(err, TVSIM_EINVAL, NULL, "out must not be NULL");
     *out = NULL;
-    if (!json)
-        return tvsim__fail(err, TVSIM_EINVAL, NULL, "json must not be NULL");
+    if (!json) return tvsim__fail(err, TVSIM_EINVAL, NULL, "json must not be NULL");
     if (len > TVSIM_MAX_DOCUMENT_BYTES)
         return tvsim__fail(err, TVSIM_ESCENARIO, "", "document is %zu bytes, at most %u", len,
                            TVSIM_MAX_DOCUMENT_BYTES);
@@ -1433,8 +1468,8 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
                 line++, col = 1;
             else
                 col++;
-        return tvsim__fail(err, TVSIM_ESCENARIO, "", "invalid JSON at line %zu, column %zu",
-                           line, col);
+        return tvsim__fail(err, TVSIM_ESCENARIO, "", "invalid JSON at line %zu, column %zu", line,
+                           col);
     }
     /* cJSON stops at the end of the first value: anything but white space after
      * it is an error too. */
@@ -1448,8 +1483,8 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
                     col++;
             cJSON_Delete(root);
             return tvsim__fail(err, TVSIM_ESCENARIO, "",
-                               "invalid JSON at line %zu, column %zu: text after the document", line,
-                               col);
+                               "invalid JSON at line %zu, column %zu: text after the document",
+                               line, col);
         }
     tvsim_scenario *sc = malloc(sizeof *sc);
     if (!sc) {
@@ -1461,8 +1496,7 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
     tvsim__jv jv = {err ? err : &local, 0};
     int rc = parse_document(&jv, root, sc);
     cJSON_Delete(root);
-    if (rc == 0)
-        rc = tvsim__scenario_finalize(sc, jv.err) == TVSIM_OK ? 0 : -1;
+    if (rc == 0) rc = tvsim__scenario_finalize(sc, jv.err) == TVSIM_OK ? 0 : -1;
     if (rc == 0) {
         /* Build a session once to catch network errors (singular inertia,
          * redundant constraints) at validation time. */
@@ -1476,8 +1510,7 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
     if (rc != 0) {
         tvsim__scenario_release(sc);
         free(sc);
-        if (jv.err->code == 0)
-            tvsim__fail(jv.err, TVSIM_ESCENARIO, "", "invalid scenario");
+        if (jv.err->code == 0) tvsim__fail(jv.err, TVSIM_ESCENARIO, "", "invalid scenario");
         return jv.err->code;
     }
     *out = sc;
@@ -1486,11 +1519,9 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
 
 int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err)
 {
-    if (out)
-        *out = NULL;
+    if (out) *out = NULL;
     FILE *f = path ? fopen(path, "rb") : NULL;
-    if (!f)
-        return tvsim__fail(err, TVSIM_EIO, NULL, "cannot open %s", path ? path : "(null)");
+    if (!f) return tvsim__fail(err, TVSIM_EIO, NULL, "cannot open %s", path ? path : "(null)");
     char *buf = NULL;
     size_t len = 0, cap = 0;
     for (;;) {
@@ -1512,8 +1543,7 @@ int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err
         }
         size_t got = fread(buf + len, 1, cap - len, f);
         len += got;
-        if (got == 0)
-            break;
+        if (got == 0) break;
     }
     int bad = ferror(f);
     fclose(f);
@@ -1528,8 +1558,7 @@ int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err
 
 void tvsim_scenario_free(tvsim_scenario *sc)
 {
-    if (!sc)
-        return;
+    if (!sc) return;
     tvsim__scenario_release(sc);
     free(sc);
 }
@@ -1551,8 +1580,7 @@ double tvsim_scenario_duration(const tvsim_scenario *sc)
 
 int tvsim_scenario_set_sample_rate(tvsim_scenario *sc, double rate_hz)
 {
-    if (!sc || !isfinite(rate_hz) || !(rate_hz > 0.0) || rate_hz > 1e5)
-        return TVSIM_ERANGE;
+    if (!sc || !isfinite(rate_hz) || !(rate_hz > 0.0) || rate_hz > 1e5) return TVSIM_ERANGE;
     sc->sample_rate = rate_hz;
     return TVSIM_OK;
 }

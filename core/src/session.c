@@ -17,8 +17,7 @@ static int rhs_fn(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
     double *yd = N_VGetArrayPointer(ydot);
     tvsim__model_eval(s, t, N_VGetArrayPointer(y), &ev, yd);
     for (int i = 0; i < s->n_state; i++)
-        if (!isfinite(yd[i]))
-            return 1; /* recoverable: CVODE retries with a smaller step */
+        if (!isfinite(yd[i])) return 1; /* recoverable: CVODE retries with a smaller step */
     return 0;
 }
 
@@ -33,8 +32,7 @@ static void cvode_error_handler(int code, const char *module, const char *functi
                                 void *user)
 {
     tvsim_session *s = user;
-    if (code < 0)
-        snprintf(s->error, sizeof s->error, "%s: %s", function, msg);
+    if (code < 0) snprintf(s->error, sizeof s->error, "%s: %s", function, msg);
 }
 
 void tvsim__session_event(tvsim_session *s, double t, tvsim_event_kind kind, const char *fmt, ...)
@@ -59,25 +57,16 @@ void tvsim__session_event(tvsim_session *s, double t, tvsim_event_kind kind, con
 static void add_cvode_stats(void *cvode, tvsim_solver_stats *st)
 {
     long v = 0;
-    if (!cvode)
-        return;
+    if (!cvode) return;
     void *mem = cvode;
-    if (CVodeGetNumSteps(mem, &v) == CV_SUCCESS)
-        st->steps += v;
-    if (CVodeGetNumRhsEvals(mem, &v) == CV_SUCCESS)
-        st->rhs_evals += v;
-    if (CVodeGetNumLinRhsEvals(mem, &v) == CV_SUCCESS)
-        st->rhs_evals += v;
-    if (CVodeGetNumJacEvals(mem, &v) == CV_SUCCESS)
-        st->jac_evals += v;
-    if (CVodeGetNumLinSolvSetups(mem, &v) == CV_SUCCESS)
-        st->lin_setups += v;
-    if (CVodeGetNumNonlinSolvIters(mem, &v) == CV_SUCCESS)
-        st->nonlin_iters += v;
-    if (CVodeGetNumErrTestFails(mem, &v) == CV_SUCCESS)
-        st->error_fails += v;
-    if (CVodeGetNumGEvals(mem, &v) == CV_SUCCESS)
-        st->root_evals += v;
+    if (CVodeGetNumSteps(mem, &v) == CV_SUCCESS) st->steps += v;
+    if (CVodeGetNumRhsEvals(mem, &v) == CV_SUCCESS) st->rhs_evals += v;
+    if (CVodeGetNumLinRhsEvals(mem, &v) == CV_SUCCESS) st->rhs_evals += v;
+    if (CVodeGetNumJacEvals(mem, &v) == CV_SUCCESS) st->jac_evals += v;
+    if (CVodeGetNumLinSolvSetups(mem, &v) == CV_SUCCESS) st->lin_setups += v;
+    if (CVodeGetNumNonlinSolvIters(mem, &v) == CV_SUCCESS) st->nonlin_iters += v;
+    if (CVodeGetNumErrTestFails(mem, &v) == CV_SUCCESS) st->error_fails += v;
+    if (CVodeGetNumGEvals(mem, &v) == CV_SUCCESS) st->root_evals += v;
 }
 
 static void accumulate_stats(tvsim_session *s)
@@ -126,8 +115,7 @@ static void ecu_sample(tvsim_session *s)
     tvsim__model_eval(s, s->t, y, &ev, ydot);
     s->ecu_mode = 1;
     s->ecu_ev = ev;
-    if (ydot)
-        memcpy(s->ecu_dc, &ydot[s->i_ctrl], sizeof(double) * (size_t)s->n_ctrl);
+    if (ydot) memcpy(s->ecu_dc, &ydot[s->i_ctrl], sizeof(double) * (size_t)s->n_ctrl);
     free(ydot);
     while (ecu_tick_time(s, s->next_ecu_tick) <= s->t + 1e-12 * (1.0 + fabs(s->t)))
         s->next_ecu_tick++;
@@ -144,8 +132,8 @@ static double next_stop_time(tvsim_session *s)
     double reached = s->t + 1e-12 * (1.0 + fabs(s->t)); /* within round-off of now */
     while (s->next_breakpoint < s->n_breakpoints && s->breakpoints[s->next_breakpoint] <= reached)
         s->next_breakpoint++;
-    double stop = s->next_breakpoint < s->n_breakpoints ? s->breakpoints[s->next_breakpoint]
-                                                        : INFINITY;
+    double stop =
+        s->next_breakpoint < s->n_breakpoints ? s->breakpoints[s->next_breakpoint] : INFINITY;
     if (s->ecu_mode && ecu_tick_time(s, s->next_ecu_tick) < stop)
         stop = ecu_tick_time(s, s->next_ecu_tick);
     return stop;
@@ -160,7 +148,6 @@ static void set_next_stop(tvsim_session *s)
     CVodeSetStopTime(s->cvode, isfinite(stop) ? stop : 1e30);
 }
 
-
 /* Re-initialise at s->t after a discontinuity: resolve stick/slip first. */
 static int reinit(tvsim_session *s, int at_root, const int *roots)
 {
@@ -168,13 +155,10 @@ static int reinit(tvsim_session *s, int at_root, const int *roots)
     if (s->ecu_mode && ecu_tick_time(s, s->next_ecu_tick) <= s->t + 1e-12 * (1.0 + fabs(s->t)))
         ecu_sample(s);
     int changed = tvsim__model_resolve_friction(s, s->t, y, at_root, roots);
-    if (changed < 0)
-        return TVSIM_ESCENARIO;
-    if (changed)
-        s->stats_done.mode_switches++;
+    if (changed < 0) return TVSIM_ESCENARIO;
+    if (changed) s->stats_done.mode_switches++;
     accumulate_stats(s);
-    if (CVodeReInit(s->cvode, s->t, s->y) != CV_SUCCESS)
-        return TVSIM_ESOLVER;
+    if (CVodeReInit(s->cvode, s->t, s->y) != CV_SUCCESS) return TVSIM_ESOLVER;
     s->stats_done.reinits++;
     set_next_stop(s);
     s->need_reinit = 0;
@@ -185,8 +169,8 @@ static int fail(tvsim_session *s, const char *what, double t)
 {
     char detail[sizeof s->error];
     snprintf(detail, sizeof detail, "%s", s->error);
-    snprintf(s->error, sizeof s->error, "%.60s at t = %.6g s%s%.160s", what, t, detail[0] ? ": " : "",
-             detail);
+    snprintf(s->error, sizeof s->error, "%.60s at t = %.6g s%s%.160s", what, t,
+             detail[0] ? ": " : "", detail);
     s->failed = 1;
     tvsim__session_event(s, t, TVSIM_EVENT_ERROR, "%.110s", s->error);
     return TVSIM_ESOLVER;
@@ -202,20 +186,16 @@ static int collect_breakpoints(tvsim_session *s)
         total += s->sc.signals[i].table.n;
     free(s->breakpoints);
     s->breakpoints = malloc(sizeof(double) * (total + 1));
-    if (!s->breakpoints)
-        return TVSIM_ENOMEM;
+    if (!s->breakpoints) return TVSIM_ENOMEM;
     size_t n = 0;
     for (int i = 0; i < s->sc.n_signals; i++) {
         const tvsim__table *tb = &s->sc.signals[i].table;
-        if (tb->n < 2)
-            continue;
+        if (tb->n < 2) continue;
         for (size_t k = 0; k < tb->n; k++)
-            if (tb->t[k] > 0.0)
-                s->breakpoints[n++] = tb->t[k];
+            if (tb->t[k] > 0.0) s->breakpoints[n++] = tb->t[k];
     }
     for (int i = 0; i < n_phase; i++) /* manoeuvre phases are discontinuities too */
-        if (phase_t[i] > 0.0)
-            s->breakpoints[n++] = phase_t[i];
+        if (phase_t[i] > 0.0) s->breakpoints[n++] = phase_t[i];
     /* Sort (insertion: tables are already sorted, so this is near-linear per
      * table) and drop duplicates. */
     for (size_t i = 1; i < n; i++) {
@@ -256,8 +236,7 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     memset(s->overridden, 0, sizeof s->overridden);
     for (int k = 0; k < s->dl.n_friction; k++)
         s->dl.state[k] = TVSIM__FRICTION_OPEN;
-    if (!tvsim__driveline_mode(&s->dl, err))
-        return TVSIM_ESCENARIO;
+    if (!tvsim__driveline_mode(&s->dl, err)) return TVSIM_ESCENARIO;
     s->t = 0.0;
     s->next_sample = 0;
     s->sample_head = s->sample_count = 0;
@@ -271,11 +250,9 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     s->last_saturated = 0;
     s->next_ecu_tick = 0;
     s->next_phase = 0;
-    if (s->ecu_mode)
-        ecu_sample(s);
+    if (s->ecu_mode) ecu_sample(s);
     if (tvsim__model_resolve_friction(s, 0.0, y, 0, NULL) < 0) {
-        if (err)
-            *err = s->rhs_error;
+        if (err) *err = s->rhs_error;
         return TVSIM_ESCENARIO;
     }
     s->kinetic0 = tvsim__model_kinetic_energy(s, y);
@@ -290,31 +267,24 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         return tvsim__fail(err, TVSIM_EINVAL, NULL, "scenario and out must not be NULL");
     *out = NULL;
     tvsim_session *s = calloc(1, sizeof *s);
-    if (!s)
-        return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
+    if (!s) return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     int rc = tvsim__scenario_copy(&s->sc, scenario);
-    if (rc == TVSIM_OK)
-        rc = tvsim__model_setup(s, err);
-    if (rc == TVSIM_OK)
-        rc = collect_breakpoints(s);
-    if (rc == TVSIM_OK && SUNContext_Create(NULL, &s->ctx) != 0)
-        rc = TVSIM_ENOMEM;
+    if (rc == TVSIM_OK) rc = tvsim__model_setup(s, err);
+    if (rc == TVSIM_OK) rc = collect_breakpoints(s);
+    if (rc == TVSIM_OK && SUNContext_Create(NULL, &s->ctx) != 0) rc = TVSIM_ENOMEM;
     if (rc == TVSIM_OK) {
         s->samples = malloc(sizeof(double) * TVSIM_SAMPLE_BUFFER * (size_t)s->n_channels);
         s->y = N_VNew_Serial(s->n_state, s->ctx);
         s->abstol = N_VNew_Serial(s->n_state, s->ctx);
         s->jac = SUNDenseMatrix(s->n_state, s->n_state, s->ctx);
-        if (!s->samples || !s->y || !s->abstol || !s->jac)
-            rc = TVSIM_ENOMEM;
+        if (!s->samples || !s->y || !s->abstol || !s->jac) rc = TVSIM_ENOMEM;
     }
     if (rc == TVSIM_OK) {
         s->ls = SUNLinSol_Dense(s->y, s->jac, s->ctx);
         s->cvode = CVodeCreate(s->sc.solver.adams ? CV_ADAMS : CV_BDF, s->ctx);
-        if (!s->ls || !s->cvode)
-            rc = TVSIM_ENOMEM;
+        if (!s->ls || !s->cvode) rc = TVSIM_ENOMEM;
     }
-    if (rc == TVSIM_OK)
-        rc = start_state(s, err);
+    if (rc == TVSIM_OK) rc = start_state(s, err);
     if (rc == TVSIM_OK) {
         set_abstol(s);
         int f = CVodeInit(s->cvode, rhs_fn, 0.0, s->y);
@@ -323,8 +293,7 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         f = f ? f : CVodeSVtolerances(s->cvode, s->sc.solver.rtol, s->abstol);
         f = f ? f : CVodeSetLinearSolver(s->cvode, s->ls, s->jac);
         f = f ? f : CVodeSetMaxNumSteps(s->cvode, s->sc.solver.max_steps);
-        if (!f && s->sc.solver.max_step > 0)
-            f = CVodeSetMaxStep(s->cvode, s->sc.solver.max_step);
+        if (!f && s->sc.solver.max_step > 0) f = CVodeSetMaxStep(s->cvode, s->sc.solver.max_step);
         if (!f && s->dl.n_friction + s->dl.n_lossy > 0) {
             f = CVodeRootInit(s->cvode, s->dl.n_friction + s->dl.n_lossy, root_fn);
             f = f ? f : CVodeSetNoInactiveRootWarn(s->cvode);
@@ -334,13 +303,11 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
             rc = tvsim__fail(err, TVSIM_ESOLVER, "/solver", "CVODE set-up failed: %s",
                              name ? name : "?");
             free(name);
-        }
-        else
+        } else
             set_next_stop(s);
     }
     if (rc != TVSIM_OK) {
-        if (err && err->code == 0)
-            tvsim__fail(err, rc, NULL, "%s", tvsim_strerror(rc));
+        if (err && err->code == 0) tvsim__fail(err, rc, NULL, "%s", tvsim_strerror(rc));
         tvsim_session_free(s);
         return rc;
     }
@@ -351,20 +318,13 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
 
 void tvsim_session_free(tvsim_session *s)
 {
-    if (!s)
-        return;
-    if (s->cvode)
-        CVodeFree(&s->cvode);
-    if (s->ls)
-        SUNLinSolFree(s->ls);
-    if (s->jac)
-        SUNMatDestroy(s->jac);
-    if (s->y)
-        N_VDestroy(s->y);
-    if (s->abstol)
-        N_VDestroy(s->abstol);
-    if (s->ctx)
-        SUNContext_Free(&s->ctx);
+    if (!s) return;
+    if (s->cvode) CVodeFree(&s->cvode);
+    if (s->ls) SUNLinSolFree(s->ls);
+    if (s->jac) SUNMatDestroy(s->jac);
+    if (s->y) N_VDestroy(s->y);
+    if (s->abstol) N_VDestroy(s->abstol);
+    if (s->ctx) SUNContext_Free(&s->ctx);
     tvsim__driveline_release(&s->dl);
     tvsim__scenario_release(&s->sc);
     free(s->breakpoints);
@@ -374,14 +334,11 @@ void tvsim_session_free(tvsim_session *s)
 
 int tvsim_session_reset(tvsim_session *s)
 {
-    if (!s)
-        return TVSIM_EINVAL;
+    if (!s) return TVSIM_EINVAL;
     tvsim_error err;
     int rc = start_state(s, &err);
-    if (rc != TVSIM_OK)
-        return rc;
-    if (CVodeReInit(s->cvode, 0.0, s->y) != CV_SUCCESS)
-        return TVSIM_ESOLVER;
+    if (rc != TVSIM_OK) return rc;
+    if (CVodeReInit(s->cvode, 0.0, s->y) != CV_SUCCESS) return TVSIM_ESOLVER;
     set_next_stop(s);
     emit_sample(s);
     return TVSIM_OK;
@@ -389,10 +346,8 @@ int tvsim_session_reset(tvsim_session *s)
 
 int tvsim_session_advance(tvsim_session *s, double t_end)
 {
-    if (!s || !isfinite(t_end))
-        return TVSIM_EINVAL;
-    if (s->failed)
-        return TVSIM_ESTATE;
+    if (!s || !isfinite(t_end)) return TVSIM_EINVAL;
+    if (s->failed) return TVSIM_ESTATE;
     const double eps = 1e-12 * (1.0 + fabs(t_end));
     while (s->t < t_end - eps) {
         if (s->sample_count >= TVSIM_SAMPLE_BUFFER)
@@ -424,8 +379,7 @@ int tvsim_session_advance(tvsim_session *s, double t_end)
                 return fail(s, "CV_ROOT_RETURN", tret);
             }
             CVodeGetRootInfo(s->cvode, roots);
-            if (reinit(s, 1, roots) != TVSIM_OK)
-                return fail(s, "stick/slip switch failed", s->t);
+            if (reinit(s, 1, roots) != TVSIM_OK) return fail(s, "stick/slip switch failed", s->t);
         } else if (flag == CV_TSTOP_RETURN ||
                    s->t >= s->pending_stop - 1e-12 * (1.0 + fabs(s->t))) {
             s->need_reinit = 1; /* a table breakpoint or an ECU tick */
@@ -447,8 +401,7 @@ size_t tvsim_session_pending(const tvsim_session *s)
 
 size_t tvsim_session_read(tvsim_session *s, double *buf, size_t max_samples)
 {
-    if (!s || !buf)
-        return 0;
+    if (!s || !buf) return 0;
     size_t n = s->sample_count < max_samples ? s->sample_count : max_samples;
     size_t width = (size_t)s->n_channels;
     for (size_t i = 0; i < n; i++)
@@ -463,21 +416,17 @@ size_t tvsim_session_read(tvsim_session *s, double *buf, size_t max_samples)
 static int find_signal(const tvsim_session *s, const char *name)
 {
     for (int i = 0; i < s->sc.n_signals; i++)
-        if (strcmp(s->sc.signals[i].name, name) == 0)
-            return i;
+        if (strcmp(s->sc.signals[i].name, name) == 0) return i;
     return -1;
 }
 
 int tvsim_session_set_input(tvsim_session *s, const char *name, double value)
 {
-    if (!s || !name)
-        return TVSIM_EINVAL;
+    if (!s || !name) return TVSIM_EINVAL;
     int i = find_signal(s, name);
-    if (i < 0)
-        return TVSIM_ENOINPUT;
+    if (i < 0) return TVSIM_ENOINPUT;
     const tvsim__signal_def *sig = &s->sc.signals[i];
-    if (!isfinite(value) || value < sig->min || value > sig->max)
-        return TVSIM_ERANGE;
+    if (!isfinite(value) || value < sig->min || value > sig->max) return TVSIM_ERANGE;
     s->overridden[i] = 1;
     s->override_value[i] = value;
     s->need_reinit = 1;
@@ -487,11 +436,9 @@ int tvsim_session_set_input(tvsim_session *s, const char *name, double value)
 
 int tvsim_session_get_input(const tvsim_session *s, const char *name, double *value)
 {
-    if (!s || !name || !value)
-        return TVSIM_EINVAL;
+    if (!s || !name || !value) return TVSIM_EINVAL;
     int i = find_signal(s, name);
-    if (i < 0)
-        return TVSIM_ENOINPUT;
+    if (i < 0) return TVSIM_ENOINPUT;
     *value = tvsim__signal(s, i, s->t);
     return TVSIM_OK;
 }
@@ -506,20 +453,15 @@ const char *tvsim_session_input_name(const tvsim_session *s, size_t index)
     return s && index < (size_t)s->sc.n_signals ? s->sc.signals[index].name : NULL;
 }
 
-int tvsim_session_input_info(const tvsim_session *s, size_t index, const char **unit,
-                             double *min, double *max, double *value)
+int tvsim_session_input_info(const tvsim_session *s, size_t index, const char **unit, double *min,
+                             double *max, double *value)
 {
-    if (!s || index >= (size_t)s->sc.n_signals)
-        return TVSIM_EINVAL;
+    if (!s || index >= (size_t)s->sc.n_signals) return TVSIM_EINVAL;
     const tvsim__signal_def *sig = &s->sc.signals[index];
-    if (unit)
-        *unit = sig->unit;
-    if (min)
-        *min = sig->min;
-    if (max)
-        *max = sig->max;
-    if (value)
-        *value = tvsim__signal(s, (int)index, s->t);
+    if (unit) *unit = sig->unit;
+    if (min) *min = sig->min;
+    if (max) *max = sig->max;
+    if (value) *value = tvsim__signal(s, (int)index, s->t);
     return TVSIM_OK;
 }
 
@@ -540,11 +482,9 @@ const char *tvsim_session_channel_unit(const tvsim_session *s, size_t index)
 
 int tvsim_session_channel_index(const tvsim_session *s, const char *name)
 {
-    if (!s || !name)
-        return -1;
+    if (!s || !name) return -1;
     for (int i = 0; i < s->n_channels; i++)
-        if (strcmp(s->channels[i].name, name) == 0)
-            return i;
+        if (strcmp(s->channels[i].name, name) == 0) return i;
     return -1;
 }
 
@@ -565,8 +505,7 @@ const char *tvsim_session_error(const tvsim_session *s)
 
 size_t tvsim_session_read_events(tvsim_session *s, tvsim_event *buf, size_t max)
 {
-    if (!s || !buf)
-        return 0;
+    if (!s || !buf) return 0;
     size_t n = s->event_count < max ? s->event_count : max;
     for (size_t i = 0; i < n; i++)
         buf[i] = s->events[(s->event_head + i) % TVSIM_EVENT_BUFFER];
@@ -577,16 +516,14 @@ size_t tvsim_session_read_events(tvsim_session *s, tvsim_event *buf, size_t max)
 
 void tvsim_session_stats(const tvsim_session *s, tvsim_solver_stats *stats)
 {
-    if (!s || !stats)
-        return;
+    if (!s || !stats) return;
     *stats = s->stats_done; /* finished CVODE runs, plus the current one */
     add_cvode_stats(s->cvode, stats);
 }
 
 void tvsim_session_energy(const tvsim_session *s, tvsim_energy *energy)
 {
-    if (!s || !energy)
-        return;
+    if (!s || !energy) return;
     const double *y = N_VGetArrayPointer(s->y);
     energy->kinetic = tvsim__model_kinetic_energy(s, y);
     energy->kinetic0 = s->kinetic0;

@@ -23,23 +23,23 @@ typedef struct tvsim__channel {
 /* Everything computed from one (t, y): the right-hand side's intermediate
  * quantities, kept so that outputs and root functions reuse them. */
 typedef struct tvsim__eval {
-    double steer[4];      /* road-wheel angle per wheel, rad */
+    double steer[4]; /* road-wheel angle per wheel, rad */
     double fz[4], fx[4], fy[4];
     double kappa[4], alpha[4];
-    double vxw[4], vyw[4]; /* wheel-centre speed in the wheel frame, m/s */
-    double ax, ay;        /* body-frame acceleration sum F / m, m/s^2 */
-    double mz;            /* yaw moment of the tyre forces about the CG, N*m */
-    double tau[TVSIM__MAX_LINKS];      /* all applied link torques, N*m */
-    double tau_road[4];   /* tyre + rolling resistance torque on each wheel link */
+    double vxw[4], vyw[4];        /* wheel-centre speed in the wheel frame, m/s */
+    double ax, ay;                /* body-frame acceleration sum F / m, m/s^2 */
+    double mz;                    /* yaw moment of the tyre forces about the CG, N*m */
+    double tau[TVSIM__MAX_LINKS]; /* all applied link torques, N*m */
+    double tau_road[4];           /* tyre + rolling resistance torque on each wheel link */
     double omega_dot[TVSIM__MAX_LINKS];
     double element_torque[TVSIM__MAX_ELEMENTS]; /* motor rotor torque, friction T, source */
-    double p_work;        /* power of the driving sources, W */
-    double p_dissipated;  /* friction + tyre slip + aero + rolling, W */
-    double p_motor_loss;  /* motor and inverter losses (electrical side), W */
-    double p_battery;     /* electrical power drawn: motor power + losses, W */
-    double p_mesh_loss;   /* gear mesh losses (physics.md §4.3 eq. 6), W */
+    double p_work;                              /* power of the driving sources, W */
+    double p_dissipated;                        /* friction + tyre slip + aero + rolling, W */
+    double p_motor_loss;                        /* motor and inverter losses (electrical side), W */
+    double p_battery;   /* electrical power drawn: motor power + losses, W */
+    double p_mesh_loss; /* gear mesh losses (physics.md §4.3 eq. 6), W */
     double p_aero, p_rolling, p_cornering, p_tire_long; /* §4.5 driving resistances, W */
-    double yaw_rate_ref;  /* single-track steady-state yaw rate, rad/s */
+    double yaw_rate_ref; /* single-track steady-state yaw rate, rad/s */
     double mu[4];
     double yaw_moment_demand; /* the controller's wanted yaw moment, N*m */
     int saturated;            /* the allocation could not meet it */
@@ -48,8 +48,8 @@ typedef struct tvsim__eval {
 
 /* Controller state derived at set-up (controller.c). */
 typedef struct tvsim__ctrl {
-    double gain[2][4];  /* d(T_R - T_L)/d(command) per axle actuator, slipping forwards */
-    int element[2][4];  /* the element each axle actuator commands, or -1 */
+    double gain[2][4]; /* d(T_R - T_L)/d(command) per axle actuator, slipping forwards */
+    int element[2][4]; /* the element each axle actuator commands, or -1 */
 } tvsim__ctrl;
 
 /* Controller integrator states, in this order from i_ctrl. */
@@ -71,20 +71,20 @@ struct tvsim_session {
     tvsim__ctrl ctrl;
     int i_ctrl, n_ctrl;
     int sig_ctrl[TVSIM__CTRL_INPUTS];
-    unsigned char auto_on[TVSIM__MAX_SIGNALS];  /* the controller drives this input */
+    unsigned char auto_on[TVSIM__MAX_SIGNALS]; /* the controller drives this input */
     double auto_value[TVSIM__MAX_SIGNALS];
-    double ctrl_dT[2];       /* in-wheel: T_R - T_L wanted per axle, N*m */
-    int ecu_mode;            /* sampled controller: commands held between ticks */
+    double ctrl_dT[2]; /* in-wheel: T_R - T_L wanted per axle, N*m */
+    int ecu_mode;      /* sampled controller: commands held between ticks */
     long next_ecu_tick;
     double ecu_dc[TVSIM__CX_COUNT];
-    tvsim__eval ecu_ev;      /* the controller's outputs at the last tick */
+    tvsim__eval ecu_ev; /* the controller's outputs at the last tick */
     int last_saturated, sample_saturated;
     signed char stuck_sign[TVSIM__MAX_FRICTION]; /* sign of a stuck element's torque */
-    tvsim__dlc dlc;          /* ISO 3888-2 gates, when that is the manoeuvre */
-    int next_phase;          /* manoeuvre phases announced so far */
-    int roots_here;          /* root returns at last_root_t without progress */
+    tvsim__dlc dlc;                              /* ISO 3888-2 gates, when that is the manoeuvre */
+    int next_phase;                              /* manoeuvre phases announced so far */
+    int roots_here;                              /* root returns at last_root_t without progress */
     double last_root_t;
-    double speed_torque;     /* the speed PI's latest drive torque, N*m */
+    double speed_torque; /* the speed PI's latest drive torque, N*m */
 
     /* Inputs: a caller's set_input replaces the table by a constant. */
     int overridden[TVSIM__MAX_SIGNALS];
@@ -96,7 +96,7 @@ struct tvsim_session {
     size_t n_breakpoints, next_breakpoint;
     int need_reinit;
     double pending_stop; /* the stop time CVODE was given, s */
-    long next_sample; /* index k of the next sample at t = k / rate */
+    long next_sample;    /* index k of the next sample at t = k / rate */
     double kinetic0;
 
     /* SUNDIALS */

@@ -7,12 +7,9 @@
 double tvsim__table_eval(const tvsim__table *table, double t)
 {
     size_t n = table->n;
-    if (n == 0)
-        return 0.0;
-    if (n == 1 || t < table->t[0])
-        return table->v[0];
-    if (t >= table->t[n - 1])
-        return table->v[n - 1];
+    if (n == 0) return 0.0;
+    if (n == 1 || t < table->t[0]) return table->v[0];
+    if (t >= table->t[n - 1]) return table->v[n - 1];
     /* Binary search for the last point with t_i <= t: right-continuous steps. */
     size_t lo = 0, hi = n - 1;
     while (hi - lo > 1) {
@@ -23,8 +20,7 @@ double tvsim__table_eval(const tvsim__table *table, double t)
             hi = mid;
     }
     double t0 = table->t[lo], t1 = table->t[hi];
-    if (t1 <= t0)
-        return table->v[hi];
+    if (t1 <= t0) return table->v[hi];
     double w = (t - t0) / (t1 - t0);
     return table->v[lo] + w * (table->v[hi] - table->v[lo]);
 }
@@ -50,8 +46,7 @@ int tvsim__table_copy(tvsim__table *dst, const tvsim__table *src)
 {
     dst->n = 0;
     dst->t = dst->v = NULL;
-    if (src->n == 0)
-        return TVSIM_OK;
+    if (src->n == 0) return TVSIM_OK;
     dst->t = malloc(sizeof(double) * src->n);
     dst->v = malloc(sizeof(double) * src->n);
     if (!dst->t || !dst->v) {

@@ -32,8 +32,7 @@ double tvsim_magic_formula_peak_argument(double C, double E)
 {
     /* phi - E (phi - atan phi) = tan(pi / (2C)); the left side rises monotonically
      * in phi for E < 1, so bisection is safe. */
-    if (C <= 1.0)
-        return INFINITY; /* no interior peak: the curve rises to its asymptote */
+    if (C <= 1.0) return INFINITY; /* no interior peak: the curve rises to its asymptote */
     double target = tan(TVSIM__PI / (2.0 * C));
     double lo = 0.0, hi = 1.0;
     while (hi - E * (hi - atan(hi)) < target && hi < 1e6)
@@ -68,8 +67,7 @@ tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha
 {
     const tvsim_tire_params *tire = &t->params;
     tvsim_tire_force f = {0.0, 0.0};
-    if (fz <= 0.0)
-        return f; /* wheel lifted */
+    if (fz <= 0.0) return f; /* wheel lifted */
     double slip_lat = tan(alpha);
     if (tire->model == TVSIM_TIRE_LINEAR) {
         f.fx = tire->longitudinal_stiffness * fz * kappa;
@@ -78,8 +76,7 @@ tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha
     }
     /* Peak force D = mu F_z; B keeps the initial slope B C D = stiffness * F_z. */
     double d = tire->mu * road_mu * fz;
-    if (d <= 0.0)
-        return f;
+    if (d <= 0.0) return f;
     double bx = tire->longitudinal_stiffness * fz / (tire->shape_long * d);
     double by = tire->cornering_stiffness * fz / (tire->shape_lat * d);
     double kappa_peak = t->peak_long / bx;

@@ -26,8 +26,7 @@ static double max_abs(const tu_run *r, const char *name, double t0, double t1)
     double m = 0;
     for (size_t i = 0; i < r->n; i++) {
         double t = r->data[i * r->width];
-        if (t >= t0 && t <= t1)
-            m = fmax(m, fabs(r->data[i * r->width + (size_t)c]));
+        if (t >= t0 && t <= t1) m = fmax(m, fabs(r->data[i * r->width + (size_t)c]));
     }
     return m;
 }
@@ -64,7 +63,8 @@ static void sideslip_control(void)
     /* [H] §4.7 (iii)/(iv) at 60 km/h, R about 135 m: within the 40 N*m limit
      * beta goes to zero, with an outward (negative) yaw moment (§4.7 Doubt). */
     tu_run ok = tu_run_jsonf(beta_zero, "");
-    CHECK(fabs(tu_last(&ok, "beta")) < 1e-4, "beta = 0 control: steady beta %g rad", tu_last(&ok, "beta"));
+    CHECK(fabs(tu_last(&ok, "beta")) < 1e-4, "beta = 0 control: steady beta %g rad",
+          tu_last(&ok, "beta"));
     CHECK(tu_last(&ok, "yaw_moment_demand") < 0, "it needs an outward yaw moment (%g N*m)",
           tu_last(&ok, "yaw_moment_demand"));
     CHECK(fabs(tu_last(&ok, "motor_control")) < 40.0, "control motor within 40 N*m (%g)",
@@ -74,7 +74,8 @@ static void sideslip_control(void)
     tu_run sat = tu_run_jsonf(beta_zero, ",\"params\":{\"control_max_torque\":5}");
     CHECK(tu_last(&sat, "tvd_saturated") == 1.0, "saturation reported in the channel");
     CHECK_NEAR(fabs(tu_last(&sat, "motor_control")), 5.0, 1e-6, "the motor at its limit");
-    CHECK(fabs(tu_last(&sat, "beta")) > 1e-3, "beta left over when saturated (%g)", tu_last(&sat, "beta"));
+    CHECK(fabs(tu_last(&sat, "beta")) > 1e-3, "beta left over when saturated (%g)",
+          tu_last(&sat, "beta"));
     tvsim_event ev[TVSIM_EVENT_BUFFER];
     size_t n = tvsim_session_read_events(sat.session, ev, TVSIM_EVENT_BUFFER);
     int seen = 0;
@@ -89,18 +90,18 @@ static void yaw_rate_tracking(void)
 {
     /* Step steer at 60 km/h with gain 1.2: within 1 % of the reference 1 s after
      * the step, and the yaw rate is 1.2 x the passive one. */
-    const char *fmt = "{\"vehicle\":\"toyota_new_ev\",\"duration\":6,"
-                      "\"driveline\":{\"mechanism\":\"superposition\",\"axle\":\"rear\"},"
-                      "\"driver\":{\"initial_speed\":16.667,\"steer\":[[0,0],[1,0],[1.1,0.03]]},"
-                      "\"controller\":{\"mode\":\"%s\",\"yaw_gain\":1.2,\"speed\":{\"target\":16.667}}}";
+    const char *fmt =
+        "{\"vehicle\":\"toyota_new_ev\",\"duration\":6,"
+        "\"driveline\":{\"mechanism\":\"superposition\",\"axle\":\"rear\"},"
+        "\"driver\":{\"initial_speed\":16.667,\"steer\":[[0,0],[1,0],[1.1,0.03]]},"
+        "\"controller\":{\"mode\":\"%s\",\"yaw_gain\":1.2,\"speed\":{\"target\":16.667}}}";
     tu_run on = tu_run_jsonf(fmt, "yaw_rate");
     tu_run off = tu_run_jsonf(fmt, "off");
     int within = 1;
     for (size_t i = 0; i < on.n; i++) {
         double t = on.data[i * on.width];
         double r = tu_at(&on, "yaw_rate", t), ref = tu_at(&on, "yaw_rate_ref", t);
-        if (t >= 2.1 && fabs(r - ref) > 0.01 * fabs(ref))
-            within = 0;
+        if (t >= 2.1 && fabs(r - ref) > 0.01 * fabs(ref)) within = 0;
     }
     CHECK(within, "yaw rate within 1 %% of its reference from 1 s after the step");
     CHECK_REL(tu_last(&on, "yaw_rate"), 1.2 * tu_last(&off, "yaw_rate"), 0.03,
@@ -128,7 +129,8 @@ static void kinematic_limit(void)
     CHECK(tu_last(&r, "yaw_moment_demand") > 0, "a left-turning moment was wanted");
     tvsim_solver_stats st;
     tvsim_session_stats(r.session, &st);
-    CHECK(st.mode_switches < 10, "no stick/slip chatter at the limit (%ld switches)", st.mode_switches);
+    CHECK(st.mode_switches < 10, "no stick/slip chatter at the limit (%ld switches)",
+          st.mode_switches);
     tu_free(&r);
 }
 
@@ -145,17 +147,18 @@ static void ecu_mode(void)
     int c = tu_channel(&ecu, "motor_control"), held = 1, changes = 0;
     for (size_t i = 1; i < ecu.n; i++) {
         double t = ecu.data[i * ecu.width];
-        double now = ecu.data[i * ecu.width + (size_t)c], before = ecu.data[(i - 1) * ecu.width + (size_t)c];
+        double now = ecu.data[i * ecu.width + (size_t)c],
+               before = ecu.data[(i - 1) * ecu.width + (size_t)c];
         double phase = fmod(t * 50.0 + 1e-9, 1.0);
         if (now != before) {
             changes++;
-            if (phase > 1e-6)
-                held = 0; /* changed between ticks */
+            if (phase > 1e-6) held = 0; /* changed between ticks */
         }
     }
     CHECK(held, "the ECU command changes only at its 20 ms ticks");
     CHECK(changes > 10, "and it does change (%d times)", changes);
-    CHECK_REL(tu_last(&ecu, "yaw_rate"), tu_last(&cont, "yaw_rate"), 0.02, "ECU close to continuous");
+    CHECK_REL(tu_last(&ecu, "yaw_rate"), tu_last(&cont, "yaw_rate"), 0.02,
+              "ECU close to continuous");
     tu_free(&ecu);
     tu_free(&cont);
 }
@@ -191,8 +194,9 @@ static void live_inputs(void)
     /* The controller's gains and switch are inputs, with units and ranges. */
     tvsim_scenario *sc;
     tvsim_error err;
-    const char *json = "{\"vehicle\":\"toyota_new_ev\",\"driveline\":{\"mechanism\":\"superposition\"},"
-                       "\"controller\":{\"mode\":\"yaw_rate\",\"kp\":5000}}";
+    const char *json =
+        "{\"vehicle\":\"toyota_new_ev\",\"driveline\":{\"mechanism\":\"superposition\"},"
+        "\"controller\":{\"mode\":\"yaw_rate\",\"kp\":5000}}";
     CHECK(tvsim_scenario_parse(json, strlen(json), &sc, &err) == TVSIM_OK, "%s", err.message);
     tvsim_session *s;
     tvsim_session_create(sc, &s, &err);
@@ -208,8 +212,10 @@ static void live_inputs(void)
         }
     }
     CHECK(found, "yaw_kp is an input");
-    CHECK(tvsim_session_set_input(s, "controller_enable", 0) == TVSIM_OK, "switch the controller off");
-    CHECK(tvsim_session_set_input(s, "controller_enable", 2) == TVSIM_ERANGE, "out of range refused");
+    CHECK(tvsim_session_set_input(s, "controller_enable", 0) == TVSIM_OK,
+          "switch the controller off");
+    CHECK(tvsim_session_set_input(s, "controller_enable", 2) == TVSIM_ERANGE,
+          "out of range refused");
     CHECK(tvsim_session_set_input(s, "control_motor", 1e9) == TVSIM_ERANGE, "actuator range");
     CHECK(tvsim_session_input_info(s, 999, NULL, NULL, NULL, NULL) == TVSIM_EINVAL, "bad index");
     tvsim_session_free(s);

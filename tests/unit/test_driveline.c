@@ -14,8 +14,7 @@ static void open_differential(void)
     tu_run eq = tu_run_file("scenarios/chen_conventional_equal.json");
     int same = 1;
     for (size_t i = 0; i < eq.n; i++)
-        if (fabs(eq.data[i * eq.width + 1] - eq.data[i * eq.width + 2]) > 1e-9)
-            same = 0;
+        if (fabs(eq.data[i * eq.width + 1] - eq.data[i * eq.width + 2]) > 1e-9) same = 0;
     CHECK(same, "equal loads give equal wheel speeds at every sample");
     for (double t = 0.1; t <= 0.31; t += 0.1) {
         /* I_c a_c + 2 I_w a_c = tau_c - T_L - T_R, tau_c = 1000 t (ramp to 300 N*m in 0.3 s) */
@@ -34,13 +33,12 @@ static void open_differential(void)
     int equal_torque = 1;
     for (size_t i = 0; i < un.n; i++) {
         double tl = un.data[i * un.width + 3], tr = un.data[i * un.width + 4];
-        if (fabs(tl - tr) > 1e-9 * (1 + fabs(tl)))
-            equal_torque = 0;
+        if (fabs(tl - tr) > 1e-9 * (1 + fabs(tl))) equal_torque = 0;
     }
     CHECK(equal_torque, "unequal loads: both half-shafts carry the same torque");
     for (double t = 0.1; t <= 0.51; t += 0.2)
-        CHECK_REL(tu_at(&un, "omega_left", t) - tu_at(&un, "omega_right", t), (20.0 - 10.0) * t / I_wheel,
-                  1e-6, "speed difference closed form");
+        CHECK_REL(tu_at(&un, "omega_left", t) - tu_at(&un, "omega_right", t),
+                  (20.0 - 10.0) * t / I_wheel, 1e-6, "speed difference closed form");
     tu_free(&un);
 }
 
@@ -61,8 +59,10 @@ static void ntu_prescribed(void)
     CHECK_REL((d1 - d0) / 0.001, 2 * a * b * 20.0 / m22, 1e-5, "initial slope 2ab Tb / M22");
     CHECK_NEAR(2 * a * b / m22, 11.776, 1e-3, "physics.md §3.3 figure 11.776 per N*m");
     /* Fig. 11: the braked (left) wheel drops, more for a larger Tb. */
-    double l0 = tu_last(&tb0, "omega_left"), l20 = tu_last(&tb20, "omega_left"), l40 = tu_last(&tb40, "omega_left");
-    CHECK(l0 > l20 && l20 > l40, "larger Tb, larger drop of the left wheel (%g > %g > %g)", l0, l20, l40);
+    double l0 = tu_last(&tb0, "omega_left"), l20 = tu_last(&tb20, "omega_left"),
+           l40 = tu_last(&tb40, "omega_left");
+    CHECK(l0 > l20 && l20 > l40, "larger Tb, larger drop of the left wheel (%g > %g > %g)", l0, l20,
+          l40);
     double s20 = tu_last(&tb20, "omega_right") - l20, s40 = tu_last(&tb40, "omega_right") - l40;
     CHECK(s40 > s20 && s20 > 0, "speed difference grows with Tb (%g, %g)", s20, s40);
     /* Fig. 12: R3 0.03 .. 0.05 has a small effect next to Tb. */
@@ -70,8 +70,8 @@ static void ntu_prescribed(void)
     tu_run r005 = tu_run_file("scenarios/chen_ntu_r3_005.json");
     double spread_r3 = fabs((tu_last(&r005, "omega_right") - tu_last(&r005, "omega_left")) -
                             (tu_last(&r003, "omega_right") - tu_last(&r003, "omega_left")));
-    CHECK(spread_r3 < s40 - s20, "R3 effect (%g) smaller than the Tb 20 -> 40 effect (%g)", spread_r3,
-          s40 - s20);
+    CHECK(spread_r3 < s40 - s20, "R3 effect (%g) smaller than the Tb 20 -> 40 effect (%g)",
+          spread_r3, s40 - s20);
     tu_free(&tb0);
     tu_free(&tb20);
     tu_free(&tb40);
@@ -88,12 +88,15 @@ static void ntu_friction_brake(void)
     tu_run f40 = tu_run_file("scenarios/chen_ntu_friction_tb40.json");
     CHECK_NEAR(tu_last(&f20, "link.tv_gear_left.omega"), 0.0, 1e-9, "the braked TV gear is locked");
     for (double t = 0.2; t <= 0.51; t += 0.1) {
-        CHECK_REL(tu_at(&f20, "omega_left", t), tu_at(&f40, "omega_left", t), 1e-6, "Tb 20 = Tb 40 (left)");
-        CHECK_REL(tu_at(&f20, "omega_right", t), tu_at(&f40, "omega_right", t), 1e-6, "Tb 20 = Tb 40 (right)");
+        CHECK_REL(tu_at(&f20, "omega_left", t), tu_at(&f40, "omega_left", t), 1e-6,
+                  "Tb 20 = Tb 40 (left)");
+        CHECK_REL(tu_at(&f20, "omega_right", t), tu_at(&f40, "omega_right", t), 1e-6,
+                  "Tb 20 = Tb 40 (right)");
     }
-    CHECK_REL(tu_last(&f20, "omega_left") / tu_last(&f20, "omega_right"), (1 - a / b) / (1 + a / b), 1e-6,
-              "locked ratio 0.219");
-    CHECK(fabs(tu_last(&f20, "brake_tv")) <= 20.0 + 1e-9, "a stuck brake carries at most its capacity");
+    CHECK_REL(tu_last(&f20, "omega_left") / tu_last(&f20, "omega_right"), (1 - a / b) / (1 + a / b),
+              1e-6, "locked ratio 0.219");
+    CHECK(fabs(tu_last(&f20, "brake_tv")) <= 20.0 + 1e-9,
+          "a stuck brake carries at most its capacity");
     /* Before Tb the gear turns with the case: the brake really slipped first. */
     CHECK(tu_at(&f20, "link.tv_gear_left.omega", 0.1) > 0.1, "the TV gear turned before the brake");
     tu_free(&f20);
@@ -136,8 +139,7 @@ static void quasi_static_p(tvsim__mechanism mech, const tvsim__mechanism_params 
         if (el->kind == TVSIM__ELEM_FRICTION) {
             if (k < n_mech) { /* slipping forwards: T = +capacity (§1) */
                 tau[el->link_a] -= el->c_a * c;
-                if (el->link_b != TVSIM__GROUND)
-                    tau[el->link_b] += el->c_b * c;
+                if (el->link_b != TVSIM__GROUND) tau[el->link_b] += el->c_b * c;
                 dl.state[fk] = TVSIM__FRICTION_SLIP_POS;
             } else {
                 dl.state[fk] = TVSIM__FRICTION_STICK;
@@ -152,8 +154,7 @@ static void quasi_static_p(tvsim__mechanism mech, const tvsim__mechanism_params 
     tvsim__dl_mode *mode = tvsim__driveline_mode(&dl, &err);
     CHECK(mode && mode->dof == 0, "%s: wheels held leave no free coordinate",
           tvsim__mechanism_name(mech));
-    if (!mode)
-        exit(2);
+    if (!mode) exit(2);
     tvsim__driveline_accel(mode, dl.n, tau, wdot);
     tvsim__driveline_multipliers(&dl, mode, wdot, tau, lambda);
     /* The holding rows are last; the driveline delivers minus their torque. */
@@ -194,13 +195,15 @@ static void quasi_static_splits(void)
     cl2[1] = -100.0;
     quasi_static_p(TVSIM__MECH_AYC, &p, 1000.0, cl2, &tl, &tr);
     CHECK_NEAR(tr - tl, -100.0, 1e-9, "AYC CL2: T_R - T_L = -Tc");
-    CHECK_NEAR(tr + tl, 1000.0 - (1.0 - 1.0 / p.u2) * 100.0, 1e-9, "AYC CL2: sum T_H - (1-1/u2) Tc");
+    CHECK_NEAR(tr + tl, 1000.0 - (1.0 - 1.0 / p.u2) * 100.0, 1e-9,
+               "AYC CL2: sum T_H - (1-1/u2) Tc");
     /* Magna (§2.2): the engaged side gets rho_B Tc more; sum T_H - (rho_A - rho_B) Tc. */
     tvsim__mechanism_defaults(TVSIM__MECH_MAGNA, &p);
     double mg[2] = {0.0, 100.0}, rho_a = 1.0 / p.u_diff, rho_b = 1.0 / p.u_clutch;
     quasi_static_p(TVSIM__MECH_MAGNA, &p, 1000.0, mg, &tl, &tr);
     CHECK_NEAR(tr - tl, rho_b * 100.0, 1e-9, "Magna right clutch: T_R - T_L = rho_B Tc");
-    CHECK_NEAR(tr + tl, 1000.0 - (rho_a - rho_b) * 100.0, 1e-9, "Magna: sum T_H - (rho_A - rho_B) Tc");
+    CHECK_NEAR(tr + tl, 1000.0 - (rho_a - rho_b) * 100.0, 1e-9,
+               "Magna: sum T_H - (rho_A - rho_B) Tc");
     /* ZF (§2.3): braking the right member gives T_R - T_L = T_B / k, sum T_H - T_B. */
     tvsim__mechanism_defaults(TVSIM__MECH_ZF, &p);
     double zf[2] = {0.0, 20.0};
@@ -218,7 +221,8 @@ static void quasi_static_splits(void)
     tvsim__mechanism_defaults(TVSIM__MECH_SUPERPOSITION, &p);
     p.mesh_efficiency = 0.97;
     quasi_static_p(TVSIM__MECH_SUPERPOSITION, &p, 1000.0, cm, &tl, &tr);
-    CHECK_NEAR(tl - tr, 0.97 * p.superposition_ratio * 30.0, 1e-9, "lossy superposition: eta G T_cm");
+    CHECK_NEAR(tl - tr, 0.97 * p.superposition_ratio * 30.0, 1e-9,
+               "lossy superposition: eta G T_cm");
     /* eLSD: a clutch between the side gears, slipping left-faster, moves 2 Tc right. */
     tvsim__mechanism_defaults(TVSIM__MECH_ELSD, &p);
     double lsd[1] = {50.0};
@@ -229,10 +233,12 @@ static void quasi_static_splits(void)
 
 static void spool(void)
 {
-    tu_run lk = tu_run_json("{\"mode\":\"rig\",\"duration\":0.5,\"output\":{\"rate\":100},"
-                            "\"driveline\":{\"mechanism\":\"locked\",\"params\":{\"case_inertia\":2}},"
-                            "\"rig\":{\"input_torque\":100,\"load_left\":10,\"load_right\":30}}");
-    CHECK_NEAR(tu_last(&lk, "omega_left"), tu_last(&lk, "omega_right"), 1e-9, "spool: equal speeds");
+    tu_run lk =
+        tu_run_json("{\"mode\":\"rig\",\"duration\":0.5,\"output\":{\"rate\":100},"
+                    "\"driveline\":{\"mechanism\":\"locked\",\"params\":{\"case_inertia\":2}},"
+                    "\"rig\":{\"input_torque\":100,\"load_left\":10,\"load_right\":30}}");
+    CHECK_NEAR(tu_last(&lk, "omega_left"), tu_last(&lk, "omega_right"), 1e-9,
+               "spool: equal speeds");
     CHECK_REL(tu_last(&lk, "omega_left"), 0.5 * (100.0 - 40.0) / 2.2, 1e-6, "spool: closed form");
     CHECK_NEAR(tu_last(&lk, "torque_right") - tu_last(&lk, "torque_left"), 20.0, 1e-6,
                "spool: the torque follows the load");

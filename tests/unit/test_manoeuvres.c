@@ -39,13 +39,15 @@ static void step_steer(void)
 {
     double v = 22.222, ay = 4.0, k = stability_factor();
     double amplitude = (l_ / (v * v) + k * l_) * ay; /* delta for a_y on the linear model */
-    tu_run r = tu_run_json("{\"model\":\"single_track\",\"vehicle\":\"generic_sedan\",\"duration\":6,"
-                           "\"output\":{\"rate\":1000},\"solver\":{\"rtol\":1e-9,\"atol\":1e-10},"
-                           "\"driver\":{\"manoeuvre\":{\"type\":\"step_steer\",\"speed\":22.222,"
-                           "\"lateral_acceleration\":4,\"start\":1,\"rise_time\":0.1}}}");
+    tu_run r =
+        tu_run_json("{\"model\":\"single_track\",\"vehicle\":\"generic_sedan\",\"duration\":6,"
+                    "\"output\":{\"rate\":1000},\"solver\":{\"rtol\":1e-9,\"atol\":1e-10},"
+                    "\"driver\":{\"manoeuvre\":{\"type\":\"step_steer\",\"speed\":22.222,"
+                    "\"lateral_acceleration\":4,\"start\":1,\"rise_time\":0.1}}}");
     CHECK_NEAR(tu_at(&r, "steer", 0.999), 0.0, 1e-12, "no steer before the step");
     CHECK_REL(tu_at(&r, "steer", 1.05), 0.5 * amplitude, 1e-9, "half-way through the 0.1 s ramp");
-    CHECK_REL(tu_at(&r, "steer", 1.2), amplitude, 1e-9, "the amplitude gives a_y = 4 on the linear model");
+    CHECK_REL(tu_at(&r, "steer", 1.2), amplitude, 1e-9,
+              "the amplitude gives a_y = 4 on the linear model");
     /* KPIs against the closed forms: gain V / (l (1 + K V^2)), steady a_y. */
     CHECK_REL(kpi(&r, "yaw_rate_gain"), v / (l_ * (1 + k * v * v)), 1e-5, "ISO 7401 yaw-rate gain");
     CHECK_REL(kpi(&r, "lateral_acceleration_steady"), ay, 1e-4, "steady lateral acceleration");
@@ -59,9 +61,10 @@ static void sine_with_dwell(void)
 {
     double v = 80 / 3.6, k = stability_factor(), f = 0.7;
     double d03 = (l_ / (v * v) + k * l_) * 0.3 * g_, a = 5.0 * d03;
-    tu_run r = tu_run_json("{\"model\":\"single_track\",\"vehicle\":\"generic_sedan\",\"duration\":5,"
-                           "\"output\":{\"rate\":1000},"
-                           "\"driver\":{\"manoeuvre\":{\"type\":\"sine_with_dwell\",\"start\":1}}}");
+    tu_run r =
+        tu_run_json("{\"model\":\"single_track\",\"vehicle\":\"generic_sedan\",\"duration\":5,"
+                    "\"output\":{\"rate\":1000},"
+                    "\"driver\":{\"manoeuvre\":{\"type\":\"sine_with_dwell\",\"start\":1}}}");
     /* FMVSS 126 S6.5: 0.7 Hz sine; first peak at 1/(4f), dwell of 500 ms at the
      * second peak 3/(4f), completion at 1/f + 0.5 s. */
     CHECK_REL(tu_at(&r, "steer", 1 + 0.25 / f), a, 1e-4, "first peak = 5 x steer at 0.3 g");
@@ -113,8 +116,9 @@ static void lane_change_driving(void)
     CHECK(kpi(&slow, "dlc_max_path_deviation") < 0.7, "stays near the lane centres (%g m)",
           kpi(&slow, "dlc_max_path_deviation"));
     CHECK(tu_at(&slow, "vx", 0.5) > tu_last(&slow, "vx"), "pedal released: the car coasts");
-    tu_run fast = tu_run_json("{\"vehicle\":\"generic_sedan\",\"duration\":6,"
-                              "\"driver\":{\"manoeuvre\":{\"type\":\"double_lane_change\",\"speed\":25}}}");
+    tu_run fast =
+        tu_run_json("{\"vehicle\":\"generic_sedan\",\"duration\":6,"
+                    "\"driver\":{\"manoeuvre\":{\"type\":\"double_lane_change\",\"speed\":25}}}");
     CHECK(kpi(&fast, "dlc_cones_hit") > 0, "90 km/h: cones hit (%g)", kpi(&fast, "dlc_cones_hit"));
     CHECK(kpi(&fast, "dlc_pass") == 0, "90 km/h: fail");
     tu_free(&slow);
@@ -131,22 +135,26 @@ static void circle_and_gradient(void)
         char json[512];
         snprintf(json, sizeof json,
                  "{\"model\":\"single_track\",\"vehicle\":\"generic_sedan\",\"duration\":60,"
-                 "\"solver\":{\"rtol\":1e-9,\"atol\":1e-10},\"driver\":{\"manoeuvre\":{\"type\":\"steady_state_circular\",\"radius\":40,"
-                 "\"speed\":%g,\"end_speed\":%g,\"speed_rate\":0}}}", speeds[i], speeds[i]);
+                 "\"solver\":{\"rtol\":1e-9,\"atol\":1e-10},\"driver\":{\"manoeuvre\":{\"type\":"
+                 "\"steady_state_circular\",\"radius\":40,"
+                 "\"speed\":%g,\"end_speed\":%g,\"speed_rate\":0}}}",
+                 speeds[i], speeds[i]);
         tu_run r = tu_run_json(json);
         pts[i][0] = tu_last(&r, "ay");
         pts[i][1] = tu_last(&r, "steer") - l_ * tu_last(&r, "yaw_rate") / speeds[i];
-        CHECK_REL(hypot(tu_last(&r, "x"), tu_last(&r, "y") - 40.0), 40.0, 0.02, "driver holds R = 40 m");
+        CHECK_REL(hypot(tu_last(&r, "x"), tu_last(&r, "y") - 40.0), 40.0, 0.02,
+                  "driver holds R = 40 m");
         tu_free(&r);
     }
     double slope = (pts[2][1] - pts[0][1]) / (pts[2][0] - pts[0][0]);
     CHECK_REL(slope, k * l_, 1e-3, "single-track understeer gradient = K l");
     /* The two-track ISO 4138 run with linear tyres and no load-transfer effects:
      * the New EV (one normalised CP) is neutral, the sedan understeers. */
-    const char *fmt = "{\"vehicle\":{\"preset\":\"%s\",\"drag_area\":0,\"tire\":{\"model\":\"linear\","
-                      "\"rolling_resistance\":0}},\"duration\":90,\"output\":{\"rate\":20},"
-                      "\"driver\":{\"manoeuvre\":{\"type\":\"steady_state_circular\",\"radius\":60,"
-                      "\"speed\":6,\"end_speed\":15,\"speed_rate\":0.15,\"start\":5}}}";
+    const char *fmt =
+        "{\"vehicle\":{\"preset\":\"%s\",\"drag_area\":0,\"tire\":{\"model\":\"linear\","
+        "\"rolling_resistance\":0}},\"duration\":90,\"output\":{\"rate\":20},"
+        "\"driver\":{\"manoeuvre\":{\"type\":\"steady_state_circular\",\"radius\":60,"
+        "\"speed\":6,\"end_speed\":15,\"speed_rate\":0.15,\"start\":5}}}";
     tu_run ev = tu_run_jsonf(fmt, "toyota_new_ev");
     tu_run sed = tu_run_jsonf(fmt, "generic_sedan");
     double g_ev = kpi(&ev, "understeer_gradient"), g_sed = kpi(&sed, "understeer_gradient");
@@ -154,7 +162,8 @@ static void circle_and_gradient(void)
     CHECK_NEAR(tu_at(&sed, "vx", 4.0), 6.0, 0.1, "speed held before the ramp");
     CHECK_NEAR(tu_at(&sed, "vx", 45.0), 6.0 + 0.15 * 40.0, 0.3, "speed follows the ramp");
     CHECK_NEAR(tu_last(&sed, "vx"), 15.0, 0.3, "and stops at the end speed");
-    CHECK_REL(hypot(tu_last(&sed, "x"), tu_last(&sed, "y") - 60.0), 60.0, 0.03, "on the 60 m circle");
+    CHECK_REL(hypot(tu_last(&sed, "x"), tu_last(&sed, "y") - 60.0), 60.0, 0.03,
+              "on the 60 m circle");
     CHECK(fabs(g_ev) < 1e-4, "New EV neutral: gradient %g rad/(m/s^2)", g_ev);
     CHECK(g_sed > 2e-4, "front-weak sedan understeers: gradient %g rad/(m/s^2)", g_sed);
     CHECK_REL(g_sed, k * l_, 0.25, "sedan near its linear K l");
@@ -165,7 +174,8 @@ static void circle_and_gradient(void)
 static void split_mu(void)
 {
     tu_run r = tu_run_file("scenarios/split_mu_acceleration.json");
-    CHECK(fabs(tu_last(&r, "y")) < 0.3, "the driver keeps the car on its line (y %g m)", tu_last(&r, "y"));
+    CHECK(fabs(tu_last(&r, "y")) < 0.3, "the driver keeps the car on its line (y %g m)",
+          tu_last(&r, "y"));
     CHECK(tu_last(&r, "omega_rl") > 1.2 * tu_last(&r, "omega_rr"), "the low-mu rear wheel spins");
     CHECK(tu_last(&r, "vx") > 4.0, "the car accelerates (%g m/s)", tu_last(&r, "vx"));
     tu_free(&r);

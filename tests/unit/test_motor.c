@@ -5,8 +5,12 @@
 
 static void pmsm_closed_form(void)
 {
-    tvsim_pmsm m = {.pole_pairs = 4, .flux = 0.08, .resistance = 0.015, .inductance_q = 2e-4,
-                    .iron_resistance = 100, .inverter_drop = 1.0};
+    tvsim_pmsm m = {.pole_pairs = 4,
+                    .flux = 0.08,
+                    .resistance = 0.015,
+                    .inductance_q = 2e-4,
+                    .iron_resistance = 100,
+                    .inverter_drop = 1.0};
     double torque = 30.0, speed = 314.159;
     tvsim_motor_losses l = tvsim_pmsm_losses(&m, torque, speed);
     /* By hand: i_oq = T/(p psi); v_od = -w_e L_q i_oq, v_oq = w_e psi (eq. 11);
@@ -28,7 +32,10 @@ static void pmsm_closed_form(void)
 
 static void efficiency_map(void)
 {
-    tvsim__efficiency_map map = {.n_speed = 2, .n_torque = 2, .speed = {0, 100}, .torque = {0, 50},
+    tvsim__efficiency_map map = {.n_speed = 2,
+                                 .n_torque = 2,
+                                 .speed = {0, 100},
+                                 .torque = {0, 50},
                                  .efficiency = {0.8, 0.9, 0.85, 0.95}};
     CHECK_NEAR(tvsim__map_efficiency(&map, 0, 0), 0.8, 1e-12, "corner");
     CHECK_NEAR(tvsim__map_efficiency(&map, 100, 50), 0.95, 1e-12, "corner");
@@ -54,12 +61,13 @@ static double integral(const tu_run *r, const char *name)
 static void battery_energy(void)
 {
     /* Battery energy = motor work + motor losses, integrated alongside. */
-    tu_run r = tu_run_json("{\"vehicle\":\"toyota_new_ev\",\"duration\":6,\"output\":{\"rate\":1000},"
-                           "\"solver\":{\"rtol\":1e-8,\"atol\":1e-8},"
-                           "\"driveline\":{\"mechanism\":\"superposition\"},"
-                           "\"driver\":{\"initial_speed\":10,\"steer\":[[0,0],[1,0.05]],"
-                           "\"throttle\":[[0,0.5],[3,0.5],[3.1,0]],\"drive_torque\":[[0,0],[3,0],[3.1,-20]]},"
-                           "\"actuators\":{\"control_motor\":[[0,0],[2,0],[2.2,-20]]}}");
+    tu_run r = tu_run_json(
+        "{\"vehicle\":\"toyota_new_ev\",\"duration\":6,\"output\":{\"rate\":1000},"
+        "\"solver\":{\"rtol\":1e-8,\"atol\":1e-8},"
+        "\"driveline\":{\"mechanism\":\"superposition\"},"
+        "\"driver\":{\"initial_speed\":10,\"steer\":[[0,0],[1,0.05]],"
+        "\"throttle\":[[0,0.5],[3,0.5],[3.1,0]],\"drive_torque\":[[0,0],[3,0],[3.1,-20]]},"
+        "\"actuators\":{\"control_motor\":[[0,0],[2,0],[2.2,-20]]}}");
     double losses = integral(&r, "power_motor_loss");
     CHECK(losses > 100.0, "the motors lost energy (%g J)", losses);
     CHECK_REL(tu_last(&r, "energy_battery") - tu_last(&r, "energy"), losses, 2e-3,
@@ -67,11 +75,12 @@ static void battery_energy(void)
     CHECK(tu_at(&r, "power_battery", 4.0) < 0, "regeneration charges the battery");
     tu_free(&r);
     /* A map model (flat 90 %): battery = work / 0.9 while motoring. */
-    tu_run m = tu_run_json("{\"vehicle\":{\"preset\":\"toyota_new_ev\",\"motor\":{\"loss_model\":\"map\","
-                           "\"efficiency_map\":{\"speed\":[0,2000],\"torque\":[0,100],"
-                           "\"efficiency\":[[0.9,0.9],[0.9,0.9]]}}},\"duration\":3,"
-                           "\"solver\":{\"rtol\":1e-8,\"atol\":1e-8},"
-                           "\"driver\":{\"initial_speed\":10,\"throttle\":0.5}}");
+    tu_run m =
+        tu_run_json("{\"vehicle\":{\"preset\":\"toyota_new_ev\",\"motor\":{\"loss_model\":\"map\","
+                    "\"efficiency_map\":{\"speed\":[0,2000],\"torque\":[0,100],"
+                    "\"efficiency\":[[0.9,0.9],[0.9,0.9]]}}},\"duration\":3,"
+                    "\"solver\":{\"rtol\":1e-8,\"atol\":1e-8},"
+                    "\"driver\":{\"initial_speed\":10,\"throttle\":0.5}}");
     CHECK_REL(tu_last(&m, "energy_battery"), tu_last(&m, "energy") / 0.9, 1e-6, "map: P / eta");
     tu_free(&m);
 }
@@ -80,11 +89,13 @@ static void driving_resistance(void)
 {
     /* §4.5: P_rr = mu_r M g V and P_ar = rho A C_d V^3 / 2 at steady speed on a
      * straight (the rolling term from the wheel loads, so the sum is M g). */
-    tu_run r = tu_run_json("{\"vehicle\":\"toyota_new_ev\",\"duration\":30,"
-                           "\"controller\":{\"speed\":{\"target\":20}},\"driver\":{\"initial_speed\":20}}");
+    tu_run r = tu_run_json(
+        "{\"vehicle\":\"toyota_new_ev\",\"duration\":30,"
+        "\"controller\":{\"speed\":{\"target\":20}},\"driver\":{\"initial_speed\":20}}");
     double v = tu_last(&r, "vx");
     CHECK_REL(tu_last(&r, "power_rolling"), 5.0e-3 * 750 * 9.80665 * v, 1e-3, "P_rr = mu_r M g V");
-    CHECK_REL(tu_last(&r, "power_aero"), 0.5 * 1.2 * 0.392 * v * v * v, 1e-6, "P_ar = rho A Cd V^3 / 2");
+    CHECK_REL(tu_last(&r, "power_aero"), 0.5 * 1.2 * 0.392 * v * v * v, 1e-6,
+              "P_ar = rho A Cd V^3 / 2");
     CHECK(fabs(tu_last(&r, "power_cornering")) < 1e-6, "no cornering drag on a straight");
     tu_free(&r);
 }
@@ -104,7 +115,8 @@ static void hirano_losses(void)
     /* R = 135 m, 60 km/h: within the limit, beta -> 0 (iii, 'without losses'). */
     tu_run b135 = tu_run_file("scenarios/hirano_r135_60kmh_beta0.json");
     CHECK(fabs(tu_last(&b135, "motor_control")) < 40.0, "R 135: within the motor limit");
-    CHECK(fabs(tu_last(&b135, "beta")) < 1e-3, "R 135: beta near zero (%g)", tu_last(&b135, "beta"));
+    CHECK(fabs(tu_last(&b135, "beta")) < 1e-3, "R 135: beta near zero (%g)",
+          tu_last(&b135, "beta"));
     tu_free(&beta);
     tu_free(&yaw);
     tu_free(&b135);

@@ -24,7 +24,8 @@ static int same(const tu_run *a, const tu_run *b)
 
 int main(void)
 {
-    const char *files[2] = {"scenarios/ntu_vehicle_brake.json", "scenarios/chen_ntu_friction_tb20.json"};
+    const char *files[2] = {"scenarios/ntu_vehicle_brake.json",
+                            "scenarios/chen_ntu_friction_tb20.json"};
     job alone[2], both[2];
     for (int i = 0; i < 2; i++) {
         alone[i].file = files[i];
@@ -39,7 +40,8 @@ int main(void)
         for (int i = 0; i < 2; i++)
             pthread_join(th[i], NULL);
         for (int i = 0; i < 2; i++) {
-            CHECK(same(&both[i].run, &alone[i].run), "round %d: %s on a thread = alone", round, files[i]);
+            CHECK(same(&both[i].run, &alone[i].run), "round %d: %s on a thread = alone", round,
+                  files[i]);
             tu_free(&both[i].run);
         }
     }
@@ -51,7 +53,8 @@ int main(void)
     }
     for (int i = 0; i < 2; i++)
         pthread_join(th[i], NULL);
-    CHECK(same(&both[0].run, &alone[0].run) && same(&both[1].run, &alone[0].run), "one scenario twice at once");
+    CHECK(same(&both[0].run, &alone[0].run) && same(&both[1].run, &alone[0].run),
+          "one scenario twice at once");
     for (int i = 0; i < 2; i++) {
         tu_free(&both[i].run);
         tu_free(&alone[i].run);

@@ -26,8 +26,7 @@ static void pure_slip(void)
             peak_x = f1;
             at_x = k;
         }
-        if (f2 > peak_y)
-            peak_y = f2;
+        if (f2 > peak_y) peak_y = f2;
     }
     CHECK_REL(peak_x, d, 1e-6, "longitudinal peak = D = mu F_z");
     CHECK_REL(peak_y, d, 1e-6, "lateral peak = D = mu F_z");
@@ -37,11 +36,12 @@ static void pure_slip(void)
     /* The raw formula: y(x) = D sin(C atan(Bx - E(Bx - atan Bx))). */
     CHECK_NEAR(tvsim_magic_formula(0.1, 10, 1.3, 1000, 0.0), 1000 * sin(1.3 * atan(1.0)), 1e-9,
                "magic formula value");
-    CHECK_NEAR(tvsim_magic_formula(-0.1, 10, 1.3, 1000, 0.2), -tvsim_magic_formula(0.1, 10, 1.3, 1000, 0.2),
-               1e-9, "magic formula is odd");
+    CHECK_NEAR(tvsim_magic_formula(-0.1, 10, 1.3, 1000, 0.2),
+               -tvsim_magic_formula(0.1, 10, 1.3, 1000, 0.2), 1e-9, "magic formula is odd");
     /* Peak argument: C atan(phi - E(phi - atan phi)) = pi/2. */
     double phi = tvsim_magic_formula_peak_argument(1.3, -0.5);
-    CHECK_NEAR(1.3 * atan(phi + 0.5 * (phi - atan(phi))), 3.14159265358979 / 2, 1e-9, "peak argument");
+    CHECK_NEAR(1.3 * atan(phi + 0.5 * (phi - atan(phi))), 3.14159265358979 / 2, 1e-9,
+               "peak argument");
 }
 
 static void combined_slip(void)
@@ -56,17 +56,16 @@ static void combined_slip(void)
             tvsim_tire_force f = tvsim_tire_forces(&p, kappa, alpha, fz, 1.0);
             double mag = hypot(f.fx, f.fy);
             worst = fmax(worst, mag / (p.mu * fz));
-            if (mag > p.mu * fz * (1.0 + 1e-12))
-                inside = 0;
-            if (i && j && (f.fx * kappa <= 0 || f.fy * alpha <= 0))
-                both_nonzero = 0;
+            if (mag > p.mu * fz * (1.0 + 1e-12)) inside = 0;
+            if (i && j && (f.fx * kappa <= 0 || f.fy * alpha <= 0)) both_nonzero = 0;
         }
     CHECK(inside, "combined force inside the friction circle (worst |F|/muFz = %.15g)", worst);
     CHECK(both_nonzero, "combined forces follow the signs of their slips");
     /* Combined slip reduces each component below its pure-slip value. */
     tvsim_tire_force pure = tvsim_tire_forces(&p, 0.0, 0.05, fz, 1.0);
     tvsim_tire_force comb = tvsim_tire_forces(&p, 0.1, 0.05, fz, 1.0);
-    CHECK(comb.fy < pure.fy, "longitudinal slip reduces the lateral force (%g < %g)", comb.fy, pure.fy);
+    CHECK(comb.fy < pure.fy, "longitudinal slip reduces the lateral force (%g < %g)", comb.fy,
+          pure.fy);
     CHECK(worst > 0.99, "the circle is reached at large slip (%g)", worst);
     tvsim_tire_force none = tvsim_tire_forces(&p, 0.1, 0.1, 0.0, 1.0);
     CHECK(none.fx == 0.0 && none.fy == 0.0, "a lifted wheel has no force");

@@ -35,8 +35,8 @@
 
 #include "tvsim/tvsim.h"
 
-#define BAD_DIR  TVSIM_SOURCE_DIR "/tests/data/bad"
-#define GOOD_DIR TVSIM_SOURCE_DIR "/tests/data/good"
+#define BAD_DIR      TVSIM_SOURCE_DIR "/tests/data/bad"
+#define GOOD_DIR     TVSIM_SOURCE_DIR "/tests/data/good"
 #define SCENARIO_DIR TVSIM_SOURCE_DIR "/scenarios"
 
 static int n_passed, n_failed;
@@ -105,8 +105,7 @@ static void run_case(const char *name, int (*fn)(const void *), const void *arg)
         signal(SIGABRT, crash_handler);
         signal(SIGFPE, crash_handler);
         int rc = fn(arg);
-        if (rc != 0)
-            printf("FAIL %s: %s\n", name, why[0] ? why : "(no detail)");
+        if (rc != 0) printf("FAIL %s: %s\n", name, why[0] ? why : "(no detail)");
         fflush(stdout);
         exit(rc != 0 ? 1 : 0); /* exit, not _exit: a leak checker runs at exit */
     } else if (pid > 0) {
@@ -125,8 +124,7 @@ static void run_case(const char *name, int (*fn)(const void *), const void *arg)
     } else {
         why[0] = '\0';
         ok = fn(arg) == 0;
-        if (!ok)
-            printf("FAIL %s: %s\n", name, why[0] ? why : "(no detail)");
+        if (!ok) printf("FAIL %s: %s\n", name, why[0] ? why : "(no detail)");
     }
     if (ok) {
         n_passed++;
@@ -139,8 +137,7 @@ static void run_case(const char *name, int (*fn)(const void *), const void *arg)
 static char *read_file(const char *path, size_t *len)
 {
     FILE *f = fopen(path, "rb");
-    if (!f)
-        return NULL;
+    if (!f) return NULL;
     size_t cap = 4096, n = 0;
     char *buf = malloc(cap);
     while (buf) {
@@ -155,8 +152,7 @@ static char *read_file(const char *path, size_t *len)
         }
         size_t got = fread(buf + n, 1, cap - n, f);
         n += got;
-        if (got == 0)
-            break;
+        if (got == 0) break;
     }
     fclose(f);
     *len = n;
@@ -175,8 +171,7 @@ static const char *show(const char *s, size_t len)
         else
             o += (size_t)snprintf(out + o, sizeof out - o, "\\x%02x", c);
     }
-    if (o + 8 >= sizeof out)
-        o += (size_t)snprintf(out + o, sizeof out - o, "...");
+    if (o + 8 >= sizeof out) o += (size_t)snprintf(out + o, sizeof out - o, "...");
     out[o < sizeof out ? o : sizeof out - 1] = '\0';
     return out;
 }
@@ -184,18 +179,14 @@ static const char *show(const char *s, size_t len)
 /* The shape every failure must have: a code, the path first in the message. */
 static int check_error_shape(int rc, const tvsim_scenario *sc, const tvsim_error *err)
 {
-    if (sc)
-        return failf("rc %d but *out is not NULL", rc);
-    if (err->code != rc)
-        return failf("rc %d but err.code %d", rc, err->code);
+    if (sc) return failf("rc %d but *out is not NULL", rc);
+    if (err->code != rc) return failf("rc %d but err.code %d", rc, err->code);
     if (memchr(err->path, '\0', sizeof err->path) == NULL ||
         memchr(err->message, '\0', sizeof err->message) == NULL)
         return failf("err.path or err.message is not NUL-terminated");
-    if (!err->message[0])
-        return failf("empty message (path \"%s\")", err->path);
+    if (!err->message[0]) return failf("empty message (path \"%s\")", err->path);
     if (err->path[0]) {
-        if (err->path[0] != '/')
-            return failf("path \"%s\" is not a JSON pointer", err->path);
+        if (err->path[0] != '/') return failf("path \"%s\" is not a JSON pointer", err->path);
         size_t n = strlen(err->path);
         if (strncmp(err->message, err->path, n) != 0 || strncmp(err->message + n, ": ", 2) != 0)
             return failf("message \"%s\" does not start with \"%s: \"", err->message, err->path);
@@ -213,10 +204,8 @@ static void set_current_input(const char *bytes, size_t len)
 static int parse_exact(const char *bytes, size_t len, tvsim_scenario **out, tvsim_error *err)
 {
     char *copy = malloc(len ? len : 1);
-    if (!copy)
-        return TVSIM_ENOMEM;
-    if (len)
-        memcpy(copy, bytes, len);
+    if (!copy) return TVSIM_ENOMEM;
+    if (len) memcpy(copy, bytes, len);
     set_current_input(bytes, len);
     current_bytes = bytes;
     current_len = len;
@@ -284,15 +273,12 @@ static int load_expected(void)
         line++;
         char row[1024];
         size_t n = end - pos;
-        if (n >= sizeof row)
-            n = sizeof row - 1;
+        if (n >= sizeof row) n = sizeof row - 1;
         memcpy(row, text + pos, n);
         row[n] = '\0';
-        if (n > 0 && row[n - 1] == '\r')
-            row[--n] = '\0';
+        if (n > 0 && row[n - 1] == '\r') row[--n] = '\0';
         pos = end + 1;
-        if (n == 0 || row[0] == '#')
-            continue;
+        if (n == 0 || row[0] == '#') continue;
         char *t1 = strchr(row, '\t'), *t2 = t1 ? strchr(t1 + 1, '\t') : NULL;
         if (!t1 || !t2 || strchr(t2 + 1, '\t')) {
             printf("FAIL EXPECTED:%d: want file<TAB>path<TAB>substring, got \"%s\"\n", line, row);
@@ -301,8 +287,7 @@ static int load_expected(void)
         }
         *t1 = *t2 = '\0';
         expectation *grown = realloc(expected, sizeof *expected * (size_t)(n_expected + 1));
-        if (!grown)
-            return -1;
+        if (!grown) return -1;
         expected = grown;
         expectation *e = &expected[n_expected++];
         memset(e, 0, sizeof *e);
@@ -352,15 +337,13 @@ static int bad_case(const void *arg)
                      err.message);
     if (strcmp(err.path, e->path) != 0)
         return failf("path \"%s\", want \"%s\" (message \"%s\")", err.path, e->path, err.message);
-    if (check_error_shape(rc, sc, &err))
-        return 1;
+    if (check_error_shape(rc, sc, &err)) return 1;
     if (!strstr(err.message, e->substring))
         return failf("message \"%s\" does not contain \"%s\"", err.message, e->substring);
     /* The same bytes through tvsim_scenario_parse(), unterminated. */
     size_t len;
     char *bytes = read_file(path, &len);
-    if (!bytes)
-        return failf("cannot read %s", path);
+    if (!bytes) return failf("cannot read %s", path);
     tvsim_error err2;
     int rc2 = parse_exact(bytes, len, &sc, &err2);
     if (rc2 != rc || strcmp(err2.path, err.path) != 0 || strcmp(err2.message, err.message) != 0) {
@@ -395,17 +378,14 @@ static char **list_json(const char *dir, int *count)
 {
     *count = 0;
     DIR *d = opendir(dir);
-    if (!d)
-        return NULL;
+    if (!d) return NULL;
     char **names = NULL;
     int n = 0;
     struct dirent *ent;
     while ((ent = readdir(d)) != NULL) {
-        if (ent->d_name[0] == '.' || !has_suffix(ent->d_name, ".json"))
-            continue;
+        if (ent->d_name[0] == '.' || !has_suffix(ent->d_name, ".json")) continue;
         char **grown = realloc(names, sizeof *names * (size_t)(n + 1));
-        if (!grown)
-            break;
+        if (!grown) break;
         names = grown;
         names[n++] = strdup(ent->d_name);
     }
@@ -426,8 +406,7 @@ static void run_bad_corpus(int argc, char **argv)
 {
     if (load_expected() != 0) {
         n_failed++;
-        if (!expected)
-            return;
+        if (!expected) return;
     }
     int n_files = 0;
     char **files = list_json(BAD_DIR, &n_files);
@@ -439,8 +418,7 @@ static void run_bad_corpus(int argc, char **argv)
     for (int i = 0; i < n_files; i++) {
         int found = 0;
         for (int k = 0; k < n_expected; k++)
-            if (strcmp(expected[k].file, files[i]) == 0)
-                expected[k].seen = found = 1;
+            if (strcmp(expected[k].file, files[i]) == 0) expected[k].seen = found = 1;
         if (!found) {
             printf("FAIL %s has no line in EXPECTED\n", files[i]);
             missing = 1;
@@ -457,14 +435,11 @@ static void run_bad_corpus(int argc, char **argv)
     else if (argc <= 1)
         n_passed++, printf("ok   every bad case has an expectation (%d files)\n", n_files);
     for (int k = 0; k < n_expected; k++) {
-        if (!expected[k].seen)
-            continue;
+        if (!expected[k].seen) continue;
         int wanted = argc <= 1;
         for (int a = 1; a < argc; a++)
-            if (strcmp(argv[a], expected[k].file) == 0)
-                wanted = 1;
-        if (!wanted)
-            continue;
+            if (strcmp(argv[a], expected[k].file) == 0) wanted = 1;
+        if (!wanted) continue;
         char name[256];
         snprintf(name, sizeof name, "bad/%s", expected[k].file);
         run_case(name, bad_case, &expected[k]);
@@ -483,13 +458,11 @@ static int good_case(const void *arg)
     tvsim_scenario *sc = NULL;
     tvsim_error err;
     int rc = tvsim_scenario_load(path, &sc, &err);
-    if (rc != TVSIM_OK)
-        return failf("rejected: %s", err.message);
+    if (rc != TVSIM_OK) return failf("rejected: %s", err.message);
     tvsim_session *s = NULL;
     rc = tvsim_session_create(sc, &s, &err);
     tvsim_scenario_free(sc);
-    if (rc != TVSIM_OK)
-        return failf("parsed, but tvsim_session_create failed: %s", err.message);
+    if (rc != TVSIM_OK) return failf("parsed, but tvsim_session_create failed: %s", err.message);
     if (tvsim_session_channel_count(s) < 2 || strcmp(tvsim_session_channel_name(s, 0), "t") != 0) {
         tvsim_session_free(s);
         return failf("the session has no channels");
@@ -504,10 +477,10 @@ static int good_defaults(const void *arg)
     tvsim_scenario *sc = NULL;
     tvsim_error err;
     int rc = tvsim_scenario_parse("{}", 2, &sc, &err);
-    if (rc != TVSIM_OK)
-        return failf("{} rejected: %s", err.message);
+    if (rc != TVSIM_OK) return failf("{} rejected: %s", err.message);
     int bad = strcmp(tvsim_scenario_name(sc), "unnamed") != 0 ||
-              strcmp(tvsim_scenario_mode(sc), "vehicle") != 0 || tvsim_scenario_duration(sc) != 10.0;
+              strcmp(tvsim_scenario_mode(sc), "vehicle") != 0 ||
+              tvsim_scenario_duration(sc) != 10.0;
     tvsim_session *s = NULL;
     if (!bad && tvsim_session_create(sc, &s, &err) == TVSIM_OK) {
         bad = tvsim_session_sample_rate(s) != 100.0;
@@ -516,9 +489,10 @@ static int good_defaults(const void *arg)
         static const struct {
             const char *name;
             double value;
-        } inputs[] = {{"steer", 0.0}, {"drive_torque", 0.0}, {"throttle", 0.0}, {"brake", 0.0},
-                      {"mu", 1.0},    {"tv_brake", 0.0},     {"k_f", 0.57},     {"k_fl", 0.5},
-                      {"k_rl", 0.5},  {"yaw_moment", 0.0},   {"load_left", 0.0}, {"load_right", 0.0},
+        } inputs[] = {{"steer", 0.0},       {"drive_torque", 0.0}, {"throttle", 0.0},
+                      {"brake", 0.0},       {"mu", 1.0},           {"tv_brake", 0.0},
+                      {"k_f", 0.57},        {"k_fl", 0.5},         {"k_rl", 0.5},
+                      {"yaw_moment", 0.0},  {"load_left", 0.0},    {"load_right", 0.0},
                       {"input_torque", 0.0}};
         for (size_t i = 0; i < sizeof inputs / sizeof inputs[0] && !bad; i++)
             if (tvsim_session_get_input(s, inputs[i].name, &v) != TVSIM_OK ||
@@ -566,7 +540,8 @@ static double *run_file(const char *file, double t_end, tvsim_session **out, siz
     double *all = NULL;
     while (tvsim_session_time(*out) < t_end - 1e-9 || tvsim_session_pending(*out) > 0) {
         if (tvsim_session_pending(*out) == 0 && tvsim_session_advance(*out, t_end) != TVSIM_OK) {
-            failf("%s: %s", file, tvsim_session_error(*out) ? tvsim_session_error(*out) : "advance");
+            failf("%s: %s", file,
+                  tvsim_session_error(*out) ? tvsim_session_error(*out) : "advance");
             free(all);
             return NULL;
         }
@@ -609,7 +584,8 @@ static int good_custom_equals_builtin(const void *arg)
             double x = sa[k * width + c], y = sb[k * width + c];
             if (!(fabs(x - y) <= 1e-9 * (1.0 + fabs(y)))) {
                 bad = failf("channel %zu (custom %s, built-in %s) at sample %zu: custom %.17g, "
-                            "built-in %.17g", c, name, tvsim_session_channel_name(b, c), k, x, y);
+                            "built-in %.17g",
+                            c, name, tvsim_session_channel_name(b, c), k, x, y);
                 break;
             }
         }
@@ -653,12 +629,10 @@ static int expect_error(const char *bytes, size_t len, const char *path, const c
         tvsim_scenario_free(sc);
         return failf("accepted; want %s \"%s\"", path[0] ? path : "(root)", substring);
     }
-    if (rc != TVSIM_ESCENARIO)
-        return failf("rc %d, want TVSIM_ESCENARIO (%s)", rc, err.message);
+    if (rc != TVSIM_ESCENARIO) return failf("rc %d, want TVSIM_ESCENARIO (%s)", rc, err.message);
     if (strcmp(err.path, path) != 0)
         return failf("path \"%s\", want \"%s\" (%s)", err.path, path, err.message);
-    if (check_error_shape(rc, sc, &err))
-        return 1;
+    if (check_error_shape(rc, sc, &err)) return 1;
     if (!strstr(err.message, substring))
         return failf("message \"%s\" does not contain \"%s\"", err.message, substring);
     return 0;
@@ -669,8 +643,7 @@ static char *steer_table(size_t n, size_t *len)
 {
     size_t cap = 64 + n * 32, o = 0;
     char *buf = malloc(cap);
-    if (!buf)
-        return NULL;
+    if (!buf) return NULL;
     o += (size_t)snprintf(buf + o, cap - o, "{\"driver\": {\"steer\": [");
     for (size_t i = 0; i < n; i++)
         o += (size_t)snprintf(buf + o, cap - o, "%s[%.6f, %.3f]", i ? ", " : "", (double)i * 1e-5,
@@ -684,8 +657,7 @@ static int gen_huge_table(const void *arg)
 {
     size_t len;
     char *doc = steer_table(100001, &len);
-    if (!doc)
-        return failf("out of memory");
+    if (!doc) return failf("out of memory");
     int rc = expect_error(doc, len, "/driver/steer", "100001 points, at most 100000");
     free(doc);
     return rc;
@@ -695,22 +667,21 @@ static int gen_table_at_limit(const void *arg)
 {
     size_t len;
     char *doc = steer_table(100000, &len);
-    if (!doc)
-        return failf("out of memory");
+    if (!doc) return failf("out of memory");
     tvsim_scenario *sc = NULL;
     tvsim_error err;
     int rc = parse_exact(doc, len, &sc, &err);
     free(doc);
     tvsim_scenario_free(sc);
-    return rc == TVSIM_OK ? 0 : failf("a table of exactly 100000 points is rejected: %s", err.message);
+    return rc == TVSIM_OK ? 0
+                          : failf("a table of exactly 100000 points is rejected: %s", err.message);
 }
 
 /* "{" + spaces + "}" of len bytes. */
 static char *padded_object(size_t len)
 {
     char *buf = malloc(len);
-    if (!buf)
-        return NULL;
+    if (!buf) return NULL;
     memset(buf, ' ', len);
     buf[0] = '{';
     buf[len - 1] = '}';
@@ -721,8 +692,7 @@ static int gen_huge_document(const void *arg)
 {
     size_t len = (size_t)TVSIM_MAX_DOCUMENT_BYTES + 1;
     char *doc = padded_object(len);
-    if (!doc)
-        return failf("out of memory");
+    if (!doc) return failf("out of memory");
     tvsim_scenario *sc = NULL;
     tvsim_error err;
     /* The length check comes first: a large len need not even be readable
@@ -750,16 +720,13 @@ static int gen_huge_file(const void *arg)
 {
     char path[] = "tvsim_validation_huge_XXXXXX";
     int fd = mkstemp(path);
-    if (fd < 0)
-        return failf("mkstemp: %s", strerror(errno));
+    if (fd < 0) return failf("mkstemp: %s", strerror(errno));
     FILE *f = fdopen(fd, "wb");
     size_t len = (size_t)TVSIM_MAX_DOCUMENT_BYTES + 1;
     char *doc = padded_object(len);
     int bad = 0;
-    if (!f || !doc || fwrite(doc, 1, len, f) != len)
-        bad = failf("cannot write %s", path);
-    if (f)
-        fclose(f);
+    if (!f || !doc || fwrite(doc, 1, len, f) != len) bad = failf("cannot write %s", path);
+    if (f) fclose(f);
     free(doc);
     if (!bad) {
         tvsim_scenario *sc = NULL;
@@ -783,8 +750,7 @@ static int gen_missing_file(const void *arg)
     if (rc != TVSIM_EIO || sc)
         return failf("a missing file: rc %d, want TVSIM_EIO and *out NULL", rc);
     rc = tvsim_scenario_parse(NULL, 0, &sc, &err);
-    if (rc != TVSIM_EINVAL || sc)
-        return failf("json NULL: rc %d, want TVSIM_EINVAL", rc);
+    if (rc != TVSIM_EINVAL || sc) return failf("json NULL: rc %d, want TVSIM_EINVAL", rc);
     if (tvsim_scenario_parse("{}", 2, NULL, &err) != TVSIM_EINVAL)
         return failf("out NULL: want TVSIM_EINVAL");
     return 0;
@@ -795,19 +761,16 @@ static int gen_deep_nesting(const void *arg)
     /* 100000 open brackets: cJSON's nesting limit makes it invalid JSON. */
     size_t n = 100000;
     char *doc = malloc(n);
-    if (!doc)
-        return failf("out of memory");
+    if (!doc) return failf("out of memory");
     memset(doc, '[', n);
     int bad = expect_error(doc, n, "", "invalid JSON");
     free(doc);
-    if (bad)
-        return bad;
+    if (bad) return bad;
     /* 400 levels inside a table: valid JSON, a wrong table entry. */
     const char *head = "{\"driver\": {\"steer\": [";
     size_t depth = 400, o = 0;
     char *deep = malloc(strlen(head) + 2 * depth + 8);
-    if (!deep)
-        return failf("out of memory");
+    if (!deep) return failf("out of memory");
     o += (size_t)sprintf(deep, "%s", head);
     memset(deep + o, '[', depth);
     o += depth;
@@ -829,8 +792,7 @@ static int gen_prefixes(const void *arg)
     const source *src = arg;
     size_t len;
     char *doc = read_file(src->path, &len);
-    if (!doc)
-        return failf("cannot read %s", src->path);
+    if (!doc) return failf("cannot read %s", src->path);
     for (size_t n = 0; n < len; n++)
         if (snprintf(current_label, sizeof current_label, "prefix %zu: ", n), check_clean(doc, n)) {
             char detail[sizeof why];
@@ -853,22 +815,21 @@ static unsigned rng(void)
 /* One deterministic mutation of doc into out (capacity len + 64). */
 static size_t mutate(const char *doc, size_t len, char *out)
 {
-    static const char *const tokens[] = {"1e999", "-1e999", "-0", "1e308", "0", "-1", "null",
-                                         "true", "\"\"", "[]", "{}", "[[0,0],[0,0],[0,0]]",
-                                         "\"x\":1,", ",", ":", "\"", "\\u0000", "\xff\xfe",
-                                         "1e-400", "99999999999999999999"};
+    static const char *const tokens[] = {"1e999",    "-1e999",   "-0",     "1e308",
+                                         "0",        "-1",       "null",   "true",
+                                         "\"\"",     "[]",       "{}",     "[[0,0],[0,0],[0,0]]",
+                                         "\"x\":1,", ",",        ":",      "\"",
+                                         "\\u0000",  "\xff\xfe", "1e-400", "99999999999999999999"};
     size_t n_tokens = sizeof tokens / sizeof tokens[0];
     size_t at = len ? rng() % len : 0, o = 0;
     switch (rng() % 6) {
     case 0: /* replace one byte with any byte */
         memcpy(out, doc, len);
-        if (len)
-            out[at] = (char)(rng() & 0xff);
+        if (len) out[at] = (char)(rng() & 0xff);
         return len;
     case 1: /* delete one byte */
         memcpy(out, doc, at);
-        if (len)
-            memcpy(out + at, doc + at + 1, len - at - 1);
+        if (len) memcpy(out + at, doc + at + 1, len - at - 1);
         return len ? len - 1 : 0;
     case 2: /* insert a JSON-significant byte */
         memcpy(out, doc, at);
@@ -880,8 +841,7 @@ static size_t mutate(const char *doc, size_t len, char *out)
         size_t end = at;
         while (end < len && (strchr("0123456789.-+eE", doc[end]) != NULL))
             end++;
-        if (end == at && at < len)
-            end = at + 1;
+        if (end == at && at < len) end = at + 1;
         const char *tok = tokens[rng() % n_tokens];
         size_t tl = strlen(tok);
         memcpy(out, doc, at);
@@ -912,8 +872,7 @@ static int gen_mutations(const void *arg)
     const source *src = arg;
     size_t len;
     char *doc = read_file(src->path, &len);
-    if (!doc)
-        return failf("cannot read %s", src->path);
+    if (!doc) return failf("cannot read %s", src->path);
     char *out = malloc(len + 64);
     if (!out) {
         free(doc);
@@ -962,8 +921,7 @@ static void add_sources(const char *dir, source **list, int *n)
     char **files = list_json(dir, &count);
     for (int i = 0; i < count; i++) {
         source *grown = realloc(*list, sizeof **list * (size_t)(*n + 1));
-        if (!grown)
-            break;
+        if (!grown) break;
         *list = grown;
         snprintf((*list)[*n].path, sizeof(*list)[*n].path, "%s/%s", dir, files[i]);
         (*n)++;
@@ -1002,8 +960,7 @@ static void run_generated(void)
 int main(int argc, char **argv)
 {
     const char *env = getenv("TVSIM_VALIDATION_MUTATIONS");
-    if (env && atoi(env) > 0)
-        n_mutations = atoi(env);
+    if (env && atoi(env) > 0) n_mutations = atoi(env);
     run_bad_corpus(argc, argv);
     if (argc <= 1) {
         run_good();

@@ -27,12 +27,12 @@ static int tu_passed, tu_failed;
 
 /* |a - b| <= tol (absolute). */
 #define CHECK_NEAR(a, b, tol, what)                                                                \
-    CHECK(fabs((a) - (b)) <= (tol), "%s: %.12g vs %.12g (tol %.3g)", what, (double)(a),           \
+    CHECK(fabs((a) - (b)) <= (tol), "%s: %.12g vs %.12g (tol %.3g)", what, (double)(a),            \
           (double)(b), (double)(tol))
 
 /* |a - b| <= rel * |b| */
 #define CHECK_REL(a, b, rel, what)                                                                 \
-    CHECK(fabs((a) - (b)) <= (rel) * fabs(b), "%s: %.12g vs %.12g (rel %.3g)", what, (double)(a),  \
+    CHECK(fabs((a) - (b)) <= (rel)*fabs(b), "%s: %.12g vs %.12g (rel %.3g)", what, (double)(a),    \
           (double)(b), (double)(rel))
 
 static inline int tu_finish(void)
@@ -52,8 +52,7 @@ typedef struct tu_run {
 static inline char *tu_read_file(const char *path, size_t *len)
 {
     FILE *f = fopen(path, "rb");
-    if (!f)
-        return NULL;
+    if (!f) return NULL;
     fseek(f, 0, SEEK_END);
     long n = ftell(f);
     fseek(f, 0, SEEK_SET);
@@ -65,8 +64,7 @@ static inline char *tu_read_file(const char *path, size_t *len)
     fclose(f);
     if (buf) {
         buf[n] = '\0';
-        if (len)
-            *len = (size_t)n;
+        if (len) *len = (size_t)n;
     }
     return buf;
 }
@@ -149,8 +147,7 @@ static inline double tu_at(const tu_run *r, const char *name, double t)
     int c = tu_channel(r, name);
     size_t best = 0;
     for (size_t i = 0; i < r->n; i++)
-        if (fabs(r->data[i * r->width] - t) < fabs(r->data[best * r->width] - t))
-            best = i;
+        if (fabs(r->data[i * r->width] - t) < fabs(r->data[best * r->width] - t)) best = i;
     return r->data[best * r->width + (size_t)c];
 }
 

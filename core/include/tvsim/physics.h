@@ -111,12 +111,12 @@ void tvsim_single_track_steady_state(const tvsim_single_track *st, double v, dou
 /* A surface PMSM with iron-loss resistance, run at i_od = 0 (no flux
  * weakening), in steady state (the d/dt terms of eq. 10 vanish). */
 typedef struct tvsim_pmsm {
-    double pole_pairs;       /* p_n, 1 */
-    double flux;             /* psi_a, permanent-magnet flux linkage, Wb */
-    double resistance;       /* R_a, phase resistance, ohm */
-    double inductance_q;     /* L_q, H */
-    double iron_resistance;  /* R_c, iron-loss resistance, ohm */
-    double inverter_drop;    /* kappa in L_Inv = kappa I_a (eq. 12), V */
+    double pole_pairs;      /* p_n, 1 */
+    double flux;            /* psi_a, permanent-magnet flux linkage, Wb */
+    double resistance;      /* R_a, phase resistance, ohm */
+    double inductance_q;    /* L_q, H */
+    double iron_resistance; /* R_c, iron-loss resistance, ohm */
+    double inverter_drop;   /* kappa in L_Inv = kappa I_a (eq. 12), V */
 } tvsim_pmsm;
 
 typedef struct tvsim_motor_losses {

@@ -142,18 +142,18 @@ const char *tvsim_session_error(const tvsim_session *session);
 
 /* Discrete events (stick/slip switches, saturation, errors) since the last call. */
 typedef enum tvsim_event_kind {
-    TVSIM_EVENT_STICK = 1, /* a friction element locked */
-    TVSIM_EVENT_SLIP,      /* a friction element broke away */
-    TVSIM_EVENT_INPUT,     /* an input was changed by the caller */
-    TVSIM_EVENT_ERROR,     /* the integrator failed */
-    TVSIM_EVENT_SATURATION,/* the TVD could not deliver the wanted yaw moment (or recovered) */
-    TVSIM_EVENT_PHASE      /* a manoeuvre phase began ("steer", "dwell", ...) */
+    TVSIM_EVENT_STICK = 1,  /* a friction element locked */
+    TVSIM_EVENT_SLIP,       /* a friction element broke away */
+    TVSIM_EVENT_INPUT,      /* an input was changed by the caller */
+    TVSIM_EVENT_ERROR,      /* the integrator failed */
+    TVSIM_EVENT_SATURATION, /* the TVD could not deliver the wanted yaw moment (or recovered) */
+    TVSIM_EVENT_PHASE       /* a manoeuvre phase began ("steer", "dwell", ...) */
 } tvsim_event_kind;
 
 typedef struct tvsim_event {
-    double t;              /* s */
+    double t; /* s */
     tvsim_event_kind kind;
-    char text[120];        /* e.g. "tv_brake stuck" */
+    char text[120]; /* e.g. "tv_brake stuck" */
 } tvsim_event;
 
 #define TVSIM_EVENT_BUFFER 256u
@@ -164,15 +164,15 @@ size_t tvsim_session_read_events(tvsim_session *session, tvsim_event *buf, size_
 
 /* Integrator statistics, summed over the whole run (across re-initialisations). */
 typedef struct tvsim_solver_stats {
-    long steps;          /* internal steps */
-    long rhs_evals;      /* right-hand-side evaluations, including Jacobian ones */
-    long jac_evals;      /* Jacobian evaluations */
-    long lin_setups;     /* linear solver setups */
-    long nonlin_iters;   /* Newton iterations */
-    long error_fails;    /* local error test failures */
-    long root_evals;     /* root-function evaluations */
-    long reinits;        /* re-initialisations at discontinuities */
-    long mode_switches;  /* stick/slip changes */
+    long steps;         /* internal steps */
+    long rhs_evals;     /* right-hand-side evaluations, including Jacobian ones */
+    long jac_evals;     /* Jacobian evaluations */
+    long lin_setups;    /* linear solver setups */
+    long nonlin_iters;  /* Newton iterations */
+    long error_fails;   /* local error test failures */
+    long root_evals;    /* root-function evaluations */
+    long reinits;       /* re-initialisations at discontinuities */
+    long mode_switches; /* stick/slip changes */
 } tvsim_solver_stats;
 
 void tvsim_session_stats(const tvsim_session *session, tvsim_solver_stats *stats);
