@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "jsonv.h"
+#include "tvsim/json.h"
 
 int tvsim__jv_fail(tvsim__jv *jv, const char *path, const char *fmt, ...)
 {
@@ -105,15 +106,7 @@ int tvsim__jv_object(tvsim__jv *jv, const cJSON *obj, const char *path, const ch
         for (const char *const *k = known; *k; k++)
             if (strcmp(*k, c->string) == 0) found = 1;
         if (!found) {
-            const char *best = NULL;
-            int best_d = 3; /* suggest within two edits */
-            for (const char *const *k = known; *k; k++) {
-                int d = tvsim__edit_distance(c->string, *k);
-                if (d < best_d) {
-                    best_d = d;
-                    best = *k;
-                }
-            }
+            const char *best = tvsim_json_suggest(c->string, known);
             if (best)
                 return tvsim__jv_fail(jv, p, "unknown field '%.60s' (did you mean '%s'?)",
                                       c->string, best);
@@ -282,4 +275,27 @@ int tvsim__jv_table(tvsim__jv *jv, const cJSON *obj, const char *path, const cha
     tvsim__table_free(out);
     *out = tb;
     return 0;
+}
+
+const char *tvsim_json_suggest(const char *name, const char *const *known)
+{
+    const char *best = NULL;
+    int best_d = 3; /* suggest within two edits */
+    for (const char *const *k = known; name && *k; k++) {
+        int d = tvsim__edit_distance(name, *k);
+        if (d < best_d) {
+            best_d = d;
+            best = *k;
+        }
+    }
+    return best;
+}
+
+int tvsim_json_check_fields(const cJSON *obj, const char *path, const char *const *known,
+                            tvsim_error *err)
+{
+    tvsim_error local;
+    tvsim__jv jv = {err ? err : &local, 0};
+    if (err) memset(err, 0, sizeof *err);
+    return tvsim__jv_object(&jv, obj, path ? path : "", known) ? TVSIM_ESCENARIO : TVSIM_OK;
 }

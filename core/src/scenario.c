@@ -1584,3 +1584,26 @@ int tvsim_scenario_set_sample_rate(tvsim_scenario *sc, double rate_hz)
     sc->sample_rate = rate_hz;
     return TVSIM_OK;
 }
+
+const char *tvsim_scenario_axle_mechanism(const tvsim_scenario *sc, int axle)
+{
+    if (!sc || axle < 0 || axle > 1) return NULL;
+    if (sc->mode == TVSIM__MODE_RIG) return tvsim__mechanism_name(sc->mechanism);
+    return tvsim__mechanism_name(sc->axle_mech[axle]);
+}
+
+int tvsim_scenario_driveline_label(const tvsim_scenario *sc, char *buf, size_t size)
+{
+    static const char *const centre[] = {"centre differential", "locked centre", "coupling"};
+    if (!sc) return snprintf(buf, size, "%s", "");
+    if (sc->mode == TVSIM__MODE_RIG)
+        return snprintf(buf, size, "%s (rig)", tvsim__mechanism_name(sc->mechanism));
+    if (sc->body == TVSIM__BODY_SINGLE_TRACK) return snprintf(buf, size, "single-track model");
+    const char *f = tvsim__mechanism_name(sc->axle_mech[0]);
+    const char *r = tvsim__mechanism_name(sc->axle_mech[1]);
+    if (sc->mechanism == TVSIM__MECH_IN_WHEEL) return snprintf(buf, size, "in_wheel (4 motors)");
+    if (sc->axle_mech[0] == TVSIM__MECH_NONE) return snprintf(buf, size, "%s (rear)", r);
+    if (sc->axle_mech[1] == TVSIM__MECH_NONE) return snprintf(buf, size, "%s (front)", f);
+    int c = sc->centre_type >= 0 && sc->centre_type <= 2 ? sc->centre_type : 0;
+    return snprintf(buf, size, "%s (front) + %s (rear), %s", f, r, centre[c]);
+}

@@ -33,6 +33,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "tvsim/json.h"
 #include "tvsim/tvsim.h"
 
 #define BAD_DIR      TVSIM_SOURCE_DIR "/tests/data/bad"
@@ -957,6 +958,70 @@ static void run_generated(void)
     free(sources);
 }
 
+/* ------------------------------------------------------------------------- */
+/* The public field check the server's handlers share, and the driveline label. */
+
+static int api_check_fields(const void *arg)
+{
+    static const char *const known[] = {"channels", "rate", "format", NULL};
+    tvsim_error err;
+    cJSON *o = cJSON_Parse("{\"channels\": [], \"rtae\": 5}");
+    int rc = tvsim_json_check_fields(o, "/subscribe", known, &err);
+    cJSON_Delete(o);
+    if (rc != TVSIM_ESCENARIO) return failf("unknown field accepted (rc %d)", rc);
+    if (strcmp(err.path, "/subscribe/rtae") != 0) return failf("path %s", err.path);
+    if (!strstr(err.message, "unknown field 'rtae' (did you mean 'rate'?)"))
+        return failf("message %s", err.message);
+    o = cJSON_Parse("{\"rate\": 1, \"rate\": 2}");
+    rc = tvsim_json_check_fields(o, "", known, &err);
+    cJSON_Delete(o);
+    if (rc != TVSIM_ESCENARIO || strcmp(err.path, "/rate") != 0 ||
+        !strstr(err.message, "duplicate field 'rate'"))
+        return failf("duplicate: rc %d, %s", rc, err.message);
+    o = cJSON_Parse("{\"format\": \"csv\"}");
+    rc = tvsim_json_check_fields(o, "", known, &err);
+    cJSON_Delete(o);
+    if (rc != TVSIM_OK) return failf("good object refused: %s", err.message);
+    o = cJSON_Parse("[1]");
+    rc = tvsim_json_check_fields(o, "/x", known, &err);
+    cJSON_Delete(o);
+    if (rc != TVSIM_ESCENARIO || !strstr(err.message, "must be an object"))
+        return failf("array accepted: %s", err.message);
+    if (tvsim_json_suggest("zzzz", known) != NULL) return failf("far name got a suggestion");
+    return 0;
+}
+
+static int api_driveline_label(const void *arg)
+{
+    static const struct {
+        const char *doc, *label, *front, *rear;
+    } cases[] = {
+        {"{\"driveline\": {\"mechanism\": \"ayc\", \"axle\": \"rear\"}}", "ayc (rear)", "none",
+         "ayc"},
+        {"{\"driveline\": {\"mechanism\": \"ntu\", \"axle\": \"front\"}}", "ntu (front)", "ntu",
+         "none"},
+        {"{\"vehicle\": \"awd_1700\"}", "open (front) + ayc (rear), centre differential", "open",
+         "ayc"},
+        {"{\"mode\": \"rig\", \"driveline\": {\"mechanism\": \"ntu\"}}", "ntu (rig)", "ntu", "ntu"},
+        {"{\"driveline\": {\"mechanism\": \"in_wheel\"}}", "in_wheel (4 motors)", NULL, NULL},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        tvsim_scenario *sc = NULL;
+        tvsim_error err;
+        if (tvsim_scenario_parse(cases[i].doc, strlen(cases[i].doc), &sc, &err) != TVSIM_OK)
+            return failf("case %zu: %s", i, err.message);
+        char label[128];
+        tvsim_scenario_driveline_label(sc, label, sizeof label);
+        int bad = strcmp(label, cases[i].label) != 0;
+        if (!bad && cases[i].front)
+            bad = strcmp(tvsim_scenario_axle_mechanism(sc, 0), cases[i].front) != 0 ||
+                  strcmp(tvsim_scenario_axle_mechanism(sc, 1), cases[i].rear) != 0;
+        tvsim_scenario_free(sc);
+        if (bad) return failf("case %zu: label \"%s\", want \"%s\"", i, label, cases[i].label);
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     const char *env = getenv("TVSIM_VALIDATION_MUTATIONS");
@@ -964,6 +1029,8 @@ int main(int argc, char **argv)
     run_bad_corpus(argc, argv);
     if (argc <= 1) {
         run_good();
+        run_case("api: tvsim_json_check_fields", api_check_fields, NULL);
+        run_case("api: driveline label", api_driveline_label, NULL);
         run_generated();
     }
     printf("%d passed, %d failed\n", n_passed, n_failed);

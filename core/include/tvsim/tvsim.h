@@ -71,6 +71,15 @@ const char *tvsim_scenario_name(const tvsim_scenario *scenario);
 const char *tvsim_scenario_mode(const tvsim_scenario *scenario);
 double tvsim_scenario_duration(const tvsim_scenario *scenario);
 
+/* The mechanism on one axle (0 front, 1 rear): "open", "ayc", ..., "none" for
+ * an undriven axle. A rig has one mechanism, returned for either axle. */
+const char *tvsim_scenario_axle_mechanism(const tvsim_scenario *scenario, int axle);
+
+/* A short label of the whole driveline for people and dashboards: "ayc (rear)",
+ * "open (front) + ayc (rear), centre differential", "ntu (rig)". Writes at most
+ * size bytes (NUL-terminated); returns the length it needed, as snprintf. */
+int tvsim_scenario_driveline_label(const tvsim_scenario *scenario, char *buf, size_t size);
+
 /* Set the output sample rate (Hz), as the CLI's --rate does. */
 int tvsim_scenario_set_sample_rate(tvsim_scenario *scenario, double rate_hz);
 
