@@ -409,18 +409,77 @@ void tvsim__serve_mark_dirty(tvsim__serve_server *srv, tvsim__serve_session *s);
 void tvsim__serve_job_done(tvsim__serve_server *srv, tvsim__serve_job *job);
 void tvsim__serve_retire(tvsim__serve_server *srv, tvsim__serve_session *s);
 
-/* serve_registry (in serve_ws.c) */
+/* The WebSocket protocol tvsim.v1, service thread only (docs/protocol.md). */
+
+/* serve_registry.c: the live sessions by id, and their closing. */
 tvsim__serve_session *tvsim__serve_registry_find(tvsim__serve_server *srv, const char *id);
 void tvsim__serve_registry_add(tvsim__serve_server *srv, tvsim__serve_session *s);
 void tvsim__serve_registry_remove(tvsim__serve_server *srv, tvsim__serve_session *s);
+/* Drops s from the workers' mailbox (it is about to be freed). */
+void tvsim__serve_mailbox_forget(tvsim__serve_server *srv, tvsim__serve_session *s);
+/* Closes the orphans whose grace period is over. */
+void tvsim__serve_ws_housekeep(tvsim__serve_server *srv);
+/* Shutdown, after the workers are joined: frees every session. */
+void tvsim__serve_ws_free_all(tvsim__serve_server *srv);
 
-/* serve_ws.c */
+/* The request context: where replies go and what they echo. */
+typedef struct tvsim__serve_req {
+    tvsim__serve_conn *c;
+    char id[80]; /* JSON text of the request id, "" when absent */
+    const char *type;
+} tvsim__serve_req;
+
+/* Removes a session: tells its watchers, unschedules it, frees it (now or once the
+ * worker holding it lets go). requester (may be NULL) gets the reply with its
+ * request id. */
+void tvsim__serve_session_close(tvsim__serve_server *srv, tvsim__serve_session *s,
+                                const tvsim__serve_req *requester, const char *reason,
+                                const char *message);
+
+/* serve_conn.c: connection lifetime and the write queue. */
 int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
                              void *in, size_t len);
-void tvsim__serve_ws_drain_mailbox(tvsim__serve_server *srv);
-void tvsim__serve_ws_housekeep(tvsim__serve_server *srv);
 void tvsim__serve_ws_close_all(tvsim__serve_server *srv, int code, const char *reason);
-void tvsim__serve_ws_free_all(tvsim__serve_server *srv);
+/* Closes the connection with code and reason once what is queued is written. */
+void tvsim__serve_conn_kill(tvsim__serve_conn *c, int code, const char *reason);
+/* Queues a message (takes it; NULL is ignored); a connection past its queue limit
+ * is cut off. */
+void tvsim__serve_conn_queue(tvsim__serve_conn *c, tvsim__serve_msg *m);
+/* Queues the buffer's JSON and frees the buffer. */
+void tvsim__serve_conn_send_buf(tvsim__serve_conn *c, tvsim__serve_buf *b);
+/* The connection with this serial (s's owner and watchers first), or NULL. */
+tvsim__serve_conn *tvsim__serve_conn_by_serial(tvsim__serve_server *srv, tvsim__serve_session *s,
+                                               uint64_t serial);
+
+/* serve_requests.c: the message handlers. */
+void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size_t len);
+/* An "error" reply to r, with the session id when not NULL. */
+void tvsim__serve_reply_error(const tvsim__serve_req *r, const char *session, const char *code,
+                              const char *path, const char *fmt, ...)
+    __attribute__((format(printf, 5, 6)));
+
+/* serve_frames.c: subscriptions, frames, and the workers' mailbox. */
+void tvsim__serve_ws_drain_mailbox(tvsim__serve_server *srv);
+/* The connection's subscription to s, made when it has none; NULL when out of memory. */
+tvsim__serve_sub *tvsim__serve_sub_attach(tvsim__serve_conn *c, tvsim__serve_session *s);
+tvsim__serve_sub *tvsim__serve_sub_find(tvsim__serve_conn *c, tvsim__serve_session *s);
+void tvsim__serve_sub_free(tvsim__serve_sub *u);
+/* The session ticks as fast as its fastest subscriber reads (call after a change). */
+void tvsim__serve_sub_changed(tvsim__serve_session *s);
+/* The connection's FIFO of subscriptions with frames to send. */
+void tvsim__serve_sub_ready(tvsim__serve_sub *u);
+tvsim__serve_sub *tvsim__serve_sub_pop_ready(tvsim__serve_conn *c);
+
+enum {
+    TVSIM__FRAME_NONE = 0,  /* nothing to send */
+    TVSIM__FRAME_READY = 1, /* a frame is in the buffer */
+    TVSIM__FRAME_LATER = 2, /* rate-gated: try again in *wait_ns */
+    TVSIM__FRAME_CUT = 3    /* a "disconnect" subscriber fell behind the ring */
+};
+
+/* Builds the next frame for u into b, if one is due. */
+int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t now,
+                             int64_t *wait_ns);
 
 /* serve_rest.c (also dispatches static files) */
 int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,

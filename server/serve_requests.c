@@ -1,0 +1,883 @@
+/* The requests of tvsim.v1 (docs/protocol.md): one handler per message type, in
+ * a table from which dispatch and the "known types" message come, plus the
+ * field readers they share. Service thread only. */
+#include "serve_internal.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+void tvsim__serve_reply_error(const tvsim__serve_req *r, const char *session, const char *code,
+                              const char *path, const char *fmt, ...)
+{
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    tvsim__serve_buf b;
+    tvsim__serve_buf_init(&b, 0);
+    tvsim__serve_buf_str(&b, "{\"type\":\"error\"");
+    if (r->id[0]) tvsim__serve_buf_printf(&b, ",\"id\":%s", r->id);
+    if (r->type) {
+        tvsim__serve_buf_str(&b, ",\"request\":");
+        tvsim__serve_buf_json_str(&b, r->type);
+    }
+    if (session) tvsim__serve_buf_printf(&b, ",\"session\":\"%s\"", session);
+    tvsim__serve_buf_printf(&b, ",\"code\":\"%s\",\"path\":", code);
+    tvsim__serve_buf_json_str(&b, path);
+    tvsim__serve_buf_str(&b, ",\"message\":");
+    tvsim__serve_buf_json_str(&b, msg);
+    tvsim__serve_buf_str(&b, "}");
+    atomic_fetch_add(&r->c->srv->metrics.ws_errors_out, 1);
+    tvsim__serve_conn_send_buf(r->c, &b);
+}
+
+static void tvsim__reply_start(tvsim__serve_buf *b, const tvsim__serve_req *r, const char *type)
+{
+    tvsim__serve_buf_init(b, 0);
+    tvsim__serve_buf_printf(b, "{\"type\":\"%s\"", type);
+    if (r->id[0]) tvsim__serve_buf_printf(b, ",\"id\":%s", r->id);
+}
+
+typedef int (*tvsim__handler)(tvsim__serve_req *r, const cJSON *msg);
+
+static int tvsim__check_fields(tvsim__serve_req *r, const cJSON *msg, const char *const *allowed)
+{
+    const cJSON *it;
+    cJSON_ArrayForEach(it, msg)
+    {
+        int ok = !strcmp(it->string, "type") || !strcmp(it->string, "id");
+        for (int i = 0; !ok && allowed[i]; i++)
+            ok = !strcmp(it->string, allowed[i]);
+        if (!ok) {
+            char path[300] = "";
+            tvsim__serve_path_push(path, sizeof path, it->string);
+            char list[400] = "type, id";
+            for (int i = 0; allowed[i]; i++)
+                snprintf(list + strlen(list), sizeof list - strlen(list), ", %s", allowed[i]);
+            tvsim__serve_reply_error(
+                r, NULL, "unknown_field", path,
+                "%s: unknown field \"%.100s\" in a \"%s\" message (allowed: %s)", path, it->string,
+                r->type, list);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* Reads an optional number in [lo, hi]; returns 0 (absent: *v untouched), -1 on error. */
+static int tvsim__get_number(tvsim__serve_req *r, const cJSON *obj, const char *field,
+                             const char *base, double lo, double hi, double *v)
+{
+    const cJSON *it = cJSON_GetObjectItemCaseSensitive(obj, field);
+    if (!it) return 0;
+    char path[300];
+    snprintf(path, sizeof path, "%s", base);
+    tvsim__serve_path_push(path, sizeof path, field);
+    if (!cJSON_IsNumber(it)) {
+        tvsim__serve_reply_error(r, NULL, "bad_type", path, "%s: must be a number", path);
+        return -1;
+    }
+    if (!isfinite(it->valuedouble) || it->valuedouble < lo || it->valuedouble > hi) {
+        tvsim__serve_reply_error(r, NULL, "bad_value", path, "%s: must be in [%g, %g], got %g",
+                                 path, lo, hi, it->valuedouble);
+        return -1;
+    }
+    *v = it->valuedouble;
+    return 0;
+}
+
+static int tvsim__get_bool(tvsim__serve_req *r, const cJSON *obj, const char *field,
+                           const char *base, int *v)
+{
+    const cJSON *it = cJSON_GetObjectItemCaseSensitive(obj, field);
+    if (!it) return 0;
+    if (!cJSON_IsBool(it)) {
+        char path[300];
+        snprintf(path, sizeof path, "%s", base);
+        tvsim__serve_path_push(path, sizeof path, field);
+        tvsim__serve_reply_error(r, NULL, "bad_type", path, "%s: must be true or false", path);
+        return -1;
+    }
+    *v = cJSON_IsTrue(it);
+    return 0;
+}
+
+/* Finds the session named by "session"; replies with the error when it cannot. */
+static tvsim__serve_session *tvsim__get_session(tvsim__serve_req *r, const cJSON *msg)
+{
+    const cJSON *id = cJSON_GetObjectItemCaseSensitive(msg, "session");
+    if (!id) {
+        tvsim__serve_reply_error(r, NULL, "missing_field", "/session",
+                                 "/session: a \"%s\" message needs the session id", r->type);
+        return NULL;
+    }
+    if (!cJSON_IsString(id)) {
+        tvsim__serve_reply_error(r, NULL, "bad_type", "/session", "/session: must be a string");
+        return NULL;
+    }
+    tvsim__serve_session *s = tvsim__serve_registry_find(r->c->srv, id->valuestring);
+    if (!s)
+        tvsim__serve_reply_error(r, NULL, "not_found", "/session", "/session: no session \"%.64s\"",
+                                 id->valuestring);
+    return s;
+}
+
+/* Compares a presented token with the session's in constant time (no timing oracle). */
+static int tvsim__token_ok(const char *given, const char *token)
+{
+    size_t n = strlen(token);
+    if (strlen(given) != n) return 0;
+    unsigned char diff = 0;
+    for (size_t i = 0; i < n; i++)
+        diff |= (unsigned char)(given[i] ^ token[i]);
+    return diff == 0;
+}
+
+/* 1 when the connection may control s (its owner, or the message carries its token). */
+static int tvsim__may_control(tvsim__serve_req *r, const cJSON *msg, tvsim__serve_session *s)
+{
+    if (s->owner == r->c) return 1;
+    const cJSON *tok = cJSON_GetObjectItemCaseSensitive(msg, "token");
+    if (tok && !cJSON_IsString(tok)) {
+        tvsim__serve_reply_error(r, s->id, "bad_type", "/token", "/token: must be a string");
+        return -1;
+    }
+    return tok && tvsim__token_ok(tok->valuestring, s->token);
+}
+
+static tvsim__serve_session *tvsim__controlled(tvsim__serve_req *r, const cJSON *msg)
+{
+    tvsim__serve_session *s = tvsim__get_session(r, msg);
+    if (!s) return NULL;
+    int ok = tvsim__may_control(r, msg, s);
+    if (ok < 0) return NULL;
+    if (!ok) {
+        tvsim__serve_reply_error(r, s->id, "forbidden", "/session",
+                                 "/session: this connection does not control session %s (only its "
+                                 "creator, or a client presenting its token, may)",
+                                 s->id);
+        return NULL;
+    }
+    return s;
+}
+
+static tvsim__serve_cmd *tvsim__cmd_new(tvsim__serve_req *r, tvsim__serve_cmd_kind kind)
+{
+    tvsim__serve_cmd *c = calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->kind = kind;
+    c->conn_serial = r->c->serial;
+    snprintf(c->req_id, sizeof c->req_id, "%s", r->id);
+    snprintf(c->req_type, sizeof c->req_type, "%s", r->type);
+    c->pacing = -1;
+    return c;
+}
+
+static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, const cJSON *m,
+                                  const char *base, int read_only, int dry_run);
+
+static void tvsim__session_info(tvsim__serve_buf *b, const tvsim__serve_session *s)
+{
+    tvsim__serve_buf_printf(b, ",\"session\":\"%s\",\"channels\":%s,\"inputs\":[", s->id,
+                            s->channels_json);
+    for (size_t i = 0; i < s->ninputs; i++) {
+        if (i) tvsim__serve_buf_str(b, ",");
+        tvsim__serve_buf_json_str(b, s->input_names[i]);
+    }
+    tvsim__serve_buf_str(b, "],\"input_info\":");
+    tvsim__serve_buf_str(b, s->inputs_json ? s->inputs_json : "[]");
+    tvsim__serve_buf_str(b, ",\"sample_rate\":");
+    tvsim__serve_buf_double(b, s->sample_rate_hz);
+    tvsim__serve_buf_str(b, ",\"duration\":");
+    tvsim__serve_buf_double(b, s->duration_s);
+    /* The scenario's mechanism and axle, so a dashboard can label the session. */
+    tvsim__serve_buf_str(b, ",\"mechanism\":");
+    if (s->mechanism[0])
+        tvsim__serve_buf_json_str(b, s->mechanism);
+    else
+        tvsim__serve_buf_str(b, "null");
+    tvsim__serve_buf_str(b, ",\"axle\":");
+    if (s->axle[0])
+        tvsim__serve_buf_json_str(b, s->axle);
+    else
+        tvsim__serve_buf_str(b, "null");
+}
+
+/* The scenario document of a create: "scenario", or "preset" plus "overrides". */
+static cJSON *tvsim__resolve_scenario(tvsim__serve_req *r, const cJSON *msg, const char **base)
+{
+    tvsim__serve_server *srv = r->c->srv;
+    const cJSON *sc = cJSON_GetObjectItemCaseSensitive(msg, "scenario");
+    const cJSON *preset = cJSON_GetObjectItemCaseSensitive(msg, "preset");
+    const cJSON *ov = cJSON_GetObjectItemCaseSensitive(msg, "overrides");
+    if ((sc != NULL) == (preset != NULL)) {
+        tvsim__serve_reply_error(r, NULL, "missing_field", "/scenario",
+                                 "/scenario: give exactly one of \"scenario\" (a document) or "
+                                 "\"preset\" (a name)");
+        return NULL;
+    }
+    if (ov && !cJSON_IsObject(ov)) {
+        tvsim__serve_reply_error(r, NULL, "bad_type", "/overrides",
+                                 "/overrides: must be an object (a JSON merge patch)");
+        return NULL;
+    }
+    cJSON *doc = NULL;
+    if (sc) {
+        if (!cJSON_IsObject(sc)) {
+            tvsim__serve_reply_error(r, NULL, "bad_type", "/scenario",
+                                     "/scenario: must be a scenario object");
+            return NULL;
+        }
+        doc = cJSON_Duplicate(sc, 1);
+        *base = "/scenario";
+    } else {
+        char why[300];
+        if (!cJSON_IsString(preset)) {
+            tvsim__serve_reply_error(r, NULL, "bad_type", "/preset", "/preset: must be a string");
+            return NULL;
+        }
+        doc = tvsim__serve_load_preset(srv, preset->valuestring, why, sizeof why);
+        if (!doc) {
+            tvsim__serve_reply_error(r, NULL, "bad_value", "/preset", "/preset: %s", why);
+            return NULL;
+        }
+        *base = "/overrides";
+    }
+    if (doc && ov) tvsim__serve_merge_patch(doc, ov);
+    if (!doc) tvsim__serve_reply_error(r, NULL, "internal", "", "out of memory");
+    return doc;
+}
+
+static int tvsim__parse_pacing(tvsim__serve_req *r, const cJSON *msg, int *pacing)
+{
+    const cJSON *p = cJSON_GetObjectItemCaseSensitive(msg, "pacing");
+    if (!p) return 0;
+    if (cJSON_IsString(p) && !strcmp(p->valuestring, "realtime")) {
+        *pacing = TVSIM__PACE_REALTIME;
+        return 0;
+    }
+    if (cJSON_IsString(p) && !strcmp(p->valuestring, "max")) {
+        *pacing = TVSIM__PACE_MAX;
+        return 0;
+    }
+    tvsim__serve_reply_error(r, NULL, "bad_value", "/pacing",
+                             "/pacing: must be \"realtime\" or \"max\"");
+    return -1;
+}
+
+static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"scenario", "preset", "overrides", "sample_rate", "pacing",
+                                    "speed",    "paused", "watchable", "subscribe",   NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_server *srv = r->c->srv;
+    if (srv->stopping) {
+        tvsim__serve_reply_error(r, NULL, "shutting_down", "", "the server is shutting down");
+        return 0;
+    }
+    if ((int)srv->nsessions >= srv->opt.max_sessions) {
+        tvsim__serve_reply_error(r, NULL, "too_many_sessions", "",
+                                 "the server runs its limit of %d sessions", srv->opt.max_sessions);
+        return 0;
+    }
+    if (r->c->owned >= srv->opt.max_conn_sessions) {
+        tvsim__serve_reply_error(r, NULL, "too_many_sessions", "",
+                                 "this connection owns its limit of %d sessions; close one first",
+                                 srv->opt.max_conn_sessions);
+        return 0;
+    }
+    tvsim__serve_create_opts o = {0};
+    o.speed = 1.0;
+    int pacing = TVSIM__PACE_REALTIME;
+    if (tvsim__get_number(r, msg, "sample_rate", "", 1e-3, 100000, &o.sample_rate_hz) ||
+        tvsim__get_number(r, msg, "speed", "", 1e-3, 1000, &o.speed) ||
+        tvsim__get_bool(r, msg, "paused", "", &o.paused) ||
+        tvsim__get_bool(r, msg, "watchable", "", &o.watchable) ||
+        tvsim__parse_pacing(r, msg, &pacing))
+        return 0;
+    o.pacing = (tvsim__serve_pacing)pacing;
+    const cJSON *sub = cJSON_GetObjectItemCaseSensitive(msg, "subscribe");
+    if (sub && !cJSON_IsObject(sub) && !cJSON_IsTrue(sub)) {
+        tvsim__serve_reply_error(r, NULL, "bad_type", "/subscribe",
+                                 "/subscribe: must be true or a subscribe object");
+        return 0;
+    }
+    const char *base = "/scenario";
+    cJSON *doc = tvsim__resolve_scenario(r, msg, &base);
+    if (!doc) return 0;
+    char mechanism[64] = "", axle[16] = "";
+    const cJSON *dl = cJSON_GetObjectItemCaseSensitive(doc, "driveline");
+    const cJSON *mech = cJSON_GetObjectItemCaseSensitive(dl, "mechanism");
+    const cJSON *ax = cJSON_GetObjectItemCaseSensitive(dl, "axle");
+    if (cJSON_IsString(mech)) snprintf(mechanism, sizeof mechanism, "%s", mech->valuestring);
+    if (cJSON_IsString(ax)) snprintf(axle, sizeof axle, "%s", ax->valuestring);
+    char *text = cJSON_PrintUnformatted(doc);
+    cJSON_Delete(doc);
+    if (!text) {
+        tvsim__serve_reply_error(r, NULL, "internal", "", "out of memory");
+        return 0;
+    }
+    tvsim_scenario *sc = NULL;
+    tvsim_error err;
+    memset(&err, 0, sizeof err);
+    int rc = tvsim_scenario_parse(text, strlen(text), &sc, &err);
+    free(text);
+    if (rc < 0) {
+        char path[400];
+        snprintf(path, sizeof path, "%s%s", base, err.path);
+        tvsim__serve_reply_error(r, NULL, "bad_scenario", path, "%s%s%s", base,
+                                 err.path[0] ? "" : ": ", err.message);
+        return 0;
+    }
+    tvsim__serve_session *s = NULL;
+    rc = tvsim__serve_session_create(srv, sc, &o, &s, &err);
+    tvsim_scenario_free(sc);
+    if (rc < 0) {
+        char path[400];
+        snprintf(path, sizeof path, "%s",
+                 err.path[0] == '/' && !strcmp(err.path, "/sample_rate") ? err.path : base);
+        tvsim__serve_reply_error(r, NULL, rc == TVSIM_ENOMEM ? "internal" : "bad_scenario", path,
+                                 "%s", err.message[0] ? err.message : tvsim_strerror(rc));
+        return 0;
+    }
+    if (sub) {
+        cJSON *empty = cJSON_CreateObject();
+        int bad =
+            tvsim__parse_subscribe(r, s, cJSON_IsObject(sub) ? sub : empty, "/subscribe", 0, 1);
+        cJSON_Delete(empty);
+        if (bad) {
+            tvsim__serve_session_free(s); /* never registered nor scheduled */
+            return 0;
+        }
+    }
+    snprintf(s->mechanism, sizeof s->mechanism, "%s", mechanism);
+    snprintf(s->axle, sizeof s->axle, "%s", axle);
+    s->owner = r->c;
+    s->owner_serial = r->c->serial;
+    r->c->owned++;
+    tvsim__serve_registry_add(srv, s);
+    atomic_fetch_add(&srv->metrics.sessions_created, 1);
+    tvsim__serve_buf b;
+    tvsim__reply_start(&b, r, "created");
+    tvsim__session_info(&b, s);
+    tvsim__serve_buf_printf(
+        &b, ",\"token\":\"%s\",\"state\":\"%s\",\"pacing\":\"%s\",\"speed\":", s->token,
+        o.paused ? "paused" : "running", pacing == TVSIM__PACE_MAX ? "max" : "realtime");
+    tvsim__serve_buf_double(&b, s->speed);
+    tvsim__serve_buf_printf(&b, ",\"watchable\":%s}", s->watchable ? "true" : "false");
+    tvsim__serve_conn_send_buf(r->c, &b);
+    if (sub) {
+        tvsim__serve_req r2 = *r;
+        r2.type = "subscribe";
+        cJSON *empty = cJSON_CreateObject();
+        tvsim__parse_subscribe(&r2, s, cJSON_IsObject(sub) ? sub : empty, "/subscribe", 0, 0);
+        cJSON_Delete(empty);
+    }
+    tvsim__serve_pool_add(srv->pool, s);
+    return 0;
+}
+
+static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, const cJSON *m,
+                                  const char *base, int read_only, int dry_run)
+{
+    /* dry_run: validate only (create checks its nested subscribe before it commits). */
+    const char *sid = dry_run ? NULL : s->id;
+    if (strcmp(base, "")) {
+        /* The nested form inside create: check its fields against subscribe's. */
+        const cJSON *it;
+        cJSON_ArrayForEach(it, m)
+        {
+            if (strcmp(it->string, "channels") && strcmp(it->string, "rate") &&
+                strcmp(it->string, "decimate") && strcmp(it->string, "policy")) {
+                char path[300];
+                snprintf(path, sizeof path, "%s", base);
+                tvsim__serve_path_push(path, sizeof path, it->string);
+                tvsim__serve_reply_error(r, sid, "unknown_field", path,
+                                         "%s: unknown field \"%.100s\" (allowed: channels, rate, "
+                                         "decimate, policy)",
+                                         path, it->string);
+                return -1;
+            }
+        }
+    }
+    double rate = 50, dec = 1;
+    if (tvsim__get_number(r, m, "rate", base, 0.1, 1000, &rate) ||
+        tvsim__get_number(r, m, "decimate", base, 1, 100000, &dec))
+        return -1;
+    if (dec != floor(dec)) {
+        char path[300];
+        snprintf(path, sizeof path, "%s/decimate", base);
+        tvsim__serve_reply_error(r, sid, "bad_value", path, "%s: must be a whole number, got %g",
+                                 path, dec);
+        return -1;
+    }
+    tvsim__serve_policy policy = TVSIM__POLICY_DROP;
+    const cJSON *pol = cJSON_GetObjectItemCaseSensitive(m, "policy");
+    if (pol) {
+        if (cJSON_IsString(pol) && !strcmp(pol->valuestring, "drop"))
+            policy = TVSIM__POLICY_DROP;
+        else if (cJSON_IsString(pol) && !strcmp(pol->valuestring, "disconnect"))
+            policy = TVSIM__POLICY_DISCONNECT;
+        else {
+            char path[300];
+            snprintf(path, sizeof path, "%s/policy", base);
+            tvsim__serve_reply_error(r, sid, "bad_value", path,
+                                     "%s: must be \"drop\" or \"disconnect\"", path);
+            return -1;
+        }
+    }
+    const cJSON *ch = cJSON_GetObjectItemCaseSensitive(m, "channels");
+    size_t n = s->nch;
+    int *idx = NULL;
+    if (ch) {
+        if (!cJSON_IsArray(ch) || cJSON_GetArraySize(ch) == 0) {
+            char path[300];
+            snprintf(path, sizeof path, "%s/channels", base);
+            tvsim__serve_reply_error(r, sid, "bad_type", path,
+                                     "%s: must be a non-empty array of channel names", path);
+            return -1;
+        }
+        n = (size_t)cJSON_GetArraySize(ch);
+        idx = calloc(n, sizeof *idx);
+        size_t i = 0;
+        const cJSON *c;
+        cJSON_ArrayForEach(c, ch)
+        {
+            int k = cJSON_IsString(c) ? tvsim__serve_session_channel(s, c->valuestring) : -1;
+            if (k < 0) {
+                char path[300];
+                snprintf(path, sizeof path, "%s/channels/%zu", base, i);
+                if (cJSON_IsString(c))
+                    tvsim__serve_reply_error(r, sid, "bad_value", path,
+                                             "%s: no channel named \"%.64s\" (see the channel list "
+                                             "in \"created\")",
+                                             path, c->valuestring);
+                else
+                    tvsim__serve_reply_error(r, sid, "bad_type", path, "%s: must be a string",
+                                             path);
+                free(idx);
+                return -1;
+            }
+            if (idx) idx[i] = k;
+            i++;
+        }
+    } else {
+        idx = calloc(n ? n : 1, sizeof *idx);
+        for (size_t i = 0; idx && i < n; i++)
+            idx[i] = (int)i;
+    }
+    if (!idx) {
+        tvsim__serve_reply_error(r, sid, "internal", "", "out of memory");
+        return -1;
+    }
+    if (dry_run) {
+        free(idx);
+        return 0;
+    }
+    tvsim__serve_sub *u = tvsim__serve_sub_attach(r->c, s);
+    if (!u) {
+        free(idx);
+        tvsim__serve_reply_error(r, s->id, "internal", "", "out of memory");
+        return -1;
+    }
+    free(u->idx);
+    u->idx = idx;
+    u->n = n;
+    u->rate_hz = rate;
+    u->period_ns = (int64_t)(1e9 / rate);
+    u->decimate = (int)dec;
+    u->policy = policy;
+    u->next_send_ns = 0;
+    tvsim__serve_sub_changed(s);
+    tvsim__serve_buf b;
+    tvsim__reply_start(&b, r, "subscribed");
+    tvsim__serve_buf_printf(&b, ",\"session\":\"%s\",\"channels\":[", s->id);
+    for (size_t i = 0; i < n; i++) {
+        if (i) tvsim__serve_buf_str(&b, ",");
+        tvsim__serve_buf_json_str(&b, s->ch_names[idx[i]]);
+    }
+    tvsim__serve_buf_str(&b, "],\"units\":[");
+    for (size_t i = 0; i < n; i++) {
+        if (i) tvsim__serve_buf_str(&b, ",");
+        tvsim__serve_buf_json_str(&b, s->ch_units[idx[i]]);
+    }
+    tvsim__serve_buf_str(&b, "],\"rate\":");
+    tvsim__serve_buf_double(&b, rate);
+    tvsim__serve_buf_printf(&b, ",\"decimate\":%d,\"policy\":\"%s\",\"dt\":", u->decimate,
+                            policy == TVSIM__POLICY_DROP ? "drop" : "disconnect");
+    tvsim__serve_buf_double(&b, u->decimate / s->sample_rate_hz);
+    tvsim__serve_buf_printf(&b, ",\"read_only\":%s}", read_only ? "true" : "false");
+    tvsim__serve_conn_send_buf(r->c, &b);
+    tvsim__serve_sub_ready(u);
+    lws_callback_on_writable(r->c->wsi);
+    tvsim__serve_pool_wake(r->c->srv->pool, s);
+    return 0;
+}
+
+static int tvsim__on_subscribe(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session",  "token",  "channels", "rate",
+                                    "decimate", "policy", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__get_session(r, msg);
+    if (!s) return 0;
+    int ctl = tvsim__may_control(r, msg, s);
+    if (ctl < 0) return 0;
+    if (!ctl && !s->watchable) {
+        tvsim__serve_reply_error(r, s->id, "forbidden", "/session",
+                                 "/session: session %s is not watchable; its owner did not allow "
+                                 "read-only watchers",
+                                 s->id);
+        return 0;
+    }
+    tvsim__parse_subscribe(r, s, msg, "", !ctl, 0);
+    return 0;
+}
+
+static int tvsim__on_unsubscribe(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__get_session(r, msg);
+    if (!s) return 0;
+    tvsim__serve_sub *u = tvsim__serve_sub_find(r->c, s);
+    if (!u) {
+        tvsim__serve_reply_error(r, s->id, "not_subscribed", "/session",
+                                 "/session: this connection is not subscribed to %s", s->id);
+        return 0;
+    }
+    tvsim__serve_sub_free(u);
+    tvsim__serve_buf b;
+    tvsim__reply_start(&b, r, "unsubscribed");
+    tvsim__serve_buf_printf(&b, ",\"session\":\"%s\"}", s->id);
+    tvsim__serve_conn_send_buf(r->c, &b);
+    return 0;
+}
+
+static int tvsim__on_control(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session", "token", "set", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__controlled(r, msg);
+    if (!s) return 0;
+    const cJSON *set = cJSON_GetObjectItemCaseSensitive(msg, "set");
+    if (!cJSON_IsObject(set) || cJSON_GetArraySize(set) == 0 || cJSON_GetArraySize(set) > 64) {
+        tvsim__serve_reply_error(r, s->id, set ? "bad_type" : "missing_field", "/set",
+                                 "/set: must be an object of 1..64 input names and values, like "
+                                 "{\"steer\": 0.02}");
+        return 0;
+    }
+    int n = cJSON_GetArraySize(set);
+    tvsim__serve_cmd *c = tvsim__cmd_new(r, TVSIM__CMD_SET);
+    if (c) {
+        c->names = calloc((size_t)n, sizeof *c->names);
+        c->values = calloc((size_t)n, sizeof *c->values);
+    }
+    if (!c || !c->names || !c->values) {
+        if (c) {
+            free(c->names);
+            free(c->values);
+            free(c);
+        }
+        tvsim__serve_reply_error(r, s->id, "internal", "", "out of memory");
+        return 0;
+    }
+    const cJSON *it;
+    cJSON_ArrayForEach(it, set)
+    {
+        char path[300] = "/set";
+        tvsim__serve_path_push(path, sizeof path, it->string);
+        const char *err = NULL;
+        double v = 0;
+        if (!tvsim__serve_session_has_input(s, it->string))
+            err = "unknown";
+        else if (cJSON_IsBool(it))
+            v = cJSON_IsTrue(it) ? 1.0 : 0.0; /* on/off switches are inputs 0/1 */
+        else if (!cJSON_IsNumber(it))
+            err = "type";
+        else if (!isfinite(it->valuedouble))
+            err = "finite";
+        else
+            v = it->valuedouble;
+        if (err) {
+            if (!strcmp(err, "unknown")) {
+                char list[600] = "";
+                for (size_t i = 0; i < s->ninputs && strlen(list) < 500; i++)
+                    snprintf(list + strlen(list), sizeof list - strlen(list), "%s%s", i ? ", " : "",
+                             s->input_names[i]);
+                tvsim__serve_reply_error(r, s->id, "unknown_input", path,
+                                         "%s: session %s has no input \"%.64s\" (inputs: %s)", path,
+                                         s->id, it->string, list);
+            } else if (!strcmp(err, "type")) {
+                tvsim__serve_reply_error(r, s->id, "bad_type", path,
+                                         "%s: must be a number or a boolean", path);
+            } else {
+                tvsim__serve_reply_error(r, s->id, "bad_value", path, "%s: must be finite", path);
+            }
+            free(c->names);
+            free(c->values);
+            free(c);
+            return 0;
+        }
+        snprintf(c->names[c->nset], sizeof c->names[0], "%s", it->string);
+        c->values[c->nset++] = v;
+    }
+    tvsim__serve_session_command(s, c);
+    return 0;
+}
+
+static int tvsim__on_simple(tvsim__serve_req *r, const cJSON *msg, tvsim__serve_cmd_kind kind)
+{
+    static const char *const f[] = {"session", "token", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__controlled(r, msg);
+    if (!s) return 0;
+    tvsim__serve_cmd *c = tvsim__cmd_new(r, kind);
+    if (!c) {
+        tvsim__serve_reply_error(r, s->id, "internal", "", "out of memory");
+        return 0;
+    }
+    tvsim__serve_session_command(s, c);
+    return 0;
+}
+
+static int tvsim__on_pause(tvsim__serve_req *r, const cJSON *msg)
+{
+    return tvsim__on_simple(r, msg, TVSIM__CMD_PAUSE);
+}
+
+static int tvsim__on_resume(tvsim__serve_req *r, const cJSON *msg)
+{
+    return tvsim__on_simple(r, msg, TVSIM__CMD_RESUME);
+}
+
+static int tvsim__on_reset(tvsim__serve_req *r, const cJSON *msg)
+{
+    return tvsim__on_simple(r, msg, TVSIM__CMD_RESET);
+}
+
+static int tvsim__on_step(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session", "token", "dt", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__controlled(r, msg);
+    if (!s) return 0;
+    double dt = 1.0 / s->sample_rate_hz;
+    if (tvsim__get_number(r, msg, "dt", "", 1e-6, 60, &dt)) return 0;
+    tvsim__serve_cmd *c = tvsim__cmd_new(r, TVSIM__CMD_STEP);
+    if (!c) return 0;
+    c->value = dt;
+    tvsim__serve_session_command(s, c);
+    return 0;
+}
+
+static int tvsim__on_speed(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session", "token", "factor", "pacing", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__controlled(r, msg);
+    if (!s) return 0;
+    double factor = -1;
+    int pacing = -1;
+    if (tvsim__get_number(r, msg, "factor", "", 1e-3, 1000, &factor) ||
+        tvsim__parse_pacing(r, msg, &pacing))
+        return 0;
+    if (factor < 0 && pacing < 0) {
+        tvsim__serve_reply_error(
+            r, s->id, "missing_field", "/factor",
+            "/factor: give a speed factor, a pacing (\"realtime\" or \"max\"), "
+            "or both");
+        return 0;
+    }
+    tvsim__serve_cmd *c = tvsim__cmd_new(r, TVSIM__CMD_SPEED);
+    if (!c) return 0;
+    c->value = factor;
+    c->pacing = pacing;
+    pthread_mutex_lock(&s->mu);
+    if (pacing >= 0) s->pacing_max = pacing == TVSIM__PACE_MAX;
+    pthread_mutex_unlock(&s->mu);
+    tvsim__serve_session_command(s, c);
+    return 0;
+}
+
+static int tvsim__on_close(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session", "token", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__controlled(r, msg);
+    if (!s) return 0;
+    tvsim__serve_session_close(r->c->srv, s, r, "closed", "closed by the client");
+    return 0;
+}
+
+/* share: the owner allows (or stops allowing) read-only watchers. Watchers already
+ * subscribed keep their stream when sharing stops; new ones are refused. */
+static int tvsim__on_share(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session", "token", "watchable", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__controlled(r, msg);
+    if (!s) return 0;
+    const cJSON *w = cJSON_GetObjectItemCaseSensitive(msg, "watchable");
+    if (!cJSON_IsBool(w)) {
+        tvsim__serve_reply_error(r, s->id, w ? "bad_type" : "missing_field", "/watchable",
+                                 "/watchable: must be true or false");
+        return 0;
+    }
+    s->watchable = cJSON_IsTrue(w);
+    tvsim__serve_buf b;
+    tvsim__reply_start(&b, r, "shared");
+    tvsim__serve_buf_printf(&b, ",\"session\":\"%s\",\"watchable\":%s}", s->id,
+                            s->watchable ? "true" : "false");
+    tvsim__serve_conn_send_buf(r->c, &b);
+    return 0;
+}
+
+static int tvsim__on_attach(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {"session", "token", NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_session *s = tvsim__get_session(r, msg);
+    if (!s) return 0;
+    const cJSON *tok = cJSON_GetObjectItemCaseSensitive(msg, "token");
+    if (!cJSON_IsString(tok) || !tvsim__token_ok(tok->valuestring, s->token)) {
+        tvsim__serve_reply_error(r, s->id, tok ? "forbidden" : "missing_field", "/token",
+                                 "/token: attaching to session %s needs its control token", s->id);
+        return 0;
+    }
+    if (s->owner != r->c) {
+        if (r->c->owned >= r->c->srv->opt.max_conn_sessions) {
+            tvsim__serve_reply_error(r, s->id, "too_many_sessions", "",
+                                     "this connection owns its limit of %d sessions",
+                                     r->c->srv->opt.max_conn_sessions);
+            return 0;
+        }
+        if (s->owner) s->owner->owned--;
+        s->owner = r->c;
+        s->owner_serial = r->c->serial;
+        r->c->owned++;
+    }
+    int was_orphan = s->orphan_since_ns != 0;
+    s->orphan_since_ns = 0;
+    tvsim__serve_buf b;
+    tvsim__reply_start(&b, r, "attached");
+    tvsim__session_info(&b, s);
+    pthread_mutex_lock(&s->mu);
+    double t = s->t_now;
+    pthread_mutex_unlock(&s->mu);
+    tvsim__serve_buf_str(&b, ",\"t\":");
+    tvsim__serve_buf_double(&b, t);
+    tvsim__serve_buf_str(&b, "}");
+    tvsim__serve_conn_send_buf(r->c, &b);
+    if (was_orphan) {
+        tvsim__serve_cmd *c = tvsim__cmd_new(r, TVSIM__CMD_ADOPT);
+        if (c) {
+            c->conn_serial = 0;
+            tvsim__serve_session_command(s, c);
+        }
+    }
+    return 0;
+}
+
+static int tvsim__on_ping(tvsim__serve_req *r, const cJSON *msg)
+{
+    static const char *const f[] = {NULL};
+    if (tvsim__check_fields(r, msg, f)) return 0;
+    tvsim__serve_buf b;
+    tvsim__reply_start(&b, r, "pong");
+    tvsim__serve_buf_printf(&b, ",\"sessions\":%zu}", r->c->srv->nsessions);
+    tvsim__serve_conn_send_buf(r->c, &b);
+    return 0;
+}
+
+static const struct {
+    const char *type;
+    tvsim__handler fn;
+} tvsim__handlers[] = {
+    {"create", tvsim__on_create},       {"attach", tvsim__on_attach},
+    {"subscribe", tvsim__on_subscribe}, {"unsubscribe", tvsim__on_unsubscribe},
+    {"control", tvsim__on_control},     {"pause", tvsim__on_pause},
+    {"resume", tvsim__on_resume},       {"reset", tvsim__on_reset},
+    {"step", tvsim__on_step},           {"speed", tvsim__on_speed},
+    {"close", tvsim__on_close},         {"ping", tvsim__on_ping},
+    {"share", tvsim__on_share},
+};
+
+void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size_t len)
+{
+    tvsim__serve_req r = {c, "", NULL};
+    atomic_fetch_add(&c->srv->metrics.ws_messages_in, 1);
+    /* Token bucket: a sustained rate with a burst allowance. */
+    int64_t now = tvsim__serve_mono_ns();
+    c->tokens += (double)(now - c->tokens_ns) * 1e-9 * c->srv->opt.max_msg_rate_hz;
+    if (c->tokens > c->srv->opt.msg_burst) c->tokens = c->srv->opt.msg_burst;
+    c->tokens_ns = now;
+    if (c->tokens < 1.0) {
+        tvsim__serve_reply_error(&r, NULL, "rate_limited", "",
+                                 "more than %g messages per second on this connection; message "
+                                 "dropped",
+                                 c->srv->opt.max_msg_rate_hz);
+        return;
+    }
+    c->tokens -= 1.0;
+    if (!tvsim__serve_utf8_valid((const unsigned char *)data, len)) {
+        tvsim__serve_reply_error(&r, NULL, "bad_utf8", "", "the message is not valid UTF-8");
+        return;
+    }
+    cJSON *msg = cJSON_ParseWithLength(data, len);
+    if (!msg) {
+        tvsim__serve_reply_error(&r, NULL, "bad_json", "", "the message is not valid JSON");
+        return;
+    }
+    if (!cJSON_IsObject(msg)) {
+        tvsim__serve_reply_error(&r, NULL, "bad_message", "", "a message must be a JSON object");
+        goto out;
+    }
+    const cJSON *id = cJSON_GetObjectItemCaseSensitive(msg, "id");
+    if (id) {
+        if (cJSON_IsNumber(id) && isfinite(id->valuedouble)) {
+            if (id->valuedouble == floor(id->valuedouble) && fabs(id->valuedouble) < 9e15)
+                snprintf(r.id, sizeof r.id, "%.0f", id->valuedouble);
+            else
+                snprintf(r.id, sizeof r.id, "%.17g", id->valuedouble);
+        } else if (cJSON_IsString(id) && strlen(id->valuestring) <= 64) {
+            tvsim__serve_buf b;
+            tvsim__serve_buf_init(&b, 0);
+            tvsim__serve_buf_json_str(&b, id->valuestring);
+            if (!b.oom && b.len < sizeof r.id) snprintf(r.id, sizeof r.id, "%s", b.data);
+            tvsim__serve_buf_free(&b);
+        } else {
+            tvsim__serve_reply_error(&r, NULL, "bad_value", "/id",
+                                     "/id: must be a number or a string of at most 64 characters");
+            goto out;
+        }
+    }
+    const cJSON *type = cJSON_GetObjectItemCaseSensitive(msg, "type");
+    if (!type) {
+        tvsim__serve_reply_error(&r, NULL, "missing_field", "/type",
+                                 "/type: every message needs a type");
+        goto out;
+    }
+    if (!cJSON_IsString(type)) {
+        tvsim__serve_reply_error(&r, NULL, "bad_type", "/type", "/type: must be a string");
+        goto out;
+    }
+    for (size_t i = 0; i < sizeof tvsim__handlers / sizeof tvsim__handlers[0]; i++) {
+        if (!strcmp(type->valuestring, tvsim__handlers[i].type)) {
+            r.type = tvsim__handlers[i].type;
+            tvsim__handlers[i].fn(&r, msg);
+            goto out;
+        }
+    }
+    tvsim__serve_reply_error(
+        &r, NULL, "unknown_type", "/type",
+        "/type: unknown message type \"%.64s\" (known: create, attach, subscribe, "
+        "unsubscribe, control, pause, resume, reset, step, speed, share, close, ping)",
+        type->valuestring);
+out:
+    cJSON_Delete(msg);
+}
