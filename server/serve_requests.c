@@ -794,6 +794,8 @@ static int tvsim__on_ping(tvsim__serve_req *r, const cJSON *msg)
     return 0;
 }
 
+/* Every message type the protocol has (docs/protocol.md "Client to server"); the
+ * "known" list of an unknown type's error is read from here. */
 static const struct {
     const char *type;
     tvsim__handler fn;
@@ -803,9 +805,11 @@ static const struct {
     {"control", tvsim__on_control},     {"pause", tvsim__on_pause},
     {"resume", tvsim__on_resume},       {"reset", tvsim__on_reset},
     {"step", tvsim__on_step},           {"speed", tvsim__on_speed},
-    {"close", tvsim__on_close},         {"ping", tvsim__on_ping},
-    {"share", tvsim__on_share},
+    {"share", tvsim__on_share},         {"close", tvsim__on_close},
+    {"ping", tvsim__on_ping},
 };
+
+#define TVSIM__NHANDLERS (sizeof tvsim__handlers / sizeof tvsim__handlers[0])
 
 void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size_t len)
 {
@@ -866,18 +870,20 @@ void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size
         tvsim__serve_reply_error(&r, NULL, "bad_type", "/type", "/type: must be a string");
         goto out;
     }
-    for (size_t i = 0; i < sizeof tvsim__handlers / sizeof tvsim__handlers[0]; i++) {
+    for (size_t i = 0; i < TVSIM__NHANDLERS; i++) {
         if (!strcmp(type->valuestring, tvsim__handlers[i].type)) {
             r.type = tvsim__handlers[i].type;
             tvsim__handlers[i].fn(&r, msg);
             goto out;
         }
     }
-    tvsim__serve_reply_error(
-        &r, NULL, "unknown_type", "/type",
-        "/type: unknown message type \"%.64s\" (known: create, attach, subscribe, "
-        "unsubscribe, control, pause, resume, reset, step, speed, share, close, ping)",
-        type->valuestring);
+    char known[400] = "";
+    for (size_t i = 0; i < TVSIM__NHANDLERS; i++)
+        snprintf(known + strlen(known), sizeof known - strlen(known), "%s%s", i ? ", " : "",
+                 tvsim__handlers[i].type);
+    tvsim__serve_reply_error(&r, NULL, "unknown_type", "/type",
+                             "/type: unknown message type \"%.64s\" (known: %s)", type->valuestring,
+                             known);
 out:
     cJSON_Delete(msg);
 }
