@@ -11,6 +11,11 @@ endif()
 
 option(TVSIM_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF)
 option(TVSIM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(TVSIM_TSAN "Build with ThreadSanitizer (the server and the thread test)" OFF)
+if(TVSIM_TSAN AND TVSIM_SANITIZE)
+  # ASan and TSan cannot share one process: use two build trees.
+  message(FATAL_ERROR "TVSIM_TSAN and TVSIM_SANITIZE exclude each other: configure separate builds")
+endif()
 
 add_compile_options(-Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes
                     -Wno-unused-parameter -D_POSIX_C_SOURCE=200809L)
@@ -21,6 +26,10 @@ if(TVSIM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(TVSIM_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 find_package(SUNDIALS 6 REQUIRED COMPONENTS cvode nvecserial sunmatrixdense sunlinsoldense)

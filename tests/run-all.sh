@@ -1,16 +1,27 @@
 #!/usr/bin/env bash
 # The whole test suite on a fresh Debian 12 machine: install what is missing,
-# build with warnings as errors, run ctest; then again under AddressSanitizer
-# and UndefinedBehaviorSanitizer. .ci/run runs exactly this.
+# build with warnings as errors, run ctest (the lint label first: formatting and
+# the physics references, then everything else); then again under
+# AddressSanitizer and UndefinedBehaviorSanitizer; then the server tests and the
+# thread test under ThreadSanitizer. .ci/run runs exactly this.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tests/install-deps.sh
 jobs=$(nproc)
 cmake -S . -B build -DTVSIM_WERROR=ON
 cmake --build build -j"$jobs"
-ctest --test-dir build --output-on-failure -j"$jobs"
+ctest --test-dir build --output-on-failure -j"$jobs" -L lint
+ctest --test-dir build --output-on-failure -j"$jobs" -LE lint
 cmake -S . -B build-asan -DTVSIM_WERROR=ON -DTVSIM_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug
 cmake --build build-asan -j"$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:quarantine_size_mb=16:thread_local_quarantine_size_kb=256 \
     UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-asan --output-on-failure -j"$jobs"
+# ThreadSanitizer: only what runs threads (the server's workers and pool, and
+# sessions on two threads at once). TSan exits 66 on any report and the server
+# harness fails on a report in the server's stderr.
+cmake -S . -B build-tsan -DTVSIM_WERROR=ON -DTVSIM_TSAN=ON -DCMAKE_BUILD_TYPE=Debug
+cmake --build build-tsan -j"$jobs" --target tvsim test_threads
+export TSAN_OPTIONS="halt_on_error=0:second_deadlock_stack=1"
+ctest --test-dir build-tsan --output-on-failure -j"$jobs" -L server
+ctest --test-dir build-tsan --output-on-failure -R '^test_threads$'
