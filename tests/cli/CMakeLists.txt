@@ -1,2 +1,3 @@
 add_test(NAME cli_end_to_end
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_cli.sh $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_end_to_end PROPERTIES LABELS "cli")
