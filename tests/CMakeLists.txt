@@ -1,7 +1,11 @@
-# Tests: unit and physics tests in C (tests/unit, tests/physics), data-driven
-# scenario validation (tests/data/bad), and CLI end-to-end (tests/cli).
+# Tests, each with a label so one group runs alone (ctest -L unit): unit (the C
+# tests in tests/unit, with the data-driven validation of tests/data), physics
+# (the unit tests that check the physics), cli (tests/cli), server
+# (tests/server), browser (tests/browser), lint (tests/lint: formatting and the
+# physics references).
 add_subdirectory(unit)
 add_subdirectory(cli)
+add_subdirectory(lint)
 if(TVSIM_WITH_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
   add_subdirectory(server)
 endif()

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Install the Debian 12 packages TVSim builds and tests with, if missing.
 set -euo pipefail
-# chromium and firefox-esr run the dashboard's browser tests; node (>= 20, with
+# clang-format runs the format check (lint.clang_format). chromium and
+# firefox-esr run the dashboard's browser tests; node (>= 20, with
 # npm) fetches their JS packages and is expected on the machine already.
-packages=(build-essential cmake pkg-config python3 python3-websockets
+packages=(build-essential cmake pkg-config python3 python3-websockets clang-format
           libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev
           chromium firefox-esr)
 missing=()
