@@ -2,7 +2,7 @@
  *
  * These are what the session's right-hand side calls; they are public so that
  * tests (and users) can check each model on its own against closed forms.
- * Units are SI; references are to ../shared/physics.md.
+ * Units are SI; references are to docs/physics.md.
  */
 #ifndef TVSIM_PHYSICS_H
 #define TVSIM_PHYSICS_H

@@ -14,7 +14,7 @@
  *   tvsim_session_reset() / tvsim_session_free()
  *
  * Units are SI throughout (s, m, rad, rad/s, N, N*m, kg, kg*m^2, W, J).
- * Physics references (physics.md §n) point to ../shared/physics.md.
+ * Physics references (physics.md §n) are to docs/physics.md.
  */
 #ifndef TVSIM_TVSIM_H
 #define TVSIM_TVSIM_H
