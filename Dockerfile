@@ -2,7 +2,7 @@
 FROM debian:bookworm-slim AS build
 RUN apt-get update && apt-get install -y --no-install-recommends \
         build-essential cmake pkg-config ca-certificates \
-        libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev npm \
+        libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev libmatio-dev npm \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
@@ -13,7 +13,7 @@ RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DTVSIM_WERROR=ON \
 FROM debian:bookworm-slim
 RUN apt-get update && apt-get install -y --no-install-recommends \
         libwebsockets17 libcjson1 libsundials-cvode6 libsundials-nvecserial6 \
-        libsundials-sunlinsol3 libsundials-sunmatrix4 libsqlite3-0 \
+        libsundials-sunlinsol3 libsundials-sunmatrix4 libsqlite3-0 libmatio11 \
     && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/build/server/tvsim /usr/local/bin/tvsim
 COPY --from=build /src/scenarios /usr/share/tvsim/scenarios

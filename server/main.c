@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "out.h"
 #include "tvsim/tvsim.h"
 
 #define EXIT_INVALID 2
@@ -17,19 +18,25 @@ int tvsim_serve_main(int argc, char **argv) __attribute__((weak));
 
 static void usage(FILE *f)
 {
-    fputs("usage: tvsim run SCENARIO.json [--out FILE] [--format csv|json] [--rate HZ]\n"
-          "                                [--kpi] [--summary]\n"
-          "       tvsim validate SCENARIO.json\n"
-          "       tvsim presets\n"
-          "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
-          "\n"
-          "run       simulate a scenario and write its channels (CSV to stdout by default);\n"
-          "          --kpi prints one JSON object of KPIs instead, --summary a short summary\n"
-          "validate  check a scenario; prints \"ok\" or the error with its JSON path\n"
-          "presets   the built-in vehicles, tyres and mechanisms as JSON\n"
-          "serve     start the WebSocket/REST server and the dashboard\n"
-          "exit codes: 0 success, 2 invalid scenario or arguments, 3 simulation failure\n",
-          f);
+    fputs(
+        "usage: tvsim run SCENARIO.json [--out FILE] [--format csv|json|mat] [--rate HZ]\n"
+        "                                [--channels A,B,...] [--units-row] [--mat-version 5|7.3]\n"
+        "                                [--kpi] [--summary]\n"
+        "       tvsim fmu SCENARIO.json -o NAME.fmu\n"
+        "       tvsim validate SCENARIO.json\n"
+        "       tvsim presets\n"
+        "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
+        "\n"
+        "run       simulate a scenario and write its channels (CSV to stdout by default);\n"
+        "          --kpi prints one JSON object of KPIs instead, --summary a short summary;\n"
+        "          --format mat writes a MAT-file (needs --out), --units-row adds a CSV row of "
+        "units\n"
+        "fmu       export the scenario as an FMI 2.0 Co-Simulation FMU\n"
+        "validate  check a scenario; prints \"ok\" or the error with its JSON path\n"
+        "presets   the built-in vehicles, tyres and mechanisms as JSON\n"
+        "serve     start the WebSocket/REST server and the dashboard\n"
+        "exit codes: 0 success, 2 invalid scenario or arguments, 3 simulation failure\n",
+        f);
 }
 
 static int load(const char *path, tvsim_scenario **sc)
@@ -43,7 +50,7 @@ static int load(const char *path, tvsim_scenario **sc)
     return 0;
 }
 
-typedef enum { FORMAT_CSV, FORMAT_JSON } output_format;
+typedef enum { FORMAT_CSV, FORMAT_JSON, FORMAT_MAT } output_format;
 
 typedef struct run_options {
     const char *scenario;
@@ -52,11 +59,15 @@ typedef struct run_options {
     double rate;
     int kpi;
     int summary;
+    const char *channels; /* comma-separated selection, NULL for all */
+    int units_row;
+    int mat_version; /* 5 or 73 */
 } run_options;
 
 static int parse_run_args(int argc, char **argv, run_options *o)
 {
     memset(o, 0, sizeof *o);
+    o->mat_version = 5;
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i];
         if (strcmp(a, "--out") == 0 && i + 1 < argc) {
@@ -67,8 +78,24 @@ static int parse_run_args(int argc, char **argv, run_options *o)
                 o->format = FORMAT_CSV;
             else if (strcmp(f, "json") == 0)
                 o->format = FORMAT_JSON;
+            else if (strcmp(f, "mat") == 0)
+                o->format = FORMAT_MAT;
             else {
-                fprintf(stderr, "tvsim: --format must be csv or json, got \"%s\"\n", f);
+                fprintf(stderr, "tvsim: --format must be csv, json or mat, got \"%s\"\n", f);
+                return -1;
+            }
+        } else if (strcmp(a, "--channels") == 0 && i + 1 < argc) {
+            o->channels = argv[++i];
+        } else if (strcmp(a, "--units-row") == 0) {
+            o->units_row = 1;
+        } else if (strcmp(a, "--mat-version") == 0 && i + 1 < argc) {
+            const char *v = argv[++i];
+            if (strcmp(v, "5") == 0)
+                o->mat_version = 5;
+            else if (strcmp(v, "7.3") == 0)
+                o->mat_version = 73;
+            else {
+                fprintf(stderr, "tvsim: --mat-version must be 5 or 7.3, got \"%s\"\n", v);
                 return -1;
             }
         } else if (strcmp(a, "--rate") == 0 && i + 1 < argc) {
@@ -97,38 +124,81 @@ static int parse_run_args(int argc, char **argv, run_options *o)
         fprintf(stderr, "tvsim: run needs a scenario file\n");
         return -1;
     }
+    if (o->format == FORMAT_MAT && !o->out) {
+        fprintf(stderr, "tvsim: --format mat needs --out FILE.mat\n");
+        return -1;
+    }
+    if (o->units_row && o->format != FORMAT_CSV) {
+        fprintf(stderr, "tvsim: --units-row is for --format csv\n");
+        return -1;
+    }
     return 0;
 }
 
-static void write_header(FILE *f, const tvsim_session *s, output_format format)
+static void write_header(FILE *f, const tvsim__trace *sel, const run_options *o)
 {
-    size_t n = tvsim_session_channel_count(s);
-    if (format == FORMAT_CSV) {
-        for (size_t i = 0; i < n; i++)
-            fprintf(f, "%s%s", i ? "," : "", tvsim_session_channel_name(s, i));
-        fputc('\n', f);
+    if (o->format == FORMAT_CSV) {
+        tvsim__csv_header(f, sel, o->units_row);
         return;
     }
+    if (o->format != FORMAT_JSON) return;
     fputs("{\"channels\": [", f);
-    for (size_t i = 0; i < n; i++)
-        fprintf(f, "%s\"%s\"", i ? ", " : "", tvsim_session_channel_name(s, i));
+    for (size_t i = 0; i < sel->n_channels; i++)
+        fprintf(f, "%s\"%s\"", i ? ", " : "", sel->names[i]);
     fputs("],\n \"units\": [", f);
-    for (size_t i = 0; i < n; i++)
-        fprintf(f, "%s\"%s\"", i ? ", " : "", tvsim_session_channel_unit(s, i));
+    for (size_t i = 0; i < sel->n_channels; i++)
+        fprintf(f, "%s\"%s\"", i ? ", " : "", sel->units[i]);
     fputs("],\n \"data\": [", f);
 }
 
-static void write_rows(FILE *f, const double *buf, size_t rows, size_t width, output_format format,
-                       long *written)
+/* Rows of the selected channels: CSV and JSON are streamed, a MAT-file's
+ * columns are kept until the end. */
+static int write_rows(FILE *f, const double *buf, size_t rows, size_t width, const size_t *idx,
+                      tvsim__trace *sel, output_format format, long *written)
 {
+    double *row = malloc(sizeof(double) * (sel->n_channels ? sel->n_channels : 1));
+    if (!row) return TVSIM_ENOMEM;
     for (size_t r = 0; r < rows; r++) {
-        const double *row = &buf[r * width];
-        if (format == FORMAT_JSON) fputs(*written ? ",\n  [" : "\n  [", f);
-        for (size_t i = 0; i < width; i++)
-            fprintf(f, "%s%.10g", i ? "," : "", isfinite(row[i]) ? row[i] : 0.0);
-        fputs(format == FORMAT_JSON ? "]" : "\n", f);
+        for (size_t i = 0; i < sel->n_channels; i++)
+            row[i] = buf[r * width + idx[i]];
+        if (format == FORMAT_MAT) {
+            if (tvsim__trace_append(sel, row) != TVSIM_OK) {
+                free(row);
+                return TVSIM_ENOMEM;
+            }
+        } else if (format == FORMAT_CSV) {
+            tvsim__csv_row(f, row, sel->n_channels);
+        } else {
+            fputs(*written ? ",\n  [" : "\n  [", f);
+            for (size_t i = 0; i < sel->n_channels; i++)
+                fprintf(f, "%s%.10g", i ? "," : "", isfinite(row[i]) ? row[i] : 0.0);
+            fputs("]", f);
+        }
         (*written)++;
     }
+    free(row);
+    return TVSIM_OK;
+}
+
+/* The scenario file's text, for the MAT-file's `scenario` variable. */
+static char *read_text(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return NULL;
+    size_t cap = 4096, n = 0;
+    char *t = malloc(cap);
+    size_t got;
+    while (t && (got = fread(t + n, 1, cap - n - 1, f)) > 0) {
+        n += got;
+        if (n + 1 == cap) {
+            char *u = n < TVSIM_MAX_DOCUMENT_BYTES ? realloc(t, cap *= 2) : NULL;
+            if (!u) free(t);
+            t = u;
+        }
+    }
+    fclose(f);
+    if (t) t[n] = '\0';
+    return t;
 }
 
 static void print_summary(FILE *f, const tvsim_scenario *sc, const tvsim_session *s,
@@ -169,19 +239,57 @@ static int cmd_run(int argc, char **argv)
         tvsim_scenario_free(sc);
         return EXIT_INVALID;
     }
+    size_t width = tvsim_session_channel_count(s);
+    size_t *idx = NULL, n_sel = 0;
+    char msg[300];
+    if (tvsim__select_channels(s, o.channels, &idx, &n_sel, msg, sizeof msg) != TVSIM_OK) {
+        fprintf(stderr, "tvsim: %s\n", msg);
+        tvsim_session_free(s);
+        tvsim_scenario_free(sc);
+        return EXIT_INVALID;
+    }
+    if (o.format == FORMAT_MAT && !tvsim__mat_available()) {
+        fprintf(stderr, "tvsim: --format mat: this build has no MAT-file support "
+                        "(libmatio was not found when it was configured)\n");
+        free(idx);
+        tvsim_session_free(s);
+        tvsim_scenario_free(sc);
+        return EXIT_INVALID;
+    }
+    tvsim__trace sel = {0};
+    {
+        const char **names = malloc(sizeof(char *) * (n_sel ? n_sel : 1));
+        const char **units = malloc(sizeof(char *) * (n_sel ? n_sel : 1));
+        int irc = names && units ? TVSIM_OK : TVSIM_ENOMEM;
+        for (size_t i = 0; irc == TVSIM_OK && i < n_sel; i++) {
+            names[i] = tvsim_session_channel_name(s, idx[i]);
+            units[i] = tvsim_session_channel_unit(s, idx[i]);
+        }
+        if (irc == TVSIM_OK) irc = tvsim__trace_init(&sel, n_sel, names, units);
+        free(names);
+        free(units);
+        if (irc != TVSIM_OK) {
+            fprintf(stderr, "tvsim: out of memory\n");
+            free(idx);
+            tvsim_session_free(s);
+            tvsim_scenario_free(sc);
+            return EXIT_SIMFAIL;
+        }
+    }
     FILE *out = stdout;
     int write_data = !o.kpi && !o.summary;
-    if (o.out) {
+    if (o.out && o.format != FORMAT_MAT) {
         out = fopen(o.out, "w");
         if (!out) {
             fprintf(stderr, "tvsim: cannot write %s\n", o.out);
+            tvsim__trace_free(&sel);
+            free(idx);
             tvsim_session_free(s);
             tvsim_scenario_free(sc);
             return EXIT_INVALID;
         }
-        write_data = 1;
     }
-    size_t width = tvsim_session_channel_count(s);
+    if (o.out) write_data = 1;
     double *buf = malloc(sizeof(double) * width * TVSIM_SAMPLE_BUFFER);
     double *last = calloc(width, sizeof(double));
     tvsim_kpi *kpi = tvsim_kpi_create(s);
@@ -191,15 +299,18 @@ static int cmd_run(int argc, char **argv)
         fprintf(stderr, "tvsim: out of memory\n");
         rc = EXIT_SIMFAIL;
     }
-    if (!rc && write_data) write_header(out, s, o.format);
+    if (!rc && write_data) write_header(out, &sel, &o);
     double t_end = tvsim_scenario_duration(sc);
     while (!rc) {
         int a = tvsim_session_advance(s, t_end);
         size_t n = tvsim_session_read(s, buf, TVSIM_SAMPLE_BUFFER);
         tvsim_kpi_add(kpi, buf, n);
         if (n) memcpy(last, &buf[(n - 1) * width], sizeof(double) * width);
-        if (write_data) write_rows(out, buf, n, width, o.format, &written);
-        if (a != TVSIM_OK) {
+        if (write_data &&
+            write_rows(out, buf, n, width, idx, &sel, o.format, &written) != TVSIM_OK) {
+            fprintf(stderr, "tvsim: out of memory\n");
+            rc = EXIT_SIMFAIL;
+        } else if (a != TVSIM_OK) {
             fprintf(stderr, "tvsim: %s: simulation failed: %s\n", o.scenario,
                     tvsim_session_error(s) ? tvsim_session_error(s) : tvsim_strerror(a));
             rc = EXIT_SIMFAIL;
@@ -208,6 +319,15 @@ static int cmd_run(int argc, char **argv)
         }
     }
     if (write_data && o.format == FORMAT_JSON) fputs("\n ]}\n", out);
+    if (!rc && o.format == FORMAT_MAT) {
+        char *text = read_text(o.scenario);
+        int m = tvsim__mat_write_run(o.out, o.mat_version, &sel, text ? text : "", msg, sizeof msg);
+        free(text);
+        if (m != TVSIM_OK) {
+            fprintf(stderr, "tvsim: %s: %s\n", o.out, msg);
+            rc = m == TVSIM__MAT_ENOVER || m == TVSIM__MAT_ENOTBUILT ? EXIT_INVALID : EXIT_SIMFAIL;
+        }
+    }
     if (!rc) {
         char *k = tvsim_kpi_json(kpi, s);
         if (o.kpi) printf("%s\n", k ? k : "{}");
@@ -218,6 +338,8 @@ static int cmd_run(int argc, char **argv)
         fprintf(stderr, "tvsim: error writing %s\n", o.out);
         rc = EXIT_SIMFAIL;
     }
+    tvsim__trace_free(&sel);
+    free(idx);
     tvsim_kpi_free(kpi);
     free(buf);
     free(last);

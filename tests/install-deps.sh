@@ -4,9 +4,11 @@ set -euo pipefail
 # clang-format runs the format check (lint.clang_format). chromium and
 # firefox-esr run the dashboard's browser tests; node (>= 20, with
 # npm) fetches their JS packages and is expected on the machine already.
+# libmatio-dev writes MAT-files; python3-scipy and python3-h5py read them back
+# in the tests (MAT 5 and 7.3).
 packages=(build-essential cmake pkg-config python3 python3-websockets clang-format
           libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev
-          chromium firefox-esr)
+          libmatio-dev python3-scipy python3-h5py chromium firefox-esr)
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

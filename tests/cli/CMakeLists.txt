@@ -1,3 +1,9 @@
 add_test(NAME cli_end_to_end
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_cli.sh $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_end_to_end PROPERTIES LABELS "cli")
+# CSV options and MAT-files, read back with scipy / h5py (Debian's python3-scipy
+# and python3-h5py, so /usr/bin/python3).
+add_test(NAME cli_outputs
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_outputs.py
+                 $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR} ${TVSIM_HAVE_MATIO})
+set_tests_properties(cli_outputs PROPERTIES LABELS "cli" SKIP_RETURN_CODE 77 TIMEOUT 300)
