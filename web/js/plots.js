@@ -10,6 +10,8 @@
 import { displayUnit } from './units.js';
 
 const MAX_POINTS = 2500;
+// Time the live and compare views spend redrawing plots per animation frame (ms).
+export const FRAME_BUDGET_MS = 8;
 export const PALETTE = ['#1f5fbf', '#d9480f', '#2b8a3e', '#862e9c', '#c2255c', '#0b7285', '#e67700', '#495057'];
 const WHEEL_COLORS = { fl: '#1f5fbf', fr: '#d9480f', rl: '#2b8a3e', rr: '#862e9c' };
 

@@ -1,5 +1,6 @@
-// Scenario helpers: the builder's document, the manoeuvres as driver tables, and
-// locating a JSON pointer (from a validation error) in the editor's text.
+// Scenario helpers (pure functions of documents): the builder's document, the
+// manoeuvres as driver tables, what a document says about its inputs and TVD at
+// t = 0, and locating a JSON pointer (from a validation error) in the editor's text.
 
 const DEG = Math.PI / 180;
 
@@ -115,6 +116,87 @@ export function docVehicle(doc) {
   if (typeof v === 'string') return v;
   if (v && typeof v === 'object') return v.preset || 'generic_sedan';
   return 'generic_sedan';
+}
+
+// The inputs' values at t = 0 as far as the document says: the core's defaults
+// (docs/scenario.md) for absent fields, the constants given, and nothing for a field
+// given as a time table (the slider then shows the scenario's value as it runs).
+export function initialInputs(doc) {
+  const out = {};
+  if (!doc) return out;
+  const rig = doc.mode === 'rig';
+  const defaults = rig ? { input_torque: 0, load_left: 0, load_right: 0, tv_brake: 0 }
+    : { steer: 0, drive_torque: 0, throttle: 0, brake: 0, mu: 1, tv_brake: 0, k_fl: 0.5, k_rl: 0.5, yaw_moment: 0 };
+  Object.assign(out, defaults);
+  for (const [sect, names] of [['driver', ['steer', 'drive_torque', 'throttle', 'brake']], ['actuators', ['tv_brake', 'k_f', 'k_fl', 'k_rl', 'yaw_moment', 'mu']], ['rig', ['input_torque', 'load_left', 'load_right']]]) {
+    const o = doc[sect];
+    if (!o || typeof o !== 'object') continue;
+    for (const n of names) {
+      if (!(n in o)) continue;
+      if (typeof o[n] === 'number') out[n] = o[n];
+      else delete out[n];
+    }
+  }
+  if (doc.road && typeof doc.road.mu === 'number') out.mu = doc.road.mu;
+  else if (doc.road && doc.road.mu !== undefined) delete out.mu; // per-wheel mu
+  return out;
+}
+
+// Whether a document starts with its torque vectoring on: true, false, or null
+// (a time table: the scenario's own until the user switches); undefined for a
+// mechanism without a TVD command.
+export function tvdStateFromDoc(doc) {
+  if (doc && doc.controller && typeof doc.controller === 'object') return doc.controller.enabled !== false && doc.controller.mode !== 'off';
+  const a = (doc && doc.actuators) || {};
+  const mech = docMechanism(doc);
+  if (mech !== 'ntu' && mech !== 'in_wheel') return undefined;
+  const v = mech === 'ntu' ? a.tv_brake : a.k_fl;
+  if (v === undefined) return false;
+  if (typeof v === 'number') return mech === 'ntu' ? v > 0 : v !== 0.5;
+  return null;
+}
+
+// A vehicle preset's geometry (for the top view) and limits (for the saturation
+// the page marks itself), from the presets' defaults.
+export function vehicleGeometry(presets, vehicle) {
+  const v = presets && presets.vehicles && presets.vehicles[vehicle];
+  const d = (k, dflt) => (v && v[k] && typeof v[k].default === 'number' ? v[k].default : dflt);
+  const l = d('wheelbase', 2.6), f = d('front_weight_fraction', 0.5);
+  return {
+    geometry: { a: l * (1 - f), b: l * f, tf: d('track_front', 1.4), tr: d('track_rear', 1.4) },
+    limits: { max_steer: d('max_steer', 0.6), motor_max: v && v.motor && v.motor.max_torque ? v.motor.max_torque.default : undefined },
+  };
+}
+
+// The same scenario request with its torque-vectoring command forced on or off
+// (for "TVD on + TVD off" side by side).
+export function withTvd(req, on) {
+  const mech = req.kind === 'scenario' ? docMechanism(req.doc) : req.mechanism;
+  let act;
+  if (mech === 'in_wheel') act = on ? {} : { k_fl: 0.5, k_rl: 0.5 };
+  else act = on ? {} : { tv_brake: 0 };
+  if (on && req.kind === 'scenario' && mech === 'ntu') {
+    const cur = req.doc.actuators && req.doc.actuators.tv_brake;
+    if (!cur) act = { tv_brake: 30 };
+  }
+  if (on && req.kind === 'scenario' && mech === 'in_wheel') {
+    const cur = req.doc.actuators && req.doc.actuators.k_fl;
+    if (cur === undefined || cur === 0.5) act = { k_fl: 0.3, k_rl: 0.3 };
+  }
+  const out = { ...req, label: `${req.label} · TVD ${on ? 'on' : 'off'}`, tvdOn: on };
+  if (req.kind === 'scenario' && req.doc.controller && typeof req.doc.controller === 'object') {
+    // A yaw controller commands the TVD: switch the controller.
+    out.doc = JSON.parse(JSON.stringify(req.doc));
+    out.doc.controller.enabled = on;
+    return out;
+  }
+  if (req.kind === 'scenario') {
+    out.doc = JSON.parse(JSON.stringify(req.doc));
+    out.doc.actuators = { ...(out.doc.actuators || {}), ...act };
+  } else {
+    out.overrides = { ...(req.overrides || {}), ...(Object.keys(act).length ? { actuators: act } : {}) };
+  }
+  return out;
 }
 
 // ------------------------------------------------------------ JSON pointers
