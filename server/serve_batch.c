@@ -384,21 +384,11 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         goto out;
     }
     const cJSON *it;
-    cJSON_ArrayForEach(it, root)
-    {
-        int known = 0;
-        for (int i = 0; tvsim__batch_fields[i]; i++)
-            if (!strcmp(it->string, tvsim__batch_fields[i])) known = 1;
-        if (!known) {
-            path[0] = '\0';
-            tvsim__serve_path_push(path, sizeof path, it->string);
-            snprintf(msg, sizeof msg,
-                     "%s: unknown field \"%s\" (expected scenarios or sweep, traces, channels, "
-                     "sample_rate, name)",
-                     path, it->string);
-            status = tvsim__fail(err_body, 400, "unknown_field", path, msg);
-            goto out;
-        }
+    tvsim_error ferr;
+    const char *fcode = tvsim__serve_check_fields(root, "", tvsim__batch_fields, &ferr);
+    if (fcode) {
+        status = tvsim__fail(err_body, 400, fcode, ferr.path, ferr.message);
+        goto out;
     }
     if (tvsim__serve_check_run_opts(root, "", path, sizeof path, msg, sizeof msg)) {
         status = tvsim__fail(err_body, 400, "bad_value", path, msg);
@@ -459,17 +449,11 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                                  "/sweep: must be an object {base, grid} or {base, list}");
             goto out;
         }
-        cJSON_ArrayForEach(it, sweep)
-        {
-            if (strcmp(it->string, "base") && strcmp(it->string, "grid") &&
-                strcmp(it->string, "list")) {
-                snprintf(path, sizeof path, "/sweep");
-                tvsim__serve_path_push(path, sizeof path, it->string);
-                snprintf(msg, sizeof msg, "%s: unknown field \"%s\" (expected base, grid or list)",
-                         path, it->string);
-                status = tvsim__fail(err_body, 400, "unknown_field", path, msg);
-                goto out;
-            }
+        static const char *const sweep_fields[] = {"base", "grid", "list", NULL};
+        fcode = tvsim__serve_check_fields(sweep, "/sweep", sweep_fields, &ferr);
+        if (fcode) {
+            status = tvsim__fail(err_body, 400, fcode, ferr.path, ferr.message);
+            goto out;
         }
         const cJSON *base = cJSON_GetObjectItemCaseSensitive(sweep, "base");
         const cJSON *grid = cJSON_GetObjectItemCaseSensitive(sweep, "grid");

@@ -96,6 +96,14 @@ int tvsim__serve_json_set_pointer(cJSON *root, const char *pointer, const cJSON 
                                   size_t why_cap);
 /* Reads a whole file (at most max bytes). NULL on failure. */
 char *tvsim__serve_read_file(const char *path, size_t max, size_t *len);
+/* The request-field check of every WebSocket message, REST body and batch: obj's
+ * field names must be in known (NULL-terminated) and none repeated. NULL when
+ * they are; else the error code ("unknown_field", "duplicate_field", "bad_type")
+ * with err filled by the core's tvsim_json_check_fields(): err->path is the
+ * field's pointer, err->message reads "/subscribe/rtae: unknown field 'rtae' (did
+ * you mean 'rate'?)". path is obj's JSON pointer ("" for the body). */
+const char *tvsim__serve_check_fields(const cJSON *obj, const char *path, const char *const *known,
+                                      tvsim_error *err);
 
 /* ---------------------------------------------------------------- metrics */
 

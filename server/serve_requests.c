@@ -44,29 +44,22 @@ static void tvsim__reply_start(tvsim__serve_buf *b, const tvsim__serve_req *r, c
 
 typedef int (*tvsim__handler)(tvsim__serve_req *r, const cJSON *msg);
 
-static int tvsim__check_fields(tvsim__serve_req *r, const cJSON *msg, const char *const *allowed)
+/* Refuses unknown and repeated fields of obj (at JSON pointer base) with the
+ * core's messages and suggestions, as REST and batches do (tvsim/json.h). */
+static int tvsim__check_fields(tvsim__serve_req *r, const char *session, const cJSON *obj,
+                               const char *base, const char *const *known)
 {
-    const cJSON *it;
-    cJSON_ArrayForEach(it, msg)
-    {
-        int ok = !strcmp(it->string, "type") || !strcmp(it->string, "id");
-        for (int i = 0; !ok && allowed[i]; i++)
-            ok = !strcmp(it->string, allowed[i]);
-        if (!ok) {
-            char path[300] = "";
-            tvsim__serve_path_push(path, sizeof path, it->string);
-            char list[400] = "type, id";
-            for (int i = 0; allowed[i]; i++)
-                snprintf(list + strlen(list), sizeof list - strlen(list), ", %s", allowed[i]);
-            tvsim__serve_reply_error(
-                r, NULL, "unknown_field", path,
-                "%s: unknown field \"%.100s\" in a \"%s\" message (allowed: %s)", path, it->string,
-                r->type, list);
-            return -1;
-        }
-    }
-    return 0;
+    tvsim_error err;
+    const char *code = tvsim__serve_check_fields(obj, base, known, &err);
+    if (!code) return 0;
+    tvsim__serve_reply_error(r, session, code, err.path, "%s", err.message);
+    return -1;
 }
+
+/* The fields of a subscribe object inside create (a subscribe message's, less
+ * type, id, session and token). */
+static const char *const tvsim__nested_subscribe_fields[] = {"channels", "rate", "decimate",
+                                                             "policy", NULL};
 
 /* Reads an optional number in [lo, hi]; returns 0 (absent: *v untouched), -1 on error. */
 static int tvsim__get_number(tvsim__serve_req *r, const cJSON *obj, const char *field,
@@ -271,9 +264,6 @@ static int tvsim__parse_pacing(tvsim__serve_req *r, const cJSON *msg, int *pacin
 
 static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"scenario", "preset", "overrides", "sample_rate", "pacing",
-                                    "speed",    "paused", "watchable", "subscribe",   NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_server *srv = r->c->srv;
     if (srv->stopping) {
         tvsim__serve_reply_error(r, NULL, "shutting_down", "", "the server is shutting down");
@@ -386,24 +376,9 @@ static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, 
 {
     /* dry_run: validate only (create checks its nested subscribe before it commits). */
     const char *sid = dry_run ? NULL : s->id;
-    if (strcmp(base, "")) {
-        /* The nested form inside create: check its fields against subscribe's. */
-        const cJSON *it;
-        cJSON_ArrayForEach(it, m)
-        {
-            if (strcmp(it->string, "channels") && strcmp(it->string, "rate") &&
-                strcmp(it->string, "decimate") && strcmp(it->string, "policy")) {
-                char path[300];
-                snprintf(path, sizeof path, "%s", base);
-                tvsim__serve_path_push(path, sizeof path, it->string);
-                tvsim__serve_reply_error(r, sid, "unknown_field", path,
-                                         "%s: unknown field \"%.100s\" (allowed: channels, rate, "
-                                         "decimate, policy)",
-                                         path, it->string);
-                return -1;
-            }
-        }
-    }
+    /* The nested form inside create: its fields are subscribe's. */
+    if (strcmp(base, "") && tvsim__check_fields(r, sid, m, base, tvsim__nested_subscribe_fields))
+        return -1;
     double rate = 50, dec = 1;
     if (tvsim__get_number(r, m, "rate", base, 0.1, 1000, &rate) ||
         tvsim__get_number(r, m, "decimate", base, 1, 100000, &dec))
@@ -520,9 +495,6 @@ static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, 
 
 static int tvsim__on_subscribe(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session",  "token",  "channels", "rate",
-                                    "decimate", "policy", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__get_session(r, msg);
     if (!s) return 0;
     int ctl = tvsim__may_control(r, msg, s);
@@ -540,8 +512,6 @@ static int tvsim__on_subscribe(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_unsubscribe(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__get_session(r, msg);
     if (!s) return 0;
     tvsim__serve_sub *u = tvsim__serve_sub_find(r->c, s);
@@ -560,8 +530,6 @@ static int tvsim__on_unsubscribe(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_control(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session", "token", "set", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__controlled(r, msg);
     if (!s) return 0;
     const cJSON *set = cJSON_GetObjectItemCaseSensitive(msg, "set");
@@ -632,8 +600,6 @@ static int tvsim__on_control(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_simple(tvsim__serve_req *r, const cJSON *msg, tvsim__serve_cmd_kind kind)
 {
-    static const char *const f[] = {"session", "token", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__controlled(r, msg);
     if (!s) return 0;
     tvsim__serve_cmd *c = tvsim__cmd_new(r, kind);
@@ -662,8 +628,6 @@ static int tvsim__on_reset(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_step(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session", "token", "dt", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__controlled(r, msg);
     if (!s) return 0;
     double dt = 1.0 / s->sample_rate_hz;
@@ -677,8 +641,6 @@ static int tvsim__on_step(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_speed(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session", "token", "factor", "pacing", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__controlled(r, msg);
     if (!s) return 0;
     double factor = -1;
@@ -706,8 +668,6 @@ static int tvsim__on_speed(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_close(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session", "token", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__controlled(r, msg);
     if (!s) return 0;
     tvsim__serve_session_close(r->c->srv, s, r, "closed", "closed by the client");
@@ -718,8 +678,6 @@ static int tvsim__on_close(tvsim__serve_req *r, const cJSON *msg)
  * subscribed keep their stream when sharing stops; new ones are refused. */
 static int tvsim__on_share(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session", "token", "watchable", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__controlled(r, msg);
     if (!s) return 0;
     const cJSON *w = cJSON_GetObjectItemCaseSensitive(msg, "watchable");
@@ -739,8 +697,6 @@ static int tvsim__on_share(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_attach(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {"session", "token", NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_session *s = tvsim__get_session(r, msg);
     if (!s) return 0;
     const cJSON *tok = cJSON_GetObjectItemCaseSensitive(msg, "token");
@@ -785,8 +741,6 @@ static int tvsim__on_attach(tvsim__serve_req *r, const cJSON *msg)
 
 static int tvsim__on_ping(tvsim__serve_req *r, const cJSON *msg)
 {
-    static const char *const f[] = {NULL};
-    if (tvsim__check_fields(r, msg, f)) return 0;
     tvsim__serve_buf b;
     tvsim__reply_start(&b, r, "pong");
     tvsim__serve_buf_printf(&b, ",\"sessions\":%zu}", r->c->srv->nsessions);
@@ -794,19 +748,43 @@ static int tvsim__on_ping(tvsim__serve_req *r, const cJSON *msg)
     return 0;
 }
 
-/* Every message type the protocol has (docs/protocol.md "Client to server"); the
- * "known" list of an unknown type's error is read from here. */
+/* Each message type's fields (docs/protocol.md "Client to server"). */
+static const char *const tvsim__f_create[] = {"type",      "id",          "scenario",  "preset",
+                                              "overrides", "sample_rate", "pacing",    "speed",
+                                              "paused",    "watchable",   "subscribe", NULL};
+static const char *const tvsim__f_attach[] = {"type", "id", "session", "token", NULL};
+static const char *const tvsim__f_subscribe[] = {"type", "id",       "session", "token", "channels",
+                                                 "rate", "decimate", "policy",  NULL};
+static const char *const tvsim__f_unsubscribe[] = {"type", "id", "session", NULL};
+static const char *const tvsim__f_control[] = {"type", "id", "session", "token", "set", NULL};
+static const char *const tvsim__f_session[] = {"type", "id", "session", "token", NULL};
+static const char *const tvsim__f_step[] = {"type", "id", "session", "token", "dt", NULL};
+static const char *const tvsim__f_speed[] = {"type",   "id",     "session", "token",
+                                             "factor", "pacing", NULL};
+static const char *const tvsim__f_share[] = {"type", "id", "session", "token", "watchable", NULL};
+static const char *const tvsim__f_ping[] = {"type", "id", NULL};
+
+/* Every message type the protocol has: its handler and its fields, which are
+ * checked before the handler runs. The "known" list of an unknown type's error
+ * is read from here. */
 static const struct {
     const char *type;
     tvsim__handler fn;
+    const char *const *fields;
 } tvsim__handlers[] = {
-    {"create", tvsim__on_create},       {"attach", tvsim__on_attach},
-    {"subscribe", tvsim__on_subscribe}, {"unsubscribe", tvsim__on_unsubscribe},
-    {"control", tvsim__on_control},     {"pause", tvsim__on_pause},
-    {"resume", tvsim__on_resume},       {"reset", tvsim__on_reset},
-    {"step", tvsim__on_step},           {"speed", tvsim__on_speed},
-    {"share", tvsim__on_share},         {"close", tvsim__on_close},
-    {"ping", tvsim__on_ping},
+    {"create", tvsim__on_create, tvsim__f_create},
+    {"attach", tvsim__on_attach, tvsim__f_attach},
+    {"subscribe", tvsim__on_subscribe, tvsim__f_subscribe},
+    {"unsubscribe", tvsim__on_unsubscribe, tvsim__f_unsubscribe},
+    {"control", tvsim__on_control, tvsim__f_control},
+    {"pause", tvsim__on_pause, tvsim__f_session},
+    {"resume", tvsim__on_resume, tvsim__f_session},
+    {"reset", tvsim__on_reset, tvsim__f_session},
+    {"step", tvsim__on_step, tvsim__f_step},
+    {"speed", tvsim__on_speed, tvsim__f_speed},
+    {"share", tvsim__on_share, tvsim__f_share},
+    {"close", tvsim__on_close, tvsim__f_session},
+    {"ping", tvsim__on_ping, tvsim__f_ping},
 };
 
 #define TVSIM__NHANDLERS (sizeof tvsim__handlers / sizeof tvsim__handlers[0])
@@ -873,7 +851,8 @@ void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size
     for (size_t i = 0; i < TVSIM__NHANDLERS; i++) {
         if (!strcmp(type->valuestring, tvsim__handlers[i].type)) {
             r.type = tvsim__handlers[i].type;
-            tvsim__handlers[i].fn(&r, msg);
+            if (!tvsim__check_fields(&r, NULL, msg, "", tvsim__handlers[i].fields))
+                tvsim__handlers[i].fn(&r, msg);
             goto out;
         }
     }

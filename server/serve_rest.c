@@ -228,23 +228,13 @@ static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http
     }
     static const char *const fields[] = {"scenario", "preset",      "overrides", "traces",
                                          "channels", "sample_rate", NULL};
-    const cJSON *it;
     char path[400], msg[900];
-    cJSON_ArrayForEach(it, root)
-    {
-        int ok = 0;
-        for (int i = 0; fields[i]; i++)
-            ok |= !strcmp(it->string, fields[i]);
-        if (!ok) {
-            path[0] = '\0';
-            tvsim__serve_path_push(path, sizeof path, it->string);
-            tvsim__respond_error(wsi, h, 400, "unknown_field", path,
-                                 "%s: unknown field \"%.100s\" (allowed: scenario or preset, "
-                                 "overrides, traces, channels, sample_rate)",
-                                 path, it->string);
-            cJSON_Delete(root);
-            return;
-        }
+    tvsim_error ferr;
+    const char *fcode = tvsim__serve_check_fields(root, "", fields, &ferr);
+    if (fcode) {
+        tvsim__respond_error(wsi, h, 400, fcode, ferr.path, "%s", ferr.message);
+        cJSON_Delete(root);
+        return;
     }
     if (tvsim__serve_check_run_opts(root, "", path, sizeof path, msg, sizeof msg)) {
         tvsim__respond_error(wsi, h, 400, "bad_value", path, "%s", msg);

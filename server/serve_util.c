@@ -1,6 +1,8 @@
 /* Small helpers: growable buffers, JSON output, clocks, ids, UTF-8, JSON pointers. */
 #include "serve_internal.h"
 
+#include <tvsim/json.h>
+
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -424,4 +426,13 @@ void tvsim__serve_hist_add(tvsim__serve_hist *h, int64_t ns)
         i++;
     atomic_fetch_add(&h->count[i], 1);
     atomic_fetch_add(&h->sum_ns, (uint64_t)(ns > 0 ? ns : 0));
+}
+
+const char *tvsim__serve_check_fields(const cJSON *obj, const char *path, const char *const *known,
+                                      tvsim_error *err)
+{
+    if (tvsim_json_check_fields(obj, path, known, err) == TVSIM_OK) return NULL;
+    if (!cJSON_IsObject(obj)) return "bad_type";
+    /* The core's messages name the rule (tvsim/json.h). */
+    return strstr(err->message, ": duplicate field '") ? "duplicate_field" : "unknown_field";
 }

@@ -10,7 +10,8 @@ set(_tvsim_serve_tests
   test_slow_client
   test_batches
   test_static
-  test_options)
+  test_options
+  test_fields)
 foreach(t ${_tvsim_serve_tests})
   add_test(NAME server.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
