@@ -133,8 +133,9 @@ static int check_number(tvsim__jv *jv, const cJSON *v, const char *path, double 
     if ((flags & TVSIM__JV_GT) ? !(x > min) : !(x >= min))
         return tvsim__jv_fail(jv, path, "must be %s %g, got %s",
                               (flags & TVSIM__JV_GT) ? ">" : ">=", min, num(x, g, sizeof g));
-    if (!(x <= max))
-        return tvsim__jv_fail(jv, path, "must be <= %g, got %s", max, num(x, g, sizeof g));
+    if ((flags & TVSIM__JV_LT) ? !(x < max) : !(x <= max))
+        return tvsim__jv_fail(jv, path, "must be %s %g, got %s",
+                              (flags & TVSIM__JV_LT) ? "<" : "<=", max, num(x, g, sizeof g));
     if ((flags & TVSIM__JV_INT) && x != floor(x))
         return tvsim__jv_fail(jv, path, "must be a whole number, got %s", num(x, g, sizeof g));
     *out = x;

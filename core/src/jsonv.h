@@ -15,6 +15,7 @@ typedef struct tvsim__jv {
 /* Number rules. */
 #define TVSIM__JV_GT  1 /* min is exclusive */
 #define TVSIM__JV_INT 2 /* must be a whole number */
+#define TVSIM__JV_LT  4 /* max is exclusive */
 
 /* Fail with "path: message". Returns -1 so callers can `return` it. */
 int tvsim__jv_fail(tvsim__jv *jv, const char *path, const char *fmt, ...)
