@@ -295,6 +295,7 @@ enum {
 
 typedef struct tvsim__controller_def {
     int mode;                /* TVSIM__CTRL_*: what the yaw controller tracks */
+    int enabled;             /* initial value of the controller_enable input, 0/1 */
     double yaw_gain;         /* K in gamma* = K gamma_ss(delta, V), 1 */
     double kp, ki;           /* yaw-rate PI, N*m/(rad/s), N*m/rad */
     double beta_kp, beta_ki; /* sideslip PI, N*m/rad, N*m/(rad*s) */
@@ -335,6 +336,8 @@ typedef struct tvsim__manoeuvre_def {
     double preview;              /* s: path-following preview time */
     double vehicle_width;        /* m: ISO 3888-2 lane widths */
     double approach;             /* m: run-up before the first gate */
+    int side;                    /* the "direction" member: 0 left, 1 right */
+    double mu_left, mu_right;    /* split mu: road under the left and right wheels, 1 */
 } tvsim__manoeuvre_def;
 
 /* ISO 3888-2 gates: section boundaries x[0..5], lane widths and centres of
@@ -359,6 +362,7 @@ typedef struct tvsim__solver_def {
 
 struct tvsim_scenario {
     char name[128];
+    char description[2048];
     tvsim__mode mode;
     tvsim__body_model body;
     double duration;    /* s */

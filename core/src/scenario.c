@@ -128,7 +128,7 @@ int tvsim__scenario_finalize(tvsim_scenario *sc, tvsim_error *err)
     for (int i = 0; i < sc->n_signals; i++) {
         if (sc->signals[i].table.n > 0) continue;
         double v = sc->signals[i].value; /* the scenario's, or the row's default */
-        if (i == TVSIM__SIG_K_F) /* in-wheel front share: the static load share (§5) */
+        if (i == TVSIM__SIG_K_F)         /* in-wheel front share: the static load share (§5) */
             v = sc->vehicle.front_weight_fraction;
         if (tvsim__table_constant(&sc->signals[i].table, v) != TVSIM_OK)
             return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
@@ -296,4 +296,3 @@ int tvsim_scenario_driveline_label(const tvsim_scenario *sc, char *buf, size_t s
     int c = sc->centre_type >= 0 && sc->centre_type <= 2 ? sc->centre_type : 0;
     return snprintf(buf, size, "%s (front) + %s (rear), %s", f, r, centre[c]);
 }
-

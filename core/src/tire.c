@@ -1,24 +1,16 @@
 /* Tyre force models (physics.md §1b, §5). Pure functions. */
 #include <math.h>
 
-#include "internal.h"
+#include <string.h>
+
+#include "params.h"
 
 tvsim_tire_params tvsim_default_tire_params(void)
 {
-    tvsim_tire_params p = {
-        .model = TVSIM_TIRE_MAGIC_FORMULA,
-        .cornering_stiffness = 16.1, /* [H] Table 1 normalized CP */
-        .longitudinal_stiffness = 20.0,
-        .mu = 1.0,
-        .shape_lat = 1.3,
-        .curvature_lat = -0.5,
-        .shape_long = 1.65,
-        .curvature_long = 0.0,
-        .relaxation_lat = 0.4,
-        .relaxation_long = 0.0,
-        .radius = 0.32,
-        .rolling_resistance = 0.010,
-    };
+    /* The tyre rows' defaults (param_rows.c): [H] Table 1's normalised CP. */
+    tvsim_tire_params p;
+    memset(&p, 0, sizeof p);
+    tvsim__params_defaults(&tvsim__section_tire, -1, &p);
     return p;
 }
 
