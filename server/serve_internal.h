@@ -207,7 +207,8 @@ typedef struct tvsim__serve_session {
     char *inputs_json;            /* [{"name":..,"unit":..,"min":..,"max":..,"value":..},...] */
     char *channels_json;          /* [{"name":..,"unit":..},...] */
     char **ch_names, **ch_units;  /* copies: the service thread never touches sim */
-    char mechanism[64], axle[16]; /* from the scenario's driveline, "" when absent */
+    char mechanism[64], axle[16]; /* for labels (docs/protocol.md "created"), "" = null */
+    char driveline[128];          /* tvsim_scenario_driveline_label() */
 
     /* Service thread only. */
     struct tvsim__serve_conn *owner;

@@ -187,7 +187,8 @@ static void tvsim__session_info(tvsim__serve_buf *b, const tvsim__serve_session 
     tvsim__serve_buf_double(b, s->sample_rate_hz);
     tvsim__serve_buf_str(b, ",\"duration\":");
     tvsim__serve_buf_double(b, s->duration_s);
-    /* The scenario's mechanism and axle, so a dashboard can label the session. */
+    /* The scenario's mechanism, axle and driveline label, so a dashboard can label
+     * the session. */
     tvsim__serve_buf_str(b, ",\"mechanism\":");
     if (s->mechanism[0])
         tvsim__serve_buf_json_str(b, s->mechanism);
@@ -198,6 +199,30 @@ static void tvsim__session_info(tvsim__serve_buf *b, const tvsim__serve_session 
         tvsim__serve_buf_json_str(b, s->axle);
     else
         tvsim__serve_buf_str(b, "null");
+    tvsim__serve_buf_str(b, ",\"driveline\":");
+    if (s->driveline[0])
+        tvsim__serve_buf_json_str(b, s->driveline);
+    else
+        tvsim__serve_buf_str(b, "null");
+}
+
+/* The labels of created and attached, from the core's reading of the scenario
+ * (docs/protocol.md "created"): mechanism is the rear axle's when it is driven,
+ * else the front's; axle is "front", "rear" or "both" (both driven, or the four
+ * in-wheel motors), none for a rig or a custom driveline. */
+static void tvsim__driveline_labels(tvsim__serve_session *s, const tvsim_scenario *sc)
+{
+    const char *f = tvsim_scenario_axle_mechanism(sc, 0);
+    const char *r = tvsim_scenario_axle_mechanism(sc, 1);
+    const char *mode = tvsim_scenario_mode(sc);
+    int front = f && strcmp(f, "none"), rear = r && strcmp(r, "none");
+    const char *m = rear ? r : front ? f : NULL;
+    const char *axle = NULL;
+    if (m && !(mode && !strcmp(mode, "rig")) && strcmp(m, "custom"))
+        axle = !strcmp(m, "in_wheel") || (front && rear) ? "both" : rear ? "rear" : "front";
+    snprintf(s->mechanism, sizeof s->mechanism, "%s", m ? m : "");
+    snprintf(s->axle, sizeof s->axle, "%s", axle ? axle : "");
+    tvsim_scenario_driveline_label(sc, s->driveline, sizeof s->driveline);
 }
 
 /* The scenario document of a create: "scenario", or "preset" plus "overrides". */
@@ -299,12 +324,6 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
     const char *base = "/scenario";
     cJSON *doc = tvsim__resolve_scenario(r, msg, &base);
     if (!doc) return 0;
-    char mechanism[64] = "", axle[16] = "";
-    const cJSON *dl = cJSON_GetObjectItemCaseSensitive(doc, "driveline");
-    const cJSON *mech = cJSON_GetObjectItemCaseSensitive(dl, "mechanism");
-    const cJSON *ax = cJSON_GetObjectItemCaseSensitive(dl, "axle");
-    if (cJSON_IsString(mech)) snprintf(mechanism, sizeof mechanism, "%s", mech->valuestring);
-    if (cJSON_IsString(ax)) snprintf(axle, sizeof axle, "%s", ax->valuestring);
     char *text = cJSON_PrintUnformatted(doc);
     cJSON_Delete(doc);
     if (!text) {
@@ -325,6 +344,7 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
     }
     tvsim__serve_session *s = NULL;
     rc = tvsim__serve_session_create(srv, sc, &o, &s, &err);
+    if (rc == 0) tvsim__driveline_labels(s, sc);
     tvsim_scenario_free(sc);
     if (rc < 0) {
         char path[400];
@@ -344,8 +364,6 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
             return 0;
         }
     }
-    snprintf(s->mechanism, sizeof s->mechanism, "%s", mechanism);
-    snprintf(s->axle, sizeof s->axle, "%s", axle);
     s->owner = r->c;
     s->owner_serial = r->c->serial;
     r->c->owned++;
