@@ -186,8 +186,7 @@ async def main(a):
             st, _, doc = srv.json("DELETE", "/api/v1/batches/" + b["id"])
             check(st == 200 and doc["state"] in ("cancelled", "cancelling", "done"),
                   "cancel: %r %r" % (st, doc))
-        time.sleep(0.5)
-        st, _, doc = srv.json("GET", "/api/v1/batches/" + first["id"])
+        doc = wait_done(srv, first["id"])  # the runs in flight finish first
         check(doc["state"] in ("cancelled", "done") and doc["done"] + doc["cancelled"] == 500,
               "cancelled batch accounts for every run: %r" % doc)
         m = srv.metrics()
