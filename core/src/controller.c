@@ -16,7 +16,7 @@
  * every wheel held and the actuator slipping forwards (s > 0), from the
  * network's own multipliers (physics.md §1, "quasi-static torque split"). A
  * friction element slipping backwards has the opposite gain. */
-static int actuator_gains(tvsim_session *s, tvsim_error *err)
+static int actuator_gains(const tvsim_session *s, tvsim__controller_state *c, tvsim_error *err)
 {
     const tvsim__driveline_def *full = &s->sc.driveline;
     tvsim__driveline_def *def = malloc(sizeof *def);
@@ -40,14 +40,14 @@ static int actuator_gains(tvsim_session *s, tvsim_error *err)
         for (int a = 0; mode && a < 2; a++)
             for (int k = 0; k < 4; k++) {
                 int sig = s->sc.axle_signals[a][k];
-                s->ctrl.gain[a][k] = 0.0;
+                c->gain[a][k] = 0.0;
                 if (sig < 0) continue;
                 double tau[TVSIM__MAX_LINKS] = {0}, wdot[TVSIM__MAX_LINKS];
                 double lambda[TVSIM__MAX_ACTIVE_ROWS];
                 for (int e = 0; e < full->n_elements; e++) {
                     const tvsim__element_def *el = &full->elements[e];
                     if (el->signal != sig || el->role != TVSIM__ROLE_ACTUATOR) continue;
-                    s->ctrl.element[a][k] = e;
+                    c->element[a][k] = e;
                     if (el->kind == TVSIM__ELEM_FRICTION) {
                         tau[el->link_a] -= el->c_a;
                         if (el->link_b != TVSIM__GROUND) tau[el->link_b] += el->c_b;
@@ -59,7 +59,7 @@ static int actuator_gains(tvsim_session *s, tvsim_error *err)
                 tvsim__driveline_multipliers(&dl, mode, wdot, tau, lambda);
                 /* Hold rows are the last four: fl, fr, rl, rr; T_hs = -lambda. */
                 int base = mode->n_active - 4;
-                s->ctrl.gain[a][k] = -lambda[base + 2 * a + 1] + lambda[base + 2 * a];
+                c->gain[a][k] = -lambda[base + 2 * a + 1] + lambda[base + 2 * a];
             }
         if (!mode) rc = TVSIM_ESCENARIO;
         tvsim__driveline_release(&dl);
@@ -68,14 +68,16 @@ static int actuator_gains(tvsim_session *s, tvsim_error *err)
     return rc;
 }
 
-int tvsim__controller_setup(tvsim_session *s, tvsim_error *err)
+int tvsim__controller_setup(const tvsim_session *s, tvsim__controller_state *c, tvsim_error *err)
 {
-    memset(&s->ctrl, 0, sizeof s->ctrl);
+    /* The layout's fields (ecu_mode, sig_ctrl) are set already: keep them. */
+    memset(c->gain, 0, sizeof c->gain);
+    memset(c->element, 0, sizeof c->element);
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
-            s->ctrl.element[a][k] = -1;
+            c->element[a][k] = -1;
     if (s->sc.mode != TVSIM__MODE_VEHICLE || s->sc.body != TVSIM__BODY_TWO_TRACK) return TVSIM_OK;
-    return actuator_gains(s, err);
+    return actuator_gains(s, c, err);
 }
 
 static int friction_index(const tvsim_session *s, int element)
@@ -93,18 +95,19 @@ static double clamp(double x, double lo, double hi)
 /* Commands for one axle's actuators that make T_R - T_L = dT, using the
  * actuator whose transfer in its present slip direction points the right way.
  * Returns 1 when the request could not be met in full (saturation). */
-static int allocate_axle(tvsim_session *s, int a, double dT, const double *omega, double t)
+static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *cs,
+                         tvsim__inputs *in, int a, double dT, const double *omega, double t)
 {
     const tvsim__driveline_def *def = &s->sc.driveline;
     int best = -1;
     double best_gain = 0.0, cmd_max = 0.0, best_fade = 1.0;
     for (int k = 0; k < 4; k++) {
-        int sig = s->sc.axle_signals[a][k], e = s->ctrl.element[a][k];
+        int sig = s->sc.axle_signals[a][k], e = cs->element[a][k];
         if (sig < 0 || e < 0) continue;
-        s->auto_on[sig] = 1;
-        s->auto_value[sig] = 0.0; /* every other actuator of the axle rests */
+        in->auto_on[sig] = 1;
+        in->auto_value[sig] = 0.0; /* every other actuator of the axle rests */
         const tvsim__element_def *el = &def->elements[e];
-        double g = s->ctrl.gain[a][k], fade = 1.0;
+        double g = cs->gain[a][k], fade = 1.0;
         if (el->kind == TVSIM__ELEM_FRICTION) {
             /* A clutch or brake moves torque only the way its slip allows (§1); a
              * stuck one holds whichever way is needed, up to its capacity. */
@@ -136,28 +139,28 @@ static int allocate_axle(tvsim_session *s, int a, double dT, const double *omega
     if (fabs(dT) < 1e-9) return 0;
     if (best < 0) return 1; /* no actuator can move torque that way now */
     int sig = s->sc.axle_signals[a][best];
-    const tvsim__element_def *el = &def->elements[s->ctrl.element[a][best]];
+    const tvsim__element_def *el = &def->elements[cs->element[a][best]];
     double want = dT / best_gain; /* positive for friction, signed for a motor */
-    if (el->kind == TVSIM__ELEM_MOTOR) want = dT / s->ctrl.gain[a][best];
+    if (el->kind == TVSIM__ELEM_MOTOR) want = dT / cs->gain[a][best];
     double lo = el->kind == TVSIM__ELEM_MOTOR ? -cmd_max : 0.0;
     double cmd = clamp(el->kind == TVSIM__ELEM_MOTOR ? want : fabs(want), lo, cmd_max);
-    s->auto_value[sig] = cmd * best_fade;
+    in->auto_value[sig] = cmd * best_fade;
     return best_fade < 1.0 ||
            fabs(cmd - (el->kind == TVSIM__ELEM_MOTOR ? want : fabs(want))) > 1e-9 * (1 + fabs(cmd));
 }
 
 /* Does this vehicle have anything the yaw controller can command? */
-static int has_actuators(const tvsim_session *s)
+static int has_actuators(const tvsim_session *s, const tvsim__controller_state *cs)
 {
     if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) return 1;
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
-            if (s->ctrl.element[a][k] >= 0) return 1;
+            if (cs->element[a][k] >= 0) return 1;
     return 0;
 }
 
-void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__eval *ev,
-                            double *ydot)
+void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs, tvsim__inputs *in,
+                            double t, const double *y, tvsim__eval *ev, double *ydot)
 {
     const tvsim__controller_def *c = &s->sc.controller;
     const tvsim__vehicle_def *v = &s->sc.vehicle;
@@ -172,25 +175,26 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
     double g_ss, b_ss;
     tvsim_single_track_steady_state(&s->ref, speed, delta, &g_ss, &b_ss);
     double mu = 0.25 * (ev->mu[0] + ev->mu[1] + ev->mu[2] + ev->mu[3]) * v->tire_rear.mu;
-    double gain = tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_YAW_GAIN], t);
+    double gain = tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_YAW_GAIN], t);
     double limit = mu * TVSIM__GRAVITY / speed;
     ev->yaw_rate_ref = clamp(gain * g_ss, -limit, limit);
 
     /* Speed PI on the main motor(s): drive torque on top of the driver's. */
-    s->speed_torque = ev->speed_torque = 0.0;
+    cs->speed_torque = ev->speed_torque = 0.0;
     if (c->speed_control && tvsim__driver_holds_speed(s, t, y)) {
-        double err_v = tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_SPEED_TARGET], t) - vx;
+        double err_v = tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_SPEED_TARGET], t) - vx;
         double tq = c->speed_kp * err_v + c->speed_ki * xc[TVSIM__CX_SPEED];
         double tq_max = v->motor.max_torque * (s->sc.mechanism == TVSIM__MECH_IN_WHEEL ? 4.0 : 1.0);
         double tq_c = clamp(tq, -tq_max, tq_max);
         ev->speed_torque = tq_c;
-        s->speed_torque = tq_c;
+        cs->speed_torque = tq_c;
         /* Conditional integration: no wind-up while the motor is at its limit. */
         dc[TVSIM__CX_SPEED] = (tq_c != tq && tq * err_v > 0) ? 0.0 : err_v;
     }
 
     int enabled = c->mode != TVSIM__CTRL_OFF &&
-                  tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_ENABLE], t) > 0.5 && has_actuators(s);
+                  tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_ENABLE], t) > 0.5 &&
+                  has_actuators(s, cs);
     if (c->mode != TVSIM__CTRL_OFF) {
         /* Filtered reference for the feed-forward's d(gamma_d)/dt. */
         dc[TVSIM__CX_REF] = (ev->yaw_rate_ref - xc[TVSIM__CX_REF]) / c->reference_tau;
@@ -198,8 +202,8 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
     if (!enabled) {
         for (int a = 0; a < 2; a++)
             for (int k = 0; k < 4; k++)
-                if (s->sc.axle_signals[a][k] >= 0) s->auto_on[s->sc.axle_signals[a][k]] = 0;
-        s->ctrl_dT[0] = s->ctrl_dT[1] = 0.0;
+                if (s->sc.axle_signals[a][k] >= 0) in->auto_on[s->sc.axle_signals[a][k]] = 0;
+        cs->ctrl_dT[0] = cs->ctrl_dT[1] = 0.0;
         if (ydot && s->n_ctrl) memcpy(&ydot[s->i_ctrl], dc, sizeof(double) * (size_t)s->n_ctrl);
         return;
     }
@@ -207,12 +211,12 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
     double beta = atan2(vy, speed);
     double mz;
     if (c->mode == TVSIM__CTRL_YAW_RATE)
-        mz = tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_KP], t) * e_yaw +
-             tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_KI], t) * xc[TVSIM__CX_YAW];
+        mz = tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_KP], t) * e_yaw +
+             tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_KI], t) * xc[TVSIM__CX_YAW];
     else /* a positive yaw moment raises gamma and lowers beta (§4.6 eq. 13) */
-        mz = tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_BETA_KP], t) * beta +
-             tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_BETA_KI], t) * xc[TVSIM__CX_BETA];
-    if (tvsim__signal(s, s->sig_ctrl[TVSIM__CTRL_FEEDFORWARD], t) > 0.5) {
+        mz = tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_BETA_KP], t) * beta +
+             tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_BETA_KI], t) * xc[TVSIM__CX_BETA];
+    if (tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_FEEDFORWARD], t) > 0.5) {
         /* §5 eq. (5): M = I_z gamma_d' - (l_F F_yF cos d - l_R F_yR) + feedback. */
         double fyf = ev->fy[0] + ev->fy[1], fyr = ev->fy[2] + ev->fy[3];
         mz +=
@@ -227,7 +231,7 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
     int can[2] = {0, 0};
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
-            can[a] |= s->ctrl.element[a][k] >= 0;
+            can[a] |= cs->element[a][k] >= 0;
     if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) can[0] = can[1] = 1;
     int n_can = can[0] + can[1];
     for (int a = 0; a < 2; a++) {
@@ -236,13 +240,13 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
         double share = can[a] ? mz_c / n_can : 0.0;
         double lever = w / (2.0 * rw) * (a ? 1.0 : fmax(cos(delta), 0.1));
         double dT = share / lever;
-        s->ctrl_dT[a] = 0.0;
+        cs->ctrl_dT[a] = 0.0;
         if (!can[a]) continue;
         if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) {
-            s->ctrl_dT[a] = dT; /* model.c adds -dT/2, +dT/2 to the left, right motors */
+            cs->ctrl_dT[a] = dT; /* inputs.c adds -dT/2, +dT/2 to the left, right motors */
             continue;
         }
-        saturated |= allocate_axle(s, a, dT, &y[s->i_omega], t);
+        saturated |= allocate_axle(s, cs, in, a, dT, &y[s->i_omega], t);
     }
     ev->saturated = saturated;
     if (s->n_ctrl) {
@@ -251,4 +255,14 @@ void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__
         dc[TVSIM__CX_BETA] = (saturated && c->mode == TVSIM__CTRL_SIDESLIP) ? 0.0 : beta;
         if (ydot) memcpy(&ydot[s->i_ctrl], dc, sizeof(double) * (size_t)s->n_ctrl);
     }
+}
+
+void tvsim__controller_hold(tvsim__controller_state *c, int n_ctrl, tvsim__eval *ev,
+                            double *ydot_ctrl)
+{
+    ev->yaw_rate_ref = c->ecu_ev.yaw_rate_ref;
+    ev->yaw_moment_demand = c->ecu_ev.yaw_moment_demand;
+    ev->saturated = c->ecu_ev.saturated;
+    ev->speed_torque = c->speed_torque = c->ecu_ev.speed_torque;
+    if (ydot_ctrl) memcpy(ydot_ctrl, c->ecu_dc, sizeof(double) * (size_t)n_ctrl);
 }

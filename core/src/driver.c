@@ -82,7 +82,25 @@ static double swd_steer(const tvsim__manoeuvre_def *m, double t)
     return 0.0;
 }
 
-void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
+/* Manoeuvre amplitudes the scenario left to the linear model (§4.6), and the
+ * ISO 3888-2 gates. */
+void tvsim__driver_setup(tvsim_session *s)
+{
+    tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
+    if (m->type == TVSIM__MANOEUVRE_STEP && m->amplitude == 0.0)
+        m->amplitude = tvsim__steer_for_lateral(&s->ref, m->speed, m->lateral_acceleration);
+    if (m->type == TVSIM__MANOEUVRE_SWD) {
+        if (m->steer_03g == 0.0) /* FMVSS 126's slowly increasing steer, in closed form */
+            m->steer_03g = tvsim__steer_for_lateral(&s->ref, m->speed, 0.3 * TVSIM__GRAVITY);
+        m->amplitude = m->amplitude_scale * m->steer_03g;
+    }
+    if (m->type == TVSIM__MANOEUVRE_DLC) tvsim__dlc_layout(m->vehicle_width, &s->driver.dlc);
+}
+
+/* The driver's commands at (t, y): the steer, the throttle (split mu) and the
+ * speed target, written as commands into the inputs. */
+void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tvsim__inputs *in,
+                        double t, const double *y)
 {
     const tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
     if (m->type == TVSIM__MANOEUVRE_NONE) return;
@@ -117,11 +135,11 @@ void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
          * feed-forward: it tracks lanes without cutting corners. */
         double xf = x + s->a_front * cos(psi), yf = yy + s->a_front * sin(psi);
         double h = 0.5, v = fmax(fabs(vx), 1.0);
-        double yp = path_y(m, &s->dlc, xf);
-        double slope = (path_y(m, &s->dlc, xf + h) - path_y(m, &s->dlc, xf - h)) / (2 * h);
+        double yp = path_y(m, &d->dlc, xf);
+        double slope = (path_y(m, &d->dlc, xf + h) - path_y(m, &d->dlc, xf - h)) / (2 * h);
         double xp = xf + m->preview * v;
         double curv =
-            (path_y(m, &s->dlc, xp + h) - 2 * path_y(m, &s->dlc, xp) + path_y(m, &s->dlc, xp - h)) /
+            (path_y(m, &d->dlc, xp + h) - 2 * path_y(m, &d->dlc, xp) + path_y(m, &d->dlc, xp - h)) /
             (h * h);
         double heading_err = atan(slope) - psi;
         heading_err = atan2(sin(heading_err), cos(heading_err));
@@ -133,11 +151,11 @@ void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
     default:
         break;
     }
-    s->auto_on[TVSIM__SIG_STEER] = 1;
-    s->auto_value[TVSIM__SIG_STEER] = steer;
+    in->auto_on[TVSIM__SIG_STEER] = 1;
+    in->auto_value[TVSIM__SIG_STEER] = steer;
     if (m->type == TVSIM__MANOEUVRE_SPLIT_MU) { /* full throttle from the start */
-        s->auto_on[TVSIM__SIG_THROTTLE] = 1;
-        s->auto_value[TVSIM__SIG_THROTTLE] = t >= m->start ? 1.0 : 0.0;
+        in->auto_on[TVSIM__SIG_THROTTLE] = 1;
+        in->auto_value[TVSIM__SIG_THROTTLE] = t >= m->start ? 1.0 : 0.0;
     }
     /* The speed the driver holds (a ramp for ISO 4138), until the manoeuvre
      * says to release the pedal. */
@@ -146,8 +164,8 @@ void tvsim__driver_eval(tvsim_session *s, double t, const double *y)
         double v = m->speed;
         if (m->type == TVSIM__MANOEUVRE_CIRCLE && t > m->start)
             v = fmin(m->speed + m->speed_rate * (t - m->start), m->end_speed);
-        s->auto_on[target] = 1;
-        s->auto_value[target] = v;
+        in->auto_on[target] = 1;
+        in->auto_value[target] = v;
     }
 }
 

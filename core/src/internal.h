@@ -89,7 +89,7 @@ typedef enum tvsim__element_role {
 } tvsim__element_role;
 
 typedef struct tvsim__element_def {
-    char name[TVSIM__NAME_MAX]; /* channel stem: "tv_brake" gives "brake_tv"... see model.c */
+    char name[TVSIM__NAME_MAX]; /* channel stem: "tv_brake" gives "brake_tv"... see outputs.c */
     tvsim__element_kind kind;
     tvsim__element_role role;
     int link_a; /* link index */
@@ -259,7 +259,7 @@ typedef enum tvsim__body_model {
 } tvsim__body_model;
 typedef enum tvsim__axle { TVSIM__AXLE_FRONT = 0, TVSIM__AXLE_REAR } tvsim__axle;
 
-/* Signal indices every scenario has (model.c relies on this order). */
+/* Signal indices every scenario has (inputs.c and body.c rely on this order). */
 enum {
     TVSIM__SIG_STEER = 0,    /* rad, road-wheel angle */
     TVSIM__SIG_DRIVE_TORQUE, /* N*m at the drive motor(s), total */

@@ -48,7 +48,7 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
     k->i_omega_r = tvsim_session_channel_index(s, "omega_right");
     k->battery_index = tvsim_session_channel_index(s, "energy_battery");
     k->man = s->sc.manoeuvre;
-    k->dlc = s->dlc;
+    k->dlc = s->driver.dlc;
     k->wheelbase = s->sc.vehicle.wheelbase;
     return k;
 }

@@ -87,10 +87,10 @@ static void emit_sample(tvsim_session *s)
     double phase_t[8];
     const char *phase_name[8];
     int n_phase = tvsim__driver_phases(s, phase_t, phase_name, 8);
-    while (s->next_phase < n_phase && phase_t[s->next_phase] <= s->t + 1e-9) {
-        tvsim__session_event(s, phase_t[s->next_phase], TVSIM_EVENT_PHASE, "%s",
-                             phase_name[s->next_phase]);
-        s->next_phase++;
+    while (s->driver.next_phase < n_phase && phase_t[s->driver.next_phase] <= s->t + 1e-9) {
+        tvsim__session_event(s, phase_t[s->driver.next_phase], TVSIM_EVENT_PHASE, "%s",
+                             phase_name[s->driver.next_phase]);
+        s->driver.next_phase++;
     }
     if (s->sample_saturated != s->last_saturated) {
         tvsim__session_event(s, s->t, TVSIM_EVENT_SATURATION,
@@ -111,14 +111,14 @@ static void ecu_sample(tvsim_session *s)
     double *y = N_VGetArrayPointer(s->y);
     double *ydot = calloc((size_t)s->n_state, sizeof(double));
     tvsim__eval ev;
-    s->ecu_mode = 0;
+    s->ctrl.ecu_mode = 0;
     tvsim__model_eval(s, s->t, y, &ev, ydot);
-    s->ecu_mode = 1;
-    s->ecu_ev = ev;
-    if (ydot) memcpy(s->ecu_dc, &ydot[s->i_ctrl], sizeof(double) * (size_t)s->n_ctrl);
+    s->ctrl.ecu_mode = 1;
+    s->ctrl.ecu_ev = ev;
+    if (ydot) memcpy(s->ctrl.ecu_dc, &ydot[s->i_ctrl], sizeof(double) * (size_t)s->n_ctrl);
     free(ydot);
-    while (ecu_tick_time(s, s->next_ecu_tick) <= s->t + 1e-12 * (1.0 + fabs(s->t)))
-        s->next_ecu_tick++;
+    while (ecu_tick_time(s, s->ctrl.next_ecu_tick) <= s->t + 1e-12 * (1.0 + fabs(s->t)))
+        s->ctrl.next_ecu_tick++;
 }
 
 static double sample_time(const tvsim_session *s, long k)
@@ -134,8 +134,8 @@ static double next_stop_time(tvsim_session *s)
         s->next_breakpoint++;
     double stop =
         s->next_breakpoint < s->n_breakpoints ? s->breakpoints[s->next_breakpoint] : INFINITY;
-    if (s->ecu_mode && ecu_tick_time(s, s->next_ecu_tick) < stop)
-        stop = ecu_tick_time(s, s->next_ecu_tick);
+    if (s->ctrl.ecu_mode && ecu_tick_time(s, s->ctrl.next_ecu_tick) < stop)
+        stop = ecu_tick_time(s, s->ctrl.next_ecu_tick);
     return stop;
 }
 
@@ -152,7 +152,8 @@ static void set_next_stop(tvsim_session *s)
 static int reinit(tvsim_session *s, int at_root, const int *roots)
 {
     double *y = N_VGetArrayPointer(s->y);
-    if (s->ecu_mode && ecu_tick_time(s, s->next_ecu_tick) <= s->t + 1e-12 * (1.0 + fabs(s->t)))
+    if (s->ctrl.ecu_mode &&
+        ecu_tick_time(s, s->ctrl.next_ecu_tick) <= s->t + 1e-12 * (1.0 + fabs(s->t)))
         ecu_sample(s);
     int changed = tvsim__model_resolve_friction(s, s->t, y, at_root, roots);
     if (changed < 0) return TVSIM_ESCENARIO;
@@ -233,7 +234,7 @@ static void set_abstol(tvsim_session *s)
 static int start_state(tvsim_session *s, tvsim_error *err)
 {
     double *y = N_VGetArrayPointer(s->y);
-    memset(s->overridden, 0, sizeof s->overridden);
+    memset(s->in.overridden, 0, sizeof s->in.overridden);
     for (int k = 0; k < s->dl.n_friction; k++)
         s->dl.state[k] = TVSIM__FRICTION_OPEN;
     if (!tvsim__driveline_mode(&s->dl, err)) return TVSIM_ESCENARIO;
@@ -245,12 +246,12 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     s->error[0] = '\0';
     memset(&s->stats_done, 0, sizeof s->stats_done);
     tvsim__model_initial_state(s, y);
-    memset(s->auto_on, 0, sizeof s->auto_on);
-    s->speed_torque = 0.0;
+    memset(s->in.auto_on, 0, sizeof s->in.auto_on);
+    s->ctrl.speed_torque = 0.0;
     s->last_saturated = 0;
-    s->next_ecu_tick = 0;
-    s->next_phase = 0;
-    if (s->ecu_mode) ecu_sample(s);
+    s->ctrl.next_ecu_tick = 0;
+    s->driver.next_phase = 0;
+    if (s->ctrl.ecu_mode) ecu_sample(s);
     if (tvsim__model_resolve_friction(s, 0.0, y, 0, NULL) < 0) {
         if (err) *err = s->rhs_error;
         return TVSIM_ESCENARIO;
@@ -427,8 +428,8 @@ int tvsim_session_set_input(tvsim_session *s, const char *name, double value)
     if (i < 0) return TVSIM_ENOINPUT;
     const tvsim__signal_def *sig = &s->sc.signals[i];
     if (!isfinite(value) || value < sig->min || value > sig->max) return TVSIM_ERANGE;
-    s->overridden[i] = 1;
-    s->override_value[i] = value;
+    s->in.overridden[i] = 1;
+    s->in.override_value[i] = value;
     s->need_reinit = 1;
     tvsim__session_event(s, s->t, TVSIM_EVENT_INPUT, "%s = %g %s", name, value, sig->unit);
     return TVSIM_OK;

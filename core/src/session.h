@@ -1,5 +1,6 @@
-/* The session object shared by model.c (physics right-hand side and
- * outputs) and session.c (integration, buffers and the public API). */
+/* The session object shared by the model (model.c and the files it
+ * orchestrates: inputs, body, elements, friction, outputs, driver,
+ * controller) and session.c (integration, buffers and the public API). */
 #ifndef TVSIM_SESSION_H
 #define TVSIM_SESSION_H
 
@@ -46,49 +47,58 @@ typedef struct tvsim__eval {
     double speed_torque;      /* the speed PI's drive torque, N*m */
 } tvsim__eval;
 
-/* Controller state derived at set-up (controller.c). */
-typedef struct tvsim__ctrl {
-    double gain[2][4]; /* d(T_R - T_L)/d(command) per axle actuator, slipping forwards */
-    int element[2][4]; /* the element each axle actuator commands, or -1 */
-} tvsim__ctrl;
-
 /* Controller integrator states, in this order from i_ctrl. */
 enum { TVSIM__CX_REF = 0, TVSIM__CX_YAW, TVSIM__CX_BETA, TVSIM__CX_SPEED, TVSIM__CX_COUNT };
+
+/* Inputs (inputs.c): what each signal reads. A driver's or controller's
+ * command replaces the table; a caller's set_input replaces it by a constant. */
+typedef struct tvsim__inputs {
+    unsigned char auto_on[TVSIM__MAX_SIGNALS]; /* the driver or controller drives this input */
+    double auto_value[TVSIM__MAX_SIGNALS];
+    int overridden[TVSIM__MAX_SIGNALS]; /* a live set_input holds this value */
+    double override_value[TVSIM__MAX_SIGNALS];
+} tvsim__inputs;
+
+/* Controller state (controller.c): set-up, the commands it writes besides
+ * the inputs, and the ECU's held outputs. */
+typedef struct tvsim__controller_state {
+    double gain[2][4]; /* d(T_R - T_L)/d(command) per axle actuator, slipping forwards */
+    int element[2][4]; /* the element each axle actuator commands, or -1 */
+    int sig_ctrl[TVSIM__CTRL_INPUTS];
+    double ctrl_dT[2];   /* in-wheel: T_R - T_L wanted per axle, N*m */
+    double speed_torque; /* the speed PI's latest drive torque, N*m */
+    int ecu_mode;        /* sampled controller: commands held between ticks */
+    long next_ecu_tick;
+    double ecu_dc[TVSIM__CX_COUNT];
+    tvsim__eval ecu_ev; /* the controller's outputs at the last tick */
+} tvsim__controller_state;
+
+/* Driver state (driver.c): the manoeuvre's geometry and its progress. */
+typedef struct tvsim__driver_state {
+    tvsim__dlc dlc; /* ISO 3888-2 gates, when that is the manoeuvre */
+    int next_phase; /* manoeuvre phases announced so far */
+} tvsim__driver_state;
 
 struct tvsim_session {
     tvsim_scenario sc; /* owned copy; signals keep the scenario's tables */
     tvsim__driveline dl;
     int n_state;
-    int i_omega, i_body, i_relax, i_work; /* offsets into y */
-    int relax_long, relax_lat;            /* tyre relaxation states present */
-    double a_front, a_rear;               /* CG to axles, m */
-    double wheel_x[4], wheel_y[4];        /* wheel positions in the body frame, m */
-    double fz_static[4];                  /* N */
-    tvsim_single_track ref;               /* linear reference of this vehicle */
-    tvsim_tire tires[4];                  /* fl, fr, rl, rr with precomputed peaks */
+    int i_omega, i_body, i_relax, i_ctrl, i_work; /* offsets into y */
+    int n_ctrl;                                   /* controller integrator states */
+    int relax_long, relax_lat;                    /* tyre relaxation states present */
+    double a_front, a_rear;                       /* CG to axles, m */
+    double wheel_x[4], wheel_y[4];                /* wheel positions in the body frame, m */
+    double fz_static[4];                          /* N */
+    tvsim_single_track ref;                       /* linear reference of this vehicle */
+    tvsim_tire tires[4];                          /* fl, fr, rl, rr with precomputed peaks */
 
-    /* Controller: set-up, state offset, and the commands it writes. */
-    tvsim__ctrl ctrl;
-    int i_ctrl, n_ctrl;
-    int sig_ctrl[TVSIM__CTRL_INPUTS];
-    unsigned char auto_on[TVSIM__MAX_SIGNALS]; /* the controller drives this input */
-    double auto_value[TVSIM__MAX_SIGNALS];
-    double ctrl_dT[2]; /* in-wheel: T_R - T_L wanted per axle, N*m */
-    int ecu_mode;      /* sampled controller: commands held between ticks */
-    long next_ecu_tick;
-    double ecu_dc[TVSIM__CX_COUNT];
-    tvsim__eval ecu_ev; /* the controller's outputs at the last tick */
+    tvsim__inputs in;
+    tvsim__controller_state ctrl;
+    tvsim__driver_state driver;
     int last_saturated, sample_saturated;
     signed char stuck_sign[TVSIM__MAX_FRICTION]; /* sign of a stuck element's torque */
-    tvsim__dlc dlc;                              /* ISO 3888-2 gates, when that is the manoeuvre */
-    int next_phase;                              /* manoeuvre phases announced so far */
     int roots_here;                              /* root returns at last_root_t without progress */
     double last_root_t;
-    double speed_torque; /* the speed PI's latest drive torque, N*m */
-
-    /* Inputs: a caller's set_input replaces the table by a constant. */
-    int overridden[TVSIM__MAX_SIGNALS];
-    double override_value[TVSIM__MAX_SIGNALS];
 
     /* Time and discontinuities */
     double t;
@@ -120,29 +130,77 @@ struct tvsim_session {
     tvsim_error rhs_error; /* a failure inside the right-hand side */
 };
 
-/* model.c */
+/* model.c: state layout, initial state, and the right-hand side's orchestration. */
 int tvsim__model_setup(tvsim_session *s, tvsim_error *err);
 void tvsim__model_initial_state(tvsim_session *s, double *y);
-double tvsim__signal(const tvsim_session *s, int signal, double t);
 void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval *ev, double *ydot);
-void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *out);
 double tvsim__model_kinetic_energy(const tvsim_session *s, const double *y);
-/* Root function values, one per friction element (model.c). */
+/* Every output channel at (t, y) (outputs.c names them). */
+void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *out);
+/* Root function values: one per friction element, then one per lossy mesh. */
 void tvsim__model_roots(tvsim_session *s, double t, const double *y, double *g);
-/* Decide every friction element's state at (t, y); returns 1 if the stuck set
- * changed (y's speeds are then projected onto the new constraints). */
+/* Decide every friction element's state and every lossy mesh's branch at
+ * (t, y); returns 1 if the mode changed (y's speeds are then projected onto
+ * the new constraints), -1 on a singular mode. */
 int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_root,
                                   const int *roots_found);
 
+/* inputs.c: signals (time tables), live overrides, commands (physics.md §1). */
+double tvsim__signal(const tvsim_session *s, int signal, double t);
+/* The torque (or capacity) command of an element at t, N*m. */
+double tvsim__element_command(const tvsim_session *s, const tvsim__element_def *e, double t);
+
+/* body.c: the two-track body and its tyres (physics.md §1b, §5), and the
+ * linear single-track reference (§4.6). */
+void tvsim__body_setup(tvsim_session *s);
+void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim__eval *ev);
+void tvsim__body_derivatives(const tvsim_session *s, const double *y, const tvsim__eval *ev,
+                             double *ydot);
+void tvsim__single_track_eval(const tvsim_session *s, double t, const double *y, tvsim__eval *ev,
+                              double *ydot);
+
+/* elements.c: the driveline's external torque elements (physics.md §1). */
+void tvsim__element_torques(const tvsim_session *s, double t, const double *y, tvsim__eval *ev);
+
+/* friction.c: clutches and brakes, stick/slip and its root functions (physics.md §1). */
+double tvsim__friction_capacity(const tvsim_session *s, int k, double t);
+/* Torque of friction element k while it slips (+-capacity), else 0, N*m. */
+double tvsim__friction_slip_torque(const tvsim_session *s, int k, double t);
+/* Torque T of each stuck element (-lambda of its row) and every row's multiplier. */
+void tvsim__friction_stuck_torques(const tvsim_session *s, const tvsim__eval *ev, double *torque,
+                                   double *lambda);
+/* g[k] per element: capacity appearing, slip reaching zero, or break-away. */
+void tvsim__friction_roots(const tvsim_session *s, double t, const double *y, const double *stuck,
+                           double *g);
+/* Which elements' roots at this return are slips reaching zero. */
+void tvsim__friction_slip_roots(const tvsim_session *s, int at_root, const int *roots_found,
+                                int *slip_root);
+/* One pass of the switching rules at (t, y) with the stuck torques of the
+ * present mode; returns 1 if any state changed. released[] carries over passes. */
+int tvsim__friction_switch(tvsim_session *s, double t, const double *y, const double *stuck,
+                           const int *slip_root, int *released);
+/* Stick and slip events for the elements whose state changed since stuck_before. */
+void tvsim__friction_events(tvsim_session *s, double t, uint32_t stuck_before);
+
+/* outputs.c: output channels. */
+void tvsim__outputs_setup(tvsim_session *s);
+void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsim__eval *ev,
+                         const double *tc, const double *lambda, double *out);
+
 /* driver.c */
-void tvsim__driver_eval(tvsim_session *s, double t, const double *y);
+void tvsim__driver_setup(tvsim_session *s);
+void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tvsim__inputs *in,
+                        double t, const double *y);
 int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y);
 int tvsim__driver_phases(const tvsim_session *s, double *times, const char **names, int max);
 
 /* controller.c */
-int tvsim__controller_setup(tvsim_session *s, tvsim_error *err);
-void tvsim__controller_eval(tvsim_session *s, double t, const double *y, tvsim__eval *ev,
-                            double *ydot);
+int tvsim__controller_setup(const tvsim_session *s, tvsim__controller_state *c, tvsim_error *err);
+void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *c, tvsim__inputs *in,
+                            double t, const double *y, tvsim__eval *ev, double *ydot);
+/* ECU mode between ticks: the commands and errors held since the last tick. */
+void tvsim__controller_hold(tvsim__controller_state *c, int n_ctrl, tvsim__eval *ev,
+                            double *ydot_ctrl);
 
 void tvsim__session_event(tvsim_session *s, double t, tvsim_event_kind kind, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));

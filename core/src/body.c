@@ -1,0 +1,168 @@
+/* The vehicle body: the planar two-track body with its tyres and wheel
+ * loads (physics.md §1b, §5), and the linear single-track reference (§4.6). */
+#include <math.h>
+
+#include "session.h"
+
+/* Speeds below this are floored in slip denominators and relaxation rates, m/s. */
+#define TVSIM__V_LOW 0.5
+/* Rolling resistance fades in over this wheel speed, rad/s (smooth sign()). */
+#define TVSIM__OMEGA_RR 0.5
+
+/* Wheel positions, the linear reference and the tyres' precomputed peaks. */
+void tvsim__body_setup(tvsim_session *s)
+{
+    const tvsim__vehicle_def *v = &s->sc.vehicle;
+    s->a_front = v->wheelbase * (1.0 - v->front_weight_fraction);
+    s->a_rear = v->wheelbase * v->front_weight_fraction;
+    double xs[4] = {s->a_front, s->a_front, -s->a_rear, -s->a_rear};
+    double ys[4] = {v->track_front / 2, -v->track_front / 2, v->track_rear / 2, -v->track_rear / 2};
+    for (int i = 0; i < 4; i++) {
+        s->wheel_x[i] = xs[i];
+        s->wheel_y[i] = ys[i];
+    }
+    /* The linear reference: axle cornering stiffness = normalised CP x axle load (§4.1). */
+    double w = v->mass * TVSIM__GRAVITY;
+    s->ref.mass = v->mass;
+    s->ref.yaw_inertia = v->yaw_inertia;
+    s->ref.a_front = s->a_front;
+    s->ref.a_rear = s->a_rear;
+    s->ref.c_front = v->tire_front.cornering_stiffness * w * v->front_weight_fraction;
+    s->ref.c_rear = v->tire_rear.cornering_stiffness * w * (1.0 - v->front_weight_fraction);
+    for (int i = 0; i < 4; i++)
+        tvsim_tire_init(&s->tires[i], i < 2 ? &v->tire_front : &v->tire_rear);
+}
+
+/* Steer angles, wheel loads, tyre slips and forces, and their sums on the body. */
+void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim__eval *ev)
+{
+    const tvsim__vehicle_def *v = &s->sc.vehicle;
+    const double *b = &y[s->i_body];
+    double vx = b[3], vy = b[4], r = b[5], axf = b[6], ayf = b[7];
+    double m = v->mass, l = v->wheelbase, h = v->cg_height;
+    double delta = tvsim__signal(s, TVSIM__SIG_STEER, t);
+    if (delta > v->max_steer) delta = v->max_steer;
+    if (delta < -v->max_steer) delta = -v->max_steer;
+    ev->steer[0] = ev->steer[1] = delta;
+    ev->steer[2] = ev->steer[3] = 0.0;
+    if (v->ackermann && fabs(delta) > 1e-9) {
+        /* Ackermann (§5): tan d_in = L/(R - w/2), tan d_out = L/(R + w/2), tan d = L/R. */
+        double radius = l / tan(fabs(delta)), w = v->track_front;
+        double inner = atan(l / (radius - w / 2)), outer = atan(l / (radius + w / 2));
+        double sg = delta > 0 ? 1.0 : -1.0; /* left turn: the left wheel is inner */
+        ev->steer[0] = sg * (delta > 0 ? inner : outer);
+        ev->steer[1] = sg * (delta > 0 ? outer : inner);
+    }
+    /* Loads (§5 eq. 15) from the filtered accelerations: no algebraic loop. */
+    double fa = 0.5 * v->air_density * v->drag_area * vx * fabs(vx);
+    double dfx = (h * fa + h * m * axf) / l; /* front-to-rear transfer, N */
+    double fzf = m * TVSIM__GRAVITY * v->front_weight_fraction - dfx;
+    double fzr = m * TVSIM__GRAVITY * (1.0 - v->front_weight_fraction) + dfx;
+    double dyf = v->roll_stiffness_front * m * ayf * h / v->track_front;
+    double dyr = (1.0 - v->roll_stiffness_front) * m * ayf * h / v->track_rear;
+    double fz[4] = {fzf / 2 - dyf, fzf / 2 + dyf, fzr / 2 - dyr, fzr / 2 + dyr};
+    double mu_all = tvsim__signal(s, TVSIM__SIG_MU, t);
+    double sum_fx = -fa, sum_fy = 0.0, sum_mz = 0.0;
+    ev->p_aero = fa * vx;
+    ev->p_dissipated += ev->p_aero;
+    for (int i = 0; i < 4; i++) {
+        const tvsim_tire_params *tp = i < 2 ? &v->tire_front : &v->tire_rear;
+        double omega = y[s->i_omega + s->sc.driveline.wheel_link[i]];
+        double cx = vx - r * s->wheel_y[i], cy = vy + r * s->wheel_x[i];
+        double cd = cos(ev->steer[i]), sd = sin(ev->steer[i]);
+        double vxw = cd * cx + sd * cy, vyw = -sd * cx + cd * cy;
+        double den = fmax(fabs(vxw), TVSIM__V_LOW);
+        double kappa = (omega * tp->radius - vxw) / den; /* §1b */
+        double alpha = -atan(vyw / den);
+        ev->fz[i] = fz[i] > 0.0 ? fz[i] : 0.0;
+        ev->kappa[i] = kappa;
+        ev->alpha[i] = alpha;
+        ev->vxw[i] = vxw;
+        ev->vyw[i] = vyw;
+        ev->mu[i] = s->sc.road_mu[i] * mu_all;
+        /* Relaxed slips where this tyre has a relaxation length, else the slips now. */
+        double kr = s->relax_long && tp->relaxation_long > 0 ? y[s->i_relax + i] : kappa;
+        double ar =
+            s->relax_lat && tp->relaxation_lat > 0 ? y[s->i_relax + 4 * s->relax_long + i] : alpha;
+        tvsim_tire_force f = tvsim_tire_eval(&s->tires[i], kr, ar, ev->fz[i], ev->mu[i]);
+        ev->fx[i] = f.fx;
+        ev->fy[i] = f.fy;
+        double fbx = cd * f.fx - sd * f.fy, fby = sd * f.fx + cd * f.fy;
+        sum_fx += fbx;
+        sum_fy += fby;
+        sum_mz += s->wheel_x[i] * fby - s->wheel_y[i] * fbx; /* §1b: lever w/2 */
+        /* Slip power: what the tyre forces take from the wheel and body. */
+        ev->p_tire_long += f.fx * (omega * tp->radius - vxw);
+        ev->p_cornering += -f.fy * vyw; /* §4.5 P_sy from the actual forces and slips */
+        ev->p_dissipated += f.fx * (omega * tp->radius - vxw) - f.fy * vyw;
+        double mrr =
+            tp->rolling_resistance * ev->fz[i] * tp->radius * tanh(omega / TVSIM__OMEGA_RR);
+        ev->p_rolling += mrr * omega;
+        ev->p_dissipated += mrr * omega;
+        ev->tau_road[i] = -f.fx * tp->radius - mrr;
+    }
+    ev->ax = sum_fx / m;
+    ev->ay = sum_fy / m;
+    ev->mz = sum_mz;
+}
+
+/* The body's state derivatives from its forces (§1b), the filtered
+ * accelerations for the load transfer, and the tyres' slip relaxation. */
+void tvsim__body_derivatives(const tvsim_session *s, const double *y, const tvsim__eval *ev,
+                             double *ydot)
+{
+    const double *b = &y[s->i_body];
+    double vx = b[3], vy = b[4], r = b[5];
+    double *d = &ydot[s->i_body];
+    d[0] = vx * cos(b[2]) - vy * sin(b[2]);
+    d[1] = vx * sin(b[2]) + vy * cos(b[2]);
+    d[2] = r;
+    d[3] = ev->ax + r * vy; /* m (v_x' - r v_y) = sum F_x (§1b) */
+    d[4] = ev->ay - r * vx;
+    d[5] = ev->mz / s->sc.vehicle.yaw_inertia;
+    d[6] = (ev->ax - b[6]) / s->sc.vehicle.load_transfer_tau;
+    d[7] = (ev->ay - b[7]) / s->sc.vehicle.load_transfer_tau;
+    /* First-order relaxation of slip: sigma x' = |v| (x_ss - x). */
+    for (int i = 0; i < 4; i++) {
+        const tvsim_tire_params *tp = i < 2 ? &s->sc.vehicle.tire_front : &s->sc.vehicle.tire_rear;
+        double rate_v = fmax(fabs(ev->vxw[i]), TVSIM__V_LOW);
+        if (s->relax_long)
+            ydot[s->i_relax + i] = tp->relaxation_long > 0 ? rate_v / tp->relaxation_long *
+                                                                 (ev->kappa[i] - y[s->i_relax + i])
+                                                           : 0.0;
+        if (s->relax_lat) {
+            int j = s->i_relax + 4 * s->relax_long + i;
+            ydot[j] =
+                tp->relaxation_lat > 0 ? rate_v / tp->relaxation_lat * (ev->alpha[i] - y[j]) : 0.0;
+        }
+    }
+}
+
+/* The whole right-hand side of the linear single-track model from the
+ * steer and a direct yaw moment input; V is held constant. */
+void tvsim__single_track_eval(const tvsim_session *s, double t, const double *y, tvsim__eval *ev,
+                              double *ydot)
+{
+    /* Linear single-track reference (§4.6): states X, Y, psi, beta, gamma. */
+    const double *b = &y[s->i_body];
+    double v = s->sc.initial_speed, beta = b[3], gamma = b[4];
+    double delta = tvsim__signal(s, TVSIM__SIG_STEER, t);
+    double nz = tvsim__signal(s, TVSIM__SIG_YAW_MOMENT, t);
+    double db, dg;
+    tvsim_single_track_derivatives(&s->ref, v, beta, gamma, delta, 0.0, nz, &db, &dg);
+    double gref, bref;
+    tvsim_single_track_steady_state(&s->ref, v, delta, &gref, &bref);
+    ev->yaw_rate_ref = gref;
+    ev->steer[0] = ev->steer[1] = delta;
+    ev->ay = v * (db + gamma);
+    /* The linear model holds V constant, so it keeps no energy account. */
+    if (ydot) {
+        double *d = &ydot[s->i_body];
+        d[0] = v * cos(b[2] + beta);
+        d[1] = v * sin(b[2] + beta);
+        d[2] = gamma;
+        d[3] = db;
+        d[4] = dg;
+        ydot[s->i_work] = ydot[s->i_work + 1] = ydot[s->i_work + 2] = 0.0;
+    }
+}

@@ -1,0 +1,379 @@
+/* Output channels: their names and units per scenario (design.md), and each
+ * channel's value from the right-hand side's quantities at one (t, y). */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "session.h"
+
+enum {
+    TVSIM__CH_TIME = 0,
+    TVSIM__CH_X,
+    TVSIM__CH_Y,
+    TVSIM__CH_PSI,
+    TVSIM__CH_VX,
+    TVSIM__CH_VY,
+    TVSIM__CH_YAW_RATE,
+    TVSIM__CH_YAW_RATE_REF,
+    TVSIM__CH_BETA,
+    TVSIM__CH_AX,
+    TVSIM__CH_AY,
+    TVSIM__CH_STEER,
+    TVSIM__CH_OMEGA_WHEEL,
+    TVSIM__CH_TORQUE_WHEEL,
+    TVSIM__CH_FX,
+    TVSIM__CH_FY,
+    TVSIM__CH_FZ,
+    TVSIM__CH_KAPPA,
+    TVSIM__CH_ALPHA,
+    TVSIM__CH_SPLIT_FRONT,
+    TVSIM__CH_SPLIT_REAR,
+    TVSIM__CH_YAW_MOMENT,
+    TVSIM__CH_LINK_OMEGA,
+    TVSIM__CH_ELEMENT,
+    TVSIM__CH_POWER_DRIVE,
+    TVSIM__CH_POWER_LOSS,
+    TVSIM__CH_ENERGY,
+    TVSIM__CH_DISSIPATED,
+    TVSIM__CH_MESH,
+    TVSIM__CH_MZ_DEMAND,
+    TVSIM__CH_SATURATED,
+    TVSIM__CH_ELEMENT_POWER,
+    TVSIM__CH_MOTOR_LOSS,
+    TVSIM__CH_BATTERY_POWER,
+    TVSIM__CH_BATTERY_ENERGY,
+    TVSIM__CH_MESH_LOSS,
+    TVSIM__CH_P_ROLLING,
+    TVSIM__CH_P_AERO,
+    TVSIM__CH_P_CORNERING,
+    TVSIM__CH_P_TIRE_LONG
+};
+
+static const char *const wheel_tag[4] = {"fl", "fr", "rl", "rr"};
+
+static int add_channel(tvsim_session *s, const char *name, const char *unit, int source, int index)
+{
+    if (s->n_channels >= TVSIM__MAX_CHANNELS) return -1;
+    tvsim__channel *c = &s->channels[s->n_channels++];
+    snprintf(c->name, sizeof c->name, "%s", name);
+    c->unit = unit;
+    c->source = source;
+    c->index = index;
+    return 0;
+}
+
+/* Channel name of an element: brake_tv, brake_fl, motor_main, motor_fl, ... */
+static void element_channel_name(const tvsim__element_def *e, char *out, size_t size)
+{
+    if (e->channel[0]) {
+        snprintf(out, size, "%s", e->channel);
+        return;
+    }
+    switch (e->role) {
+    case TVSIM__ROLE_SERVICE_BRAKE:
+        snprintf(out, size, "brake_%s", wheel_tag[e->wheel]);
+        break;
+    case TVSIM__ROLE_DRIVE:
+        if (e->wheel >= 0)
+            snprintf(out, size, "motor_%s", wheel_tag[e->wheel]);
+        else if (e->kind == TVSIM__ELEM_TORQUE)
+            snprintf(out, size, "input_torque"); /* the rig's input on the case */
+        else
+            snprintf(out, size, "motor_%s", e->name);
+        break;
+    case TVSIM__ROLE_LOAD:
+        snprintf(out, size, "load_%s", e->name);
+        break;
+    default: {
+        /* Custom elements: <kind>_<name>, unless the name already says its kind. */
+        const char *kind = e->kind == TVSIM__ELEM_FRICTION
+                               ? (e->link_b == TVSIM__GROUND ? "brake" : "clutch")
+                           : e->kind == TVSIM__ELEM_MOTOR ? "motor"
+                                                          : "torque";
+        static const char *const words[] = {"clutch_", "brake_", "motor_", "torque_"};
+        for (size_t w = 0; w < 4; w++)
+            if (strncmp(e->name, words[w], strlen(words[w])) == 0) {
+                snprintf(out, size, "%s", e->name);
+                return;
+            }
+        snprintf(out, size, "%s_%s", kind, e->name);
+    }
+    }
+}
+
+void tvsim__outputs_setup(tvsim_session *s)
+{
+    const tvsim__driveline_def *def = &s->sc.driveline;
+    char name[64];
+    add_channel(s, "t", "s", TVSIM__CH_TIME, 0);
+    if (s->sc.mode == TVSIM__MODE_VEHICLE) {
+        static const struct {
+            const char *n, *u;
+            int src;
+        } body[] = {{"x", "m", TVSIM__CH_X},
+                    {"y", "m", TVSIM__CH_Y},
+                    {"psi", "rad", TVSIM__CH_PSI},
+                    {"vx", "m/s", TVSIM__CH_VX},
+                    {"vy", "m/s", TVSIM__CH_VY},
+                    {"yaw_rate", "rad/s", TVSIM__CH_YAW_RATE},
+                    {"yaw_rate_ref", "rad/s", TVSIM__CH_YAW_RATE_REF},
+                    {"beta", "rad", TVSIM__CH_BETA},
+                    {"ax", "m/s^2", TVSIM__CH_AX},
+                    {"ay", "m/s^2", TVSIM__CH_AY},
+                    {"steer", "rad", TVSIM__CH_STEER}};
+        for (size_t i = 0; i < sizeof body / sizeof body[0]; i++)
+            add_channel(s, body[i].n, body[i].u, body[i].src, 0);
+        if (s->sc.body == TVSIM__BODY_TWO_TRACK) {
+            static const struct {
+                const char *stem, *u;
+                int src;
+            } per_wheel[] = {{"omega", "rad/s", TVSIM__CH_OMEGA_WHEEL},
+                             {"torque", "N*m", TVSIM__CH_TORQUE_WHEEL},
+                             {"fx", "N", TVSIM__CH_FX},
+                             {"fy", "N", TVSIM__CH_FY},
+                             {"fz", "N", TVSIM__CH_FZ},
+                             {"kappa", "1", TVSIM__CH_KAPPA},
+                             {"alpha", "rad", TVSIM__CH_ALPHA}};
+            for (size_t c = 0; c < sizeof per_wheel / sizeof per_wheel[0]; c++)
+                for (int i = 0; i < 4; i++) {
+                    snprintf(name, sizeof name, "%s_%s", per_wheel[c].stem, wheel_tag[i]);
+                    add_channel(s, name, per_wheel[c].u, per_wheel[c].src, i);
+                }
+            if (s->sc.controller.mode != TVSIM__CTRL_OFF) {
+                add_channel(s, "yaw_moment_demand", "N*m", TVSIM__CH_MZ_DEMAND, 0);
+                add_channel(s, "tvd_saturated", "1", TVSIM__CH_SATURATED, 0);
+            }
+            add_channel(s, "split_front", "1", TVSIM__CH_SPLIT_FRONT, 0);
+            add_channel(s, "split_rear", "1", TVSIM__CH_SPLIT_REAR, 0);
+            add_channel(s, "yaw_moment", "N*m", TVSIM__CH_YAW_MOMENT, 0);
+        }
+    } else {
+        add_channel(s, "omega_left", "rad/s", TVSIM__CH_OMEGA_WHEEL, 0);
+        add_channel(s, "omega_right", "rad/s", TVSIM__CH_OMEGA_WHEEL, 1);
+        add_channel(s, "torque_left", "N*m", TVSIM__CH_TORQUE_WHEEL, 0);
+        add_channel(s, "torque_right", "N*m", TVSIM__CH_TORQUE_WHEEL, 1);
+    }
+    for (int e = 0; e < def->n_elements; e++) {
+        if (def->elements[e].role == TVSIM__ROLE_LOAD) continue;
+        element_channel_name(&def->elements[e], name, sizeof name);
+        add_channel(s, name, "N*m", TVSIM__CH_ELEMENT, e);
+        /* Slip dissipation of each clutch and brake, T * s >= 0 (physics.md §1). */
+        if (def->elements[e].kind == TVSIM__ELEM_FRICTION) {
+            char pname[64];
+            snprintf(pname, sizeof pname, "power_%.50s", name);
+            add_channel(s, pname, "W", TVSIM__CH_ELEMENT_POWER, e);
+        }
+    }
+    add_channel(s, "power_drive", "W", TVSIM__CH_POWER_DRIVE, 0);
+    add_channel(s, "power_loss", "W", TVSIM__CH_POWER_LOSS, 0);
+    add_channel(s, "energy", "J", TVSIM__CH_ENERGY, 0);
+    add_channel(s, "energy_dissipated", "J", TVSIM__CH_DISSIPATED, 0);
+    if (s->sc.body == TVSIM__BODY_TWO_TRACK)
+        add_channel(s, "power_mesh_loss", "W", TVSIM__CH_MESH_LOSS, 0);
+    if (s->sc.mode == TVSIM__MODE_VEHICLE && s->sc.body == TVSIM__BODY_TWO_TRACK) {
+        add_channel(s, "power_motor_loss", "W", TVSIM__CH_MOTOR_LOSS, 0);
+        add_channel(s, "power_rolling", "W", TVSIM__CH_P_ROLLING, 0);
+        add_channel(s, "power_aero", "W", TVSIM__CH_P_AERO, 0);
+        add_channel(s, "power_cornering", "W", TVSIM__CH_P_CORNERING, 0);
+        add_channel(s, "power_tire_slip", "W", TVSIM__CH_P_TIRE_LONG, 0);
+        add_channel(s, "power_battery", "W", TVSIM__CH_BATTERY_POWER, 0);
+        add_channel(s, "energy_battery", "J", TVSIM__CH_BATTERY_ENERGY, 0);
+    }
+    if (s->sc.mode == TVSIM__MODE_RIG || s->sc.body == TVSIM__BODY_TWO_TRACK)
+        for (int i = 0; i < def->n_links; i++) {
+            snprintf(name, sizeof name, "link.%s.omega", def->links[i].name);
+            add_channel(s, name, "rad/s", TVSIM__CH_LINK_OMEGA, i);
+        }
+    /* Mesh multipliers: the torque (or, for rows in radii, the force) each
+     * ideal mesh carries (physics.md §1: lambda = lstsq(A^T, J w' - tau)). */
+    for (int r = 0; r < def->n_rows; r++) {
+        snprintf(name, sizeof name, "mesh.%s", def->rows[r].name);
+        add_channel(s, name, def->rows[r].force_row ? "N" : "N*m", TVSIM__CH_MESH, r);
+    }
+}
+
+/* Every channel's value at (t, y) from the right-hand side's quantities ev,
+ * the stuck elements' torques tc and the rows' multipliers lambda. */
+void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsim__eval *ev,
+                         const double *tc, const double *lambda, double *out)
+{
+    const tvsim__driveline_def *def = &s->sc.driveline;
+    /* Stuck friction elements carry -lambda (§1). */
+    for (int k = 0; k < s->dl.n_friction; k++)
+        if (s->dl.state[k] == TVSIM__FRICTION_STICK)
+            ev->element_torque[s->dl.friction_element[k]] = tc[k];
+    /* Half-shaft torque T_hs = J w' - (torques from the road side) (§1b): the
+     * road side is tyre + rolling resistance, rig loads and service brakes. */
+    double road[4] = {0};
+    int n_wheels = s->sc.mode == TVSIM__MODE_RIG ? 2 : s->sc.body == TVSIM__BODY_TWO_TRACK ? 4 : 0;
+    for (int i = 0; i < n_wheels; i++)
+        road[i] = s->sc.mode == TVSIM__MODE_VEHICLE ? ev->tau_road[i] : 0.0;
+    for (int e = 0; e < def->n_elements; e++) {
+        const tvsim__element_def *el = &def->elements[e];
+        if (el->role != TVSIM__ROLE_LOAD && el->role != TVSIM__ROLE_SERVICE_BRAKE) continue;
+        for (int i = 0; i < n_wheels; i++)
+            if (def->wheel_link[i] == el->link_a)
+                road[i] += el->kind == TVSIM__ELEM_FRICTION ? -el->c_a * ev->element_torque[e]
+                                                            : ev->element_torque[e];
+    }
+    double ths[4] = {0};
+    for (int i = 0; i < n_wheels; i++) {
+        int w = def->wheel_link[i];
+        ths[i] = s->dl.inertia[w] * ev->omega_dot[w] - road[i];
+    }
+    const double *b = &y[s->i_body];
+    int two_track = s->sc.mode == TVSIM__MODE_VEHICLE && s->sc.body == TVSIM__BODY_TWO_TRACK;
+    int single = s->sc.body == TVSIM__BODY_SINGLE_TRACK;
+    double vx = 0, vy = 0, r = 0;
+    if (two_track) {
+        vx = b[3];
+        vy = b[4];
+        r = b[5];
+    } else if (single) {
+        vx = s->sc.initial_speed * cos(b[3]);
+        vy = s->sc.initial_speed * sin(b[3]);
+        r = b[4];
+    }
+    for (int c = 0; c < s->n_channels; c++) {
+        const tvsim__channel *ch = &s->channels[c];
+        int i = ch->index;
+        double val = 0.0;
+        switch (ch->source) {
+        case TVSIM__CH_TIME:
+            val = t;
+            break;
+        case TVSIM__CH_X:
+            val = b[0];
+            break;
+        case TVSIM__CH_Y:
+            val = b[1];
+            break;
+        case TVSIM__CH_PSI:
+            val = b[2];
+            break;
+        case TVSIM__CH_VX:
+            val = vx;
+            break;
+        case TVSIM__CH_VY:
+            val = vy;
+            break;
+        case TVSIM__CH_YAW_RATE:
+            val = r;
+            break;
+        case TVSIM__CH_YAW_RATE_REF:
+            val = ev->yaw_rate_ref;
+            break;
+        case TVSIM__CH_BETA:
+            val = single ? b[3] : atan2(vy, fmax(fabs(vx), 1e-9));
+            break;
+        case TVSIM__CH_AX:
+            val = ev->ax;
+            break;
+        case TVSIM__CH_AY:
+            val = ev->ay;
+            break;
+        case TVSIM__CH_STEER:
+            val = 0.5 * (ev->steer[0] + ev->steer[1]);
+            break;
+        case TVSIM__CH_OMEGA_WHEEL:
+            val = y[s->i_omega + def->wheel_link[i]];
+            break;
+        case TVSIM__CH_TORQUE_WHEEL:
+            val = ths[i];
+            break;
+        case TVSIM__CH_FX:
+            val = ev->fx[i];
+            break;
+        case TVSIM__CH_FY:
+            val = ev->fy[i];
+            break;
+        case TVSIM__CH_FZ:
+            val = ev->fz[i];
+            break;
+        case TVSIM__CH_KAPPA:
+            val = ev->kappa[i];
+            break;
+        case TVSIM__CH_ALPHA:
+            val = ev->alpha[i];
+            break;
+        case TVSIM__CH_SPLIT_FRONT:
+        case TVSIM__CH_SPLIT_REAR: {
+            /* Right wheel's share of the axle's drive torque, 0..1 (0.5 at zero). */
+            int l = ch->source == TVSIM__CH_SPLIT_FRONT ? 0 : 2;
+            double sum_abs = fabs(ths[l]) + fabs(ths[l + 1]);
+            val = sum_abs > 1e-9 ? 0.5 + 0.5 * (ths[l + 1] - ths[l]) / sum_abs : 0.5;
+            break;
+        }
+        case TVSIM__CH_YAW_MOMENT: {
+            /* From the drive-torque difference (§5): (w/2 r)(dT_F cos d + dT_R), left +. */
+            const tvsim__vehicle_def *v = &s->sc.vehicle;
+            double d = 0.5 * (ev->steer[0] + ev->steer[1]);
+            val = v->track_front / (2 * v->tire_front.radius) * (ths[1] - ths[0]) * cos(d) +
+                  v->track_rear / (2 * v->tire_rear.radius) * (ths[3] - ths[2]);
+            break;
+        }
+        case TVSIM__CH_LINK_OMEGA:
+            val = y[s->i_omega + i];
+            break;
+        case TVSIM__CH_ELEMENT:
+            val = ev->element_torque[i];
+            break;
+        case TVSIM__CH_ELEMENT_POWER: {
+            const tvsim__element_def *el = &def->elements[i];
+            double slip =
+                el->c_a * y[s->i_omega + el->link_a] -
+                (el->link_b != TVSIM__GROUND ? el->c_b * y[s->i_omega + el->link_b] : 0.0);
+            val = ev->element_torque[i] * slip;
+            break;
+        }
+        case TVSIM__CH_POWER_DRIVE:
+            val = ev->p_work;
+            break;
+        case TVSIM__CH_POWER_LOSS:
+            val = ev->p_dissipated;
+            break;
+        case TVSIM__CH_ENERGY:
+            val = y[s->i_work];
+            break;
+        case TVSIM__CH_DISSIPATED:
+            val = y[s->i_work + 1];
+            break;
+        case TVSIM__CH_MOTOR_LOSS:
+            val = ev->p_motor_loss;
+            break;
+        case TVSIM__CH_MESH_LOSS:
+            val = ev->p_mesh_loss;
+            break;
+        case TVSIM__CH_P_ROLLING:
+            val = ev->p_rolling;
+            break;
+        case TVSIM__CH_P_AERO:
+            val = ev->p_aero;
+            break;
+        case TVSIM__CH_P_CORNERING:
+            val = ev->p_cornering;
+            break;
+        case TVSIM__CH_P_TIRE_LONG:
+            val = ev->p_tire_long;
+            break;
+        case TVSIM__CH_BATTERY_POWER:
+            val = ev->p_battery;
+            break;
+        case TVSIM__CH_BATTERY_ENERGY:
+            val = y[s->i_work + 2];
+            break;
+        case TVSIM__CH_MESH:
+            val = lambda[i];
+            break;
+        case TVSIM__CH_MZ_DEMAND:
+            val = ev->yaw_moment_demand;
+            break;
+        case TVSIM__CH_SATURATED:
+            val = ev->saturated;
+            break;
+        default:
+            val = 0.0;
+        }
+        out[c] = val;
+    }
+}
