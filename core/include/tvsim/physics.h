@@ -73,6 +73,92 @@ tvsim_tire_force tvsim_tire_eval(const tvsim_tire *tire, double kappa, double al
                                  double road_mu);
 
 /* ---------------------------------------------------------------------------
+ * Magic Formula tyres from TYDEX/TNO .tir property files (docs/tyres.md):
+ * MF 5.2 (PAC2002, FITTYP 6 or 21), MF 6.1 (FITTYP 61) and MF 6.2 (FITTYP 62).
+ * Equations: H. B. Pacejka, Tire and Vehicle Dynamics, 3rd ed. (2012), §4.3.2
+ * eqs. (4.E1)-(4.E67), and I. J. M. Besselink, A. J. C. Schmeitz, H. B. Pacejka,
+ * "An improved Magic Formula/Swift tyre model that can handle inflation pressure
+ * changes", Vehicle System Dynamics 48 sup. 1 (2010) for the MF 6.1 pressure
+ * terms. Turn slip is not modelled (all zeta factors are 1).
+ *
+ * Axes and signs are TYDEX ISO-W, so a file's coefficients apply as written:
+ * x forward, y left, z up; kappa = (omega r - v_x) / |v_x|; the slip angle
+ * alpha = atan(v_y / |v_x|) of the wheel centre (v_y positive to the left), so
+ * with the usual PKY1 < 0 a positive alpha gives a negative F_y. Camber gamma
+ * is the inclination about the ISO-W x axis (rad); the planar body passes 0.
+ * Every coefficient below has the .tir keyword of its name in upper case; all
+ * values are SI after the reader's [UNITS] conversion.
+ * ------------------------------------------------------------------------- */
+
+typedef enum tvsim_mf_version {
+    TVSIM_MF_52 = 52, /* PAC2002 / MF-Tyre 5.2: no pressure terms */
+    TVSIM_MF_61 = 61, /* MF 6.1: inflation pressure, revised camber terms */
+    TVSIM_MF_62 = 62  /* MF 6.2: the force equations of 6.1 */
+} tvsim_mf_version;
+
+#define TVSIM_MF_MAX_DEFAULTED 192
+
+typedef struct tvsim_mf_tire {
+    tvsim_mf_version version;
+    int fittyp; /* FITTYP as written in the file */
+    /* [MODEL], [DIMENSION], [OPERATING_CONDITIONS], [VERTICAL] */
+    double longvl;             /* reference speed V0, m/s */
+    double unloaded_radius;    /* R0, m */
+    double width;              /* m */
+    double rim_radius;         /* m */
+    double fnomin;             /* nominal load F_z0, N */
+    double nompres;            /* nominal inflation pressure p_i0, Pa */
+    double inflpres;           /* inflation pressure p_i, Pa (6.1+) */
+    double vertical_stiffness; /* N/m */
+    /* [SCALING_COEFFICIENTS], lambda factors, 1 */
+    double lfzo, lcx, lmux, lex, lkx, lhx, lvx, lcy, lmuy, ley, lky, lkyc, lhy, lvy, lgay;
+    double lxal, lyka, lvyka, lmy, lmuv;
+    /* [LONGITUDINAL_COEFFICIENTS] */
+    double pcx1, pdx1, pdx2, pdx3, pex1, pex2, pex3, pex4, pkx1, pkx2, pkx3, phx1, phx2;
+    double pvx1, pvx2, ppx1, ppx2, ppx3, ppx4, rbx1, rbx2, rbx3, rcx1, rex1, rex2, rhx1;
+    /* [LATERAL_COEFFICIENTS] */
+    double pcy1, pdy1, pdy2, pdy3, pey1, pey2, pey3, pey4, pey5, pky1, pky2, pky3, pky4, pky5;
+    double pky6, pky7, phy1, phy2, phy3, pvy1, pvy2, pvy3, pvy4, ppy1, ppy2, ppy3, ppy4, ppy5;
+    double rby1, rby2, rby3, rby4, rcy1, rey1, rey2, rhy1, rhy2, rvy1, rvy2, rvy3, rvy4, rvy5, rvy6;
+    /* [ROLLING_COEFFICIENTS] */
+    double qsy1, qsy2, qsy3, qsy4, qsy5, qsy6, qsy7, qsy8;
+    int has_rolling; /* the file gives QSY1: rolling resistance comes from the tyre */
+    /* Optional keywords the file left out and that took the standard's default,
+     * as upper-case .tir keywords (static strings). */
+    int n_defaulted;
+    const char *defaulted[TVSIM_MF_MAX_DEFAULTED];
+} tvsim_mf_tire;
+
+/* A tyre with every coefficient at its default (scaling factors 1, shape
+ * factors as in the MF 6.1 documentation, the rest 0) and no required values. */
+void tvsim_mf_defaults(tvsim_mf_tire *tire);
+
+/* Slip stiffnesses at load fz (N), camber gamma (rad), friction scale road_mu:
+ * K_xkappa = dF_x0/dkappa (N) and K_yalpha = dF_y0/dalpha (N/rad) at zero slip,
+ * eqs. (4.E15) and (4.E25). */
+void tvsim_mf_slip_stiffness(const tvsim_mf_tire *tire, double fz, double gamma, double *kxk,
+                             double *kya);
+
+/* Forces (N) at longitudinal slip kappa (1), slip angle alpha (rad), camber
+ * gamma (rad), load fz (N), in TYDEX ISO-W. road_mu (1) scales LMUX and LMUY
+ * (the documented way to model road friction). Pure slip when kappa or alpha
+ * is 0, combined slip (eqs. 4.E50-4.E67) otherwise. fz <= 0 gives no force. */
+tvsim_tire_force tvsim_mf_forces(const tvsim_mf_tire *tire, double kappa, double alpha,
+                                 double gamma, double fz, double road_mu);
+
+/* The pure-slip forces F_x0(kappa) and F_y0(alpha) (4.E9-4.E30) side by side,
+ * each as if the other slip were zero: what `tvsim tire` prints on the axes.
+ * tvsim_mf_forces() equals it in F_x at alpha = 0 and in F_y at kappa = 0. */
+tvsim_tire_force tvsim_mf_forces_pure(const tvsim_mf_tire *tire, double kappa, double alpha,
+                                      double gamma, double fz, double road_mu);
+
+/* Rolling-resistance moment magnitude (N*m, >= 0 when it opposes rolling) at
+ * load fz (N), longitudinal force fx (N), forward speed vx (m/s), camber gamma
+ * (rad): the MF 6.1 M_y (QSY1..QSY8); 0 when the file has no QSY1. */
+double tvsim_mf_rolling_moment(const tvsim_mf_tire *tire, double fz, double fx, double vx,
+                               double gamma);
+
+/* ---------------------------------------------------------------------------
  * Linear single-track (bicycle) model, physics.md §4.6 eq. (13)
  * ------------------------------------------------------------------------- */
 
