@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cmd_tire.h"
 #include "out.h"
 #include "tvsim/tvsim.h"
 
@@ -25,6 +26,8 @@ static void usage(FILE *f)
         "       tvsim fmu SCENARIO.json -o NAME.fmu\n"
         "       tvsim validate SCENARIO.json\n"
         "       tvsim presets\n"
+        "       tvsim tire FILE.tir [--fz N,N,...] [--kappa A:STEP:B] [--alpha A:STEP:B]\n"
+        "                           [--format csv|json]\n"
         "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
         "\n"
         "run       simulate a scenario and write its channels (CSV to stdout by default);\n"
@@ -34,6 +37,7 @@ static void usage(FILE *f)
         "fmu       export the scenario as an FMI 2.0 Co-Simulation FMU\n"
         "validate  check a scenario; prints \"ok\" or the error with its JSON path\n"
         "presets   the built-in vehicles, tyres and mechanisms as JSON\n"
+        "tire      a Magic Formula tyre from a .tir file: fz,kappa,alpha,fx,fy (ISO-W signs)\n"
         "serve     start the WebSocket/REST server and the dashboard\n"
         "exit codes: 0 success, 2 invalid scenario or arguments, 3 simulation failure\n",
         f);
@@ -375,6 +379,7 @@ int main(int argc, char **argv)
         free(p);
         return 0;
     }
+    if (strcmp(cmd, "tire") == 0) return tvsim__cmd_tire(argc - 1, argv + 1);
     if (strcmp(cmd, "serve") == 0) {
         if (!tvsim_serve_main) {
             fprintf(stderr, "tvsim: this build has no server\n");

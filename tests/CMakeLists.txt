@@ -1,10 +1,12 @@
 # Tests, each with a label so one group runs alone (ctest -L unit): unit (the C
 # tests in tests/unit, with the data-driven validation of tests/data), physics
-# (the unit tests that check the physics), cli (tests/cli), server
+# (the unit tests that check the physics), cli (tests/cli), tyre (tests/tyre:
+# `tvsim tire` against an independent Magic Formula evaluation), server
 # (tests/server), browser (tests/browser), lint (tests/lint: formatting and the
 # physics references).
 add_subdirectory(unit)
 add_subdirectory(cli)
+add_subdirectory(tyre)
 add_subdirectory(lint)
 if(TVSIM_WITH_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
   add_subdirectory(server)
