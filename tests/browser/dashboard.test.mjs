@@ -73,7 +73,6 @@ async function useBuilder(page, fields) {
 }
 
 const plotPoints = (page, id) => page.$eval(`.plot-box[data-plot="${id}"]`, (b) => Number(b.dataset.points || 0));
-const readout = (page, ch) => page.$eval(`#ro-${ch}`, (d) => Number(d.dataset.value));
 
 // ------------------------------------------------------------------ tests
 

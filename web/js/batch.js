@@ -61,7 +61,7 @@ export function initBatch(app, src) {
     const which = $('batch-base').value;
     if (which === 'builder') return src.builderDoc();
     if (which === 'json') {
-      try { return JSON.parse(src.editorText()); } catch (e) { throw new Error(`the JSON editor's scenario is not valid JSON: ${e.message}`); }
+      try { return JSON.parse(src.editorText()); } catch (e) { throw new Error(`the JSON editor's scenario is not valid JSON: ${e.message}`, { cause: e }); }
     }
     const doc = await src.bundledDoc();
     if (!doc) throw new Error(`the server cannot send the bundled scenario "${src.bundledName()}" (GET /api/v1/scenarios/{name}); use the builder or the JSON editor as the base`);

@@ -6,7 +6,7 @@ export const $ = (id) => document.getElementById(id);
 export async function getJSON(url, opts) {
   const r = await fetch(url, opts);
   const text = await r.text();
-  let body = null;
+  let body;
   try { body = text ? JSON.parse(text) : null; } catch { body = text; }
   return { ok: r.ok, status: r.status, body };
 }

@@ -292,8 +292,8 @@ export class Plot {
 export function sliceSession(store, names, range, units) {
   const t = store.col('t');
   if (!t || !t.length) return { x: [], ys: names.map(() => []) };
-  let i0 = Math.max(0, store.lowerBound(range[0]) - 1);
-  let i1 = Math.min(t.length, store.lowerBound(range[1]) + 1);
+  const i0 = Math.max(0, store.lowerBound(range[0]) - 1);
+  const i1 = Math.min(t.length, store.lowerBound(range[1]) + 1);
   const n = Math.max(0, i1 - i0);
   const stride = Math.max(1, Math.ceil(n / MAX_POINTS));
   const m = Math.ceil(n / stride);
