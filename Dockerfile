@@ -6,7 +6,8 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
-RUN npm ci --prefix web --no-audit --no-fund
+# Only what the page loads (uPlot); ESLint, a devDependency, is for the test suite.
+RUN npm ci --prefix web --omit=dev --no-audit --no-fund
 RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DTVSIM_WERROR=ON \
     && cmake --build build -j"$(nproc)"
 

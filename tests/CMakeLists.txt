@@ -3,7 +3,7 @@
 # (the unit tests that check the physics), cli (tests/cli), tyre (tests/tyre:
 # `tvsim tire` against an independent Magic Formula evaluation), server
 # (tests/server), browser (tests/browser), lint (tests/lint: formatting and the
-# physics references).
+# physics references; tests/browser: ESLint over the dashboard).
 add_subdirectory(unit)
 add_subdirectory(cli)
 add_subdirectory(tyre)

@@ -5,6 +5,7 @@
 #   apt-get install chromium firefox-esr
 #   npm ci --prefix web && npm ci --prefix tests/browser
 # (node >= 20). Screenshots go to ${CMAKE_BINARY_DIR}/screenshots (CI artifacts).
+# ESLint over web/js and these tests is here too (lint.eslint, label lint).
 # Self-contained: the top level only needs add_subdirectory(browser).
 find_program(TVSIM_NODE NAMES node nodejs)
 if(TVSIM_NODE)
@@ -25,9 +26,26 @@ if(TVSIM_NODE)
            COMMAND ${TVSIM_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/modules.test.mjs
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(browser.modules PROPERTIES LABELS "browser" TIMEOUT 60)
+  # ESLint (web/eslint.config.js, from web/package.json's devDependencies: npm ci
+  # --prefix web) over the page's modules and these tests; any problem fails.
+  set(TVSIM_ESLINT ${PROJECT_SOURCE_DIR}/web/node_modules/eslint/bin/eslint.js)
+  add_test(NAME lint.eslint
+           COMMAND ${TVSIM_NODE} ${TVSIM_ESLINT} --config web/eslint.config.js --max-warnings 0
+                   web/js tests/browser web/eslint.config.js
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  # The same configuration refuses a file made to fail.
+  add_test(NAME lint.eslint_selftest
+           COMMAND ${TVSIM_NODE} ${TVSIM_ESLINT} --config web/eslint.config.js --no-ignore
+                   tests/browser/lint-fixtures/bad.mjs
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(lint.eslint_selftest PROPERTIES
+    PASS_REGULAR_EXPRESSION "Expected '===' and instead saw '=='.*'undefinedThing' is not defined.*2 problems")
+  set_tests_properties(lint.eslint lint.eslint_selftest PROPERTIES LABELS "lint" TIMEOUT 120)
 else()
   # No node: say so in the test result instead of passing by omission.
-  message(WARNING "node not found: browser.dashboard will fail (install node >= 20)")
+  message(WARNING "node not found: browser.dashboard and lint.eslint will fail (install node >= 20)")
   add_test(NAME browser.dashboard COMMAND ${CMAKE_COMMAND} -E false)
+  add_test(NAME lint.eslint COMMAND ${CMAKE_COMMAND} -E false)
+  set_tests_properties(lint.eslint PROPERTIES LABELS "lint")
 endif()
 set_tests_properties(browser.dashboard PROPERTIES LABELS "browser" TIMEOUT 300)
