@@ -395,6 +395,16 @@ int tvsim_session_advance(tvsim_session *s, double t_end)
     return TVSIM_OK;
 }
 
+int tvsim_session_outputs(tvsim_session *s, double *out)
+{
+    if (!s || !out) return TVSIM_EINVAL;
+    if (s->failed) return TVSIM_ESTATE;
+    int saturated = s->sample_saturated;
+    tvsim__model_outputs(s, s->t, N_VGetArrayPointer(s->y), out);
+    s->sample_saturated = saturated; /* saturation events follow the samples only */
+    return TVSIM_OK;
+}
+
 size_t tvsim_session_pending(const tvsim_session *s)
 {
     return s ? s->sample_count : 0;

@@ -124,6 +124,11 @@ int tvsim_session_advance(tvsim_session *session, double t_end);
 
 #define TVSIM_SAMPLE_BUFFER 4096u
 
+/* Every channel's value now, at tvsim_session_time() (channel_count doubles
+ * into out), whether or not a sample falls there: what a co-simulation step
+ * hands on. Does not touch the sample buffer. */
+int tvsim_session_outputs(tvsim_session *session, double *out);
+
 /* Number of buffered samples not yet read. */
 size_t tvsim_session_pending(const tvsim_session *session);
 
