@@ -41,5 +41,6 @@ enable_testing()
 
 add_subdirectory(core)
 add_subdirectory(server)
+add_subdirectory(fmu)
 add_subdirectory(tests)
 add_subdirectory(bench)

@@ -16,6 +16,8 @@
 /* Defined by the server (serve_*.c) when it is built in; weak so the CLI
  * links without it. */
 int tvsim_serve_main(int argc, char **argv) __attribute__((weak));
+/* `tvsim fmu` (cmd_fmu.c). */
+int tvsim__fmu_main(int argc, char **argv);
 
 static void usage(FILE *f)
 {
@@ -372,6 +374,7 @@ int main(int argc, char **argv)
         tvsim_scenario_free(sc);
         return 0;
     }
+    if (strcmp(cmd, "fmu") == 0) return tvsim__fmu_main(argc, argv);
     if (strcmp(cmd, "presets") == 0) {
         char *p = tvsim_presets_json();
         if (!p) return EXIT_SIMFAIL;

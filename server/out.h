@@ -5,6 +5,7 @@
 #define TVSIM_SERVER_OUT_H
 
 #include <stddef.h>
+#include <stdint.h>
 #include <stdio.h>
 
 #include <cjson/cJSON.h>
@@ -70,5 +71,20 @@ int tvsim__mat_json_bytes(int version, const cJSON *doc, char **data, size_t *le
 /* A valid MATLAB name for s: letters, digits and '_', starting with a letter,
  * at most 63 characters. Writes into buf (64 bytes). */
 void tvsim__mat_name(char *buf, size_t size, const char *s);
+
+/* A zip archive of stored (uncompressed) entries, as the FMU is: written by us
+ * (CRC-32 and the PKWARE headers, APPNOTE 6.3) so that export needs neither
+ * zlib nor a zip tool. Names are ASCII paths with '/'. */
+typedef struct tvsim__zip_entry {
+    const char *name;
+    const void *data;
+    size_t len;
+    int executable; /* unix mode 0755 instead of 0644 */
+} tvsim__zip_entry;
+
+uint32_t tvsim__crc32(const void *data, size_t len);
+/* Write the archive to path (through a temporary file, renamed at the end). */
+int tvsim__zip_write(const char *path, const tvsim__zip_entry *entries, size_t n, char *err,
+                     size_t err_size);
 
 #endif
