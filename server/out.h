@@ -72,6 +72,13 @@ int tvsim__mat_json_bytes(int version, const cJSON *doc, char **data, size_t *le
  * at most 63 characters. Writes into buf (64 bytes). */
 void tvsim__mat_name(char *buf, size_t size, const char *s);
 
+/* Batch results (docs/rest.md): traces in long form, one row per sample of
+ * every run ("run,t,<channels>"), from the stored result objects; and the JSON
+ * results document as a MAT-file in memory. */
+char *tvsim__results_traces_csv(size_t n, const long *index, const char *const *result_json);
+int tvsim__results_mat(const char *json_text, int version, char **data, size_t *len, char *err,
+                       size_t err_size);
+
 /* A zip archive of stored (uncompressed) entries, as the FMU is: written by us
  * (CRC-32 and the PKWARE headers, APPNOTE 6.3) so that export needs neither
  * zlib nor a zip tool. Names are ASCII paths with '/'. */

@@ -13,6 +13,8 @@ void tvsim__mat_name(char *buf, size_t size, const char *s)
 {
     /* MATLAB names: a letter, then letters, digits or '_'; namelengthmax is 63. */
     size_t max = size - 1 < 63 ? size - 1 : 63, n = 0;
+    while (s && *s == '/')
+        s++; /* a JSON pointer "/driver/steer" becomes driver_steer */
     if (!s || !isalpha((unsigned char)s[0])) {
         const char *lead = "x";
         for (; *lead && n < max; lead++)

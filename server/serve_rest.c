@@ -1,6 +1,7 @@
 /* HTTP on the shared port: REST under /api/v1 (docs/rest.md), /metrics, and the
  * dashboard's static files. Service thread only; runs go to the worker pool and
  * their replies come back through the mailbox. */
+#include "out.h"
 #include "serve_internal.h"
 
 #include <dirent.h>
@@ -513,9 +514,18 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
     if (lws_get_urlarg_by_name(wsi, "format", fmt, sizeof fmt) == NULL) fmt[0] = '\0';
     /* lws returns the value after "format="; older builds include the name. */
     const char *f = strncmp(fmt, "format=", 7) ? fmt : fmt + 7;
-    if (f[0] && strcmp(f, "json") && strcmp(f, "csv")) {
+    if (f[0] && strcmp(f, "json") && strcmp(f, "csv") && strcmp(f, "mat") && strcmp(f, "mat73")) {
         tvsim__respond_error(wsi, h, 400, "bad_value", "format",
-                             "format: must be json or csv, got \"%.10s\"", f);
+                             "format: must be json, csv, mat or mat73, got \"%.10s\"", f);
+        return;
+    }
+    char trq[16] = "";
+    if (lws_get_urlarg_by_name(wsi, "traces", trq, sizeof trq) == NULL) trq[0] = '\0';
+    const char *tq = strncmp(trq, "traces=", 7) ? trq : trq + 7;
+    int long_traces = !strcmp(tq, "1") || !strcmp(tq, "true");
+    if (tq[0] && !long_traces && strcmp(tq, "0") && strcmp(tq, "false")) {
+        tvsim__respond_error(wsi, h, 400, "bad_value", "traces",
+                             "traces: must be true or false, got \"%.10s\"", tq);
         return;
     }
     tvsim_serve_batch_status st;
@@ -528,6 +538,23 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
     if (rc < 0 || tvsim_serve_store_results(srv->store, id, 0, tvsim__collect, &rows) < 0 ||
         rows.oom) {
         tvsim__respond_error(wsi, h, 500, "store_error", "", "the job store failed");
+        goto out;
+    }
+    if (!strcmp(f, "csv") && long_traces) { /* server/serve_results.c */
+        long *index = malloc(sizeof(long) * (rows.n + 1));
+        const char **res = malloc(sizeof(char *) * (rows.n + 1));
+        char *csv = NULL;
+        for (size_t i = 0; index && res && i < rows.n; i++) {
+            index[i] = rows.v[i].idx;
+            res[i] = rows.v[i].result;
+        }
+        if (index && res) csv = tvsim__results_traces_csv(rows.n, index, res);
+        free(index);
+        free(res);
+        if (!csv)
+            tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
+        else
+            tvsim__respond(wsi, h, 200, "text/csv", csv);
         goto out;
     }
     if (!strcmp(f, "csv")) {
@@ -566,6 +593,20 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
     if (b.oom) {
         tvsim__serve_buf_free(&b);
         tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
+    } else if (!strncmp(f, "mat", 3)) { /* the same document as a MAT-file */
+        char *mat = NULL, msg[300];
+        size_t len = 0;
+        int m =
+            tvsim__results_mat(b.data, strcmp(f, "mat73") ? 5 : 73, &mat, &len, msg, sizeof msg);
+        tvsim__serve_buf_free(&b);
+        if (m == TVSIM__MAT_ENOTBUILT || m == TVSIM__MAT_ENOVER)
+            tvsim__respond_error(wsi, h, 400, "bad_value", "format", "format: %s", msg);
+        else if (m != TVSIM_OK)
+            tvsim__respond_error(wsi, h, 500, "internal", "", "%s", msg);
+        else {
+            tvsim__respond(wsi, h, 200, "application/x-matlab-data", mat);
+            h->resp_len = len; /* binary: not a NUL-terminated string */
+        }
     } else {
         tvsim__respond(wsi, h, 200, "application/json", b.data);
     }

@@ -12,7 +12,8 @@ set(_tvsim_serve_tests
   test_static
   test_options
   test_fields
-  test_labels)
+  test_labels
+  test_results_formats)
 foreach(t ${_tvsim_serve_tests})
   add_test(NAME server.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
