@@ -41,6 +41,12 @@ if(TVSIM_NODE)
   set_tests_properties(lint.eslint_selftest PROPERTIES
     PASS_REGULAR_EXPRESSION "Expected '===' and instead saw '=='.*'undefinedThing' is not defined.*2 problems")
   set_tests_properties(lint.eslint lint.eslint_selftest PROPERTIES LABELS "lint" TIMEOUT 120)
+  # The dashboard's downloads against a live session: the page's modules (node)
+  # build the replay scenario, CSV and MAT; tvsim run replays it (python3-scipy).
+  add_test(NAME browser.replay
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/replay_test.py
+                   --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR} --node ${TVSIM_NODE})
+  set_tests_properties(browser.replay PROPERTIES LABELS "browser" TIMEOUT 300)
 else()
   # No node: say so in the test result instead of passing by omission.
   message(WARNING "node not found: browser.dashboard and lint.eslint will fail (install node >= 20)")

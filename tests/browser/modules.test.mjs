@@ -134,3 +134,38 @@ test('the TVD switch drives what the session has', () => {
   assert.deepEqual(tvdSpec(mk(['steer', 'tv_brake', 'controller_enable'], ['brake_tv'])).inputs, ['controller_enable']);
   assert.equal(tvdSpec(mk(['steer', 'tv_brake', 'k_fl', 'k_rl'], ['torque_fl'], 'open')), null);
 });
+
+test('the replay scenario turns applied controls into steps of the input tables', async () => {
+  const { replayScenario, leftValue, mergePatch, inputSection } = await import(new URL('replay.js', web));
+  assert.equal(leftValue([[0, 0], [1, 0], [1, 5]], 1), 0); // the left limit of a step
+  assert.equal(leftValue([[0, 0], [2, 4]], 1), 2);
+  assert.equal(leftValue(7, 3), 7);
+  assert.equal(inputSection('steer'), 'driver');
+  assert.equal(inputSection('input_torque'), 'rig');
+  assert.equal(inputSection('tv_brake'), 'actuators');
+  const doc = { duration: 5, driver: { steer: [[0, 0], [1, 0], [2, 0.02]], drive_torque: 6 } };
+  const info = [{ name: 'steer', value: 0 }, { name: 'mu', value: 1 }, { name: 'drive_torque', value: 6 }];
+  const out = replayScenario(doc, info, [
+    { t: 1.5, set: { steer: 0.03 } },
+    { t: 3, set: { steer: 0, mu: 0.5 } },
+    { t: 3, set: { mu: 0.6 } }, // two controls at one instant: the later one holds
+    { t: 0, set: { drive_torque: 9 } },
+  ]);
+  assert.deepEqual(out.driver.steer, [[0, 0], [1, 0], [1.5, 0.01], [1.5, 0.03], [3, 0.03], [3, 0]]);
+  assert.deepEqual(out.actuators.mu, [[0, 1], [3, 1], [3, 0.6]]);
+  assert.deepEqual(out.driver.drive_torque, [[0, 9]]);
+  assert.deepEqual(doc.driver.steer, [[0, 0], [1, 0], [2, 0.02]], 'the session document is not changed');
+  assert.deepEqual(mergePatch({ a: { b: 1, c: 2 }, d: 1 }, { a: { b: 3 }, d: null }), { a: { b: 3, c: 2 } });
+});
+
+test('the page writes MAT 5 files with valid, unique names', async () => {
+  const { matFile, matName, uniqueNames } = await import(new URL('matfile.js', web));
+  assert.equal(matName('link.case.omega'), 'link_case_omega');
+  assert.equal(matName('/driver/steer'), 'driver_steer');
+  assert.equal(matName('2x'), 'x2x');
+  assert.deepEqual(uniqueNames(['a.b', 'a_b', 'units'], ['units']), ['a_b', 'a_b_2', 'units_2']);
+  const bytes = matFile({ t: [0, 0.5], yaw_rate: [0, 0.1] }, { t: 's', yaw_rate: 'rad/s' }, '{}');
+  assert.equal(new TextDecoder().decode(bytes.slice(0, 10)), 'MATLAB 5.0');
+  assert.equal(String.fromCharCode(bytes[126], bytes[127]), 'IM');
+  assert.equal((bytes.length - 128) % 8, 0, 'every element is padded to 8 bytes');
+});

@@ -34,7 +34,10 @@ export function initDrive(app, deps) {
   function flushSets() {
     flushTimer = null;
     for (const [s, set] of pendingSets) {
-      app.conn.request({ type: 'control', session: s.id, set }, 'ack').catch((e) => {
+      // The ack's t is when the session applied it: the replay's table step (downloads.js).
+      app.conn.request({ type: 'control', session: s.id, set }, 'ack').then((a) => {
+        if (Number.isFinite(a.t)) s.controls.push({ t: a.t, set });
+      }).catch((e) => {
         log(s, { t: s.now(), kind: 'error', text: e.message });
       });
     }
@@ -191,6 +194,7 @@ export function initDrive(app, deps) {
         const a = await app.conn.request({ type: 'reset', session: s.id }, 'ack');
         s.state = a.state;
         s.values = initialInputs(s.doc);
+        s.controls = [];
         log(s, { t: 0, kind: 'session', text: 'reset to t = 0' });
       } catch (e) { log(s, { t: s.now(), kind: 'error', text: e.message }); }
     }

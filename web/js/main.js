@@ -19,6 +19,7 @@ import { initBuilder } from './builder.js';
 import { initEditor } from './editor.js';
 import { initStart } from './start.js';
 import { initBatch } from './batch.js';
+import { initDownloads } from './downloads.js';
 
 const PLOT_MS = 30; // plots redraw at most this often (data comes at 50 frames/s)
 
@@ -58,6 +59,7 @@ async function boot() {
     onRemoved: () => compare.rebuild(true),
   });
   const drive = initDrive(app, { log: events.log, renderBar: bar.render, closeSession: bar.close });
+  initDownloads(app);
   initConnection(app, { log: events.log, checkSaturation: events.checkSaturation, renderBar: bar.render });
   await loadCatalogue(app);
   const builder = initBuilder(app);

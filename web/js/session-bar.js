@@ -51,7 +51,7 @@ export function initSessionBar(app, deps) {
     const g = vehicleGeometry(app.presets, vehicle);
     const mech = req.kind === 'scenario' ? docMechanism(req.doc) : req.mechanism;
     const s = new Session(created, {
-      label: uniqueLabel(req.label), doc: req.doc, mechanism: mech, vehicle, ...g, phases: req.phases,
+      label: uniqueLabel(req.label), doc: req.doc, request: req, mechanism: mech, vehicle, ...g, phases: req.phases,
       initialInputs: { ...initialInputs(req.doc), ...(req.overrides && req.overrides.actuators ? req.overrides.actuators : {}) },
       tvdOn: req.tvdOn !== undefined ? req.tvdOn : req.kind === 'scenario' ? tvdStateFromDoc(req.doc) : undefined,
     });

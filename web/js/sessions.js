@@ -36,6 +36,8 @@ export class Session {
     this.events = [];
     this.markers = [];
     this.values = Object.assign({}, meta.initialInputs || {}); // SI values set from here
+    this.request = meta.request || null; // the Start request (a preset's name and overrides)
+    this.controls = [];                 // applied controls since the last reset: {t, set} (downloads.js)
     this.sat = {};                      // saturation flags found by the page
     this.subscribed = null;
     this.store = null;
