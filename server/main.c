@@ -30,6 +30,7 @@ static void usage(FILE *f)
         "       tvsim presets\n"
         "       tvsim tire FILE.tir [--fz N,N,...] [--kappa A:STEP:B] [--alpha A:STEP:B]\n"
         "                           [--format csv|json]\n"
+        "       tvsim schema\n"
         "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
         "\n"
         "run       simulate a scenario and write its channels (CSV to stdout by default);\n"
@@ -40,6 +41,7 @@ static void usage(FILE *f)
         "validate  check a scenario; prints \"ok\" or the error with its JSON path\n"
         "presets   the built-in vehicles, tyres and mechanisms as JSON\n"
         "tire      a Magic Formula tyre from a .tir file: fz,kappa,alpha,fx,fy (ISO-W signs)\n"
+        "schema    the JSON Schema of scenario documents (for editors and tools)\n"
         "serve     start the WebSocket/REST server and the dashboard\n"
         "exit codes: 0 success, 2 invalid scenario or arguments, 3 simulation failure\n",
         f);
@@ -375,6 +377,13 @@ int main(int argc, char **argv)
         return 0;
     }
     if (strcmp(cmd, "fmu") == 0) return tvsim__fmu_main(argc, argv);
+    if (strcmp(cmd, "schema") == 0) {
+        char *p = tvsim_scenario_schema_json();
+        if (!p) return EXIT_SIMFAIL;
+        printf("%s\n", p);
+        free(p);
+        return 0;
+    }
     if (strcmp(cmd, "presets") == 0) {
         char *p = tvsim_presets_json();
         if (!p) return EXIT_SIMFAIL;

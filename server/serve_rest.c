@@ -829,6 +829,16 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
         if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");
         return tvsim__on_health(wsi, srv, h);
     }
+    if (!strcmp(r, "/schemas/scenario.json")) {
+        if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");
+        char *json = tvsim_scenario_schema_json();
+        if (!json) {
+            tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
+            return;
+        }
+        tvsim__respond(wsi, h, 200, "application/schema+json", json);
+        return;
+    }
     if (!strcmp(r, "/presets")) {
         if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");
         char *json = tvsim_presets_json();

@@ -6,7 +6,7 @@ set -euo pipefail
 # npm) fetches their JS packages and is expected on the machine already.
 # libmatio-dev writes MAT-files; python3-scipy and python3-h5py read them back
 # in the tests (MAT 5 and 7.3).
-packages=(build-essential cmake pkg-config python3 python3-websockets clang-format
+packages=(build-essential cmake pkg-config python3 python3-websockets python3-jsonschema clang-format
           libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev
           libmatio-dev python3-scipy python3-h5py chromium firefox-esr)
 missing=()

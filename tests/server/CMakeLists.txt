@@ -13,7 +13,8 @@ set(_tvsim_serve_tests
   test_options
   test_fields
   test_labels
-  test_results_formats)
+  test_results_formats
+  test_schema)
 foreach(t ${_tvsim_serve_tests})
   add_test(NAME server.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py

@@ -87,6 +87,13 @@ int tvsim_scenario_set_sample_rate(tvsim_scenario *scenario, double rate_hz);
  * defaults, as a JSON document. The caller frees the string with free(). */
 char *tvsim_presets_json(void);
 
+/* The JSON Schema (draft 2020-12) of scenario documents, generated from the
+ * same parameter tables as the parser: members, types, ranges, units
+ * ("x-unit"), defaults, and the members each mechanism and manoeuvre reads.
+ * Rules between members stay the parser's (tvsim_scenario_parse). The caller
+ * frees the string with free(). */
+char *tvsim_scenario_schema_json(void);
+
 /* ---------------------------------------------------------------------------
  * Sessions
  * ------------------------------------------------------------------------- */
