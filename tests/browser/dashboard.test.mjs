@@ -179,6 +179,21 @@ test('steering flips the yaw rate\'s sign in the readout and the plot; the TVD s
   await waitFor(page, () => document.querySelector('.sess-chip[aria-current=true] .state').textContent === 'paused', null, 'the paused state');
   await page.click('#btn-pause');
   await waitFor(page, () => document.querySelector('.sess-chip[aria-current=true] .state').textContent === 'running', null, 'the running state');
+  // Downloads (docs/outputs.md): the replay scenario has the drive's steer and
+  // tv_brake changes as table steps; the CSV and the MAT-file hold the samples.
+  const grab = async (id) => {
+    const [dl] = await Promise.all([page.waitForEvent('download', { timeout: 20000 }), page.click(id)]);
+    return fs.readFileSync(await dl.path());
+  };
+  const replay = JSON.parse(String(await grab('#dl-scenario')));
+  const steer = replay.driver && replay.driver.steer;
+  if (!Array.isArray(steer) || !steer.some((p, i) => i > 0 && p[0] > 0 && p[0] === steer[i - 1][0])) fail(`the replay scenario has no steer step: ${JSON.stringify(steer)}`);
+  const tvb = replay.actuators && replay.actuators.tv_brake;
+  if (!Array.isArray(tvb) || !tvb.some((p) => p[1] === 30)) fail(`the replay scenario has no tv_brake step to 30: ${JSON.stringify(tvb)}`);
+  const lines = String(await grab('#dl-csv')).split('\n');
+  if (lines[0].split(',')[0] !== 't' || lines[1].split(',')[0] !== 's' || lines.length < 50) fail(`the CSV download: ${lines.slice(0, 2)}`);
+  const mat = await grab('#dl-mat');
+  if (mat.subarray(0, 10).toString() !== 'MATLAB 5.0' || mat.length < 1000) fail(`the MAT download starts ${mat.subarray(0, 16)}`);
   await page.close();
 });
 
