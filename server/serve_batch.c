@@ -1,6 +1,7 @@
 /* Runs to completion (POST /runs and batch runs) and batch submission: validation,
  * sweep expansion (full factorial grid or an explicit list) and storage. */
 #include "serve_internal.h"
+#include "serve_design.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -374,7 +375,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     char path[600], msg[1200];
     tvsim__expansion ex = {0};
     int status = 500;
-    cJSON *root = NULL, *opts = NULL;
+    cJSON *root = NULL, *opts = NULL, *designed = NULL;
     if (!tvsim__serve_utf8_valid((const unsigned char *)body, len))
         return tvsim__fail(err_body, 400, "bad_utf8", "", "the body is not valid UTF-8");
     root = cJSON_ParseWithLength(body, len);
@@ -449,7 +450,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                                  "/sweep: must be an object {base, grid} or {base, list}");
             goto out;
         }
-        static const char *const sweep_fields[] = {"base", "grid", "list", NULL};
+        static const char *const sweep_fields[] = {"base", "grid", "list", "design", NULL};
         fcode = tvsim__serve_check_fields(sweep, "/sweep", sweep_fields, &ferr);
         if (fcode) {
             status = tvsim__fail(err_body, 400, fcode, ferr.path, ferr.message);
@@ -458,15 +459,29 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         const cJSON *base = cJSON_GetObjectItemCaseSensitive(sweep, "base");
         const cJSON *grid = cJSON_GetObjectItemCaseSensitive(sweep, "grid");
         const cJSON *plist = cJSON_GetObjectItemCaseSensitive(sweep, "list");
+        const cJSON *design = cJSON_GetObjectItemCaseSensitive(sweep, "design");
         if (!cJSON_IsObject(base)) {
             status = tvsim__fail(err_body, 400, "bad_value", "/sweep/base",
                                  "/sweep/base: must be a scenario object");
             goto out;
         }
-        if ((grid != NULL) == (plist != NULL)) {
+        if ((grid != NULL) + (plist != NULL) + (design != NULL) != 1) {
             status = tvsim__fail(err_body, 400, "bad_request", "/sweep",
-                                 "/sweep: give exactly one of \"grid\" or \"list\"");
+                                 "/sweep: give exactly one of \"grid\", \"list\" or \"design\"");
             goto out;
+        }
+        if (design) {
+            /* A designed experiment is expanded into the list it stands for
+             * (serve_design.c); its errors point into /sweep/design. */
+            int dstatus = 400;
+            designed =
+                tvsim__design_expand(design, max, &dstatus, path, sizeof path, msg, sizeof msg);
+            if (!designed) {
+                status = tvsim__fail(err_body, dstatus,
+                                     dstatus == 413 ? "batch_too_large" : "bad_value", path, msg);
+                goto out;
+            }
+            plist = designed;
         }
         /* Each run is a set of (pointer, value) pairs; grid runs are the product. */
         size_t nkeys = 0, total = 1;
@@ -533,7 +548,8 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
             char vpath[600] = "";
             const cJSON *pairs = grid ? NULL : cJSON_GetArrayItem(plist, (int)r);
             if (!grid && !cJSON_IsObject(pairs)) {
-                snprintf(path, sizeof path, "/sweep/list/%zu", r);
+                snprintf(path, sizeof path, "%s/%zu",
+                         designed ? "/sweep/design/runs" : "/sweep/list", r);
                 snprintf(msg, sizeof msg, "%s: must be an object of JSON pointer: value", path);
                 cJSON_Delete(doc);
                 cJSON_Delete(params);
@@ -566,7 +582,8 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                 } else {
                     key = pv->string;
                     val = pv;
-                    snprintf(vpath, sizeof vpath, "/sweep/list/%zu", r);
+                    snprintf(vpath, sizeof vpath, "%s/%zu",
+                             designed ? "/sweep/design/runs" : "/sweep/list", r);
                     tvsim__serve_path_push(vpath, sizeof vpath, key);
                     pv = pv->next;
                 }
@@ -615,7 +632,8 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                             snprintf(path + strlen(path), sizeof path - strlen(path), "/%zu",
                                      (r / stride_div[k]) % n);
                         } else {
-                            snprintf(path, sizeof path, "/sweep/list/%zu", r);
+                            snprintf(path, sizeof path, "%s/%zu",
+                                     designed ? "/sweep/design/runs" : "/sweep/list", r);
                             tvsim__serve_path_push(path, sizeof path, pp->string);
                         }
                         snprintf(msg, sizeof msg, "%s: run %zu: %s", path, r, e.message);
@@ -680,6 +698,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     status = 202;
 out:
     tvsim__expansion_free(&ex);
+    cJSON_Delete(designed);
     cJSON_Delete(opts);
     cJSON_Delete(root);
     return status;

@@ -3,6 +3,7 @@
  * their replies come back through the mailbox. */
 #include "out.h"
 #include "serve_internal.h"
+#include "serve_design.h"
 
 #include <dirent.h>
 #include <math.h>
@@ -412,6 +413,16 @@ static void tvsim__collect(void *ctx, long idx, const char *state, const char *p
     w->error = error ? strdup(error) : NULL;
 }
 
+static void tvsim__rows_free(tvsim__rows *r)
+{
+    for (size_t i = 0; i < r->n; i++) {
+        free(r->v[i].params);
+        free(r->v[i].result);
+        free(r->v[i].error);
+    }
+    free(r->v);
+}
+
 static void tvsim__csv_cell(tvsim__serve_buf *b, const char *s)
 {
     if (!strpbrk(s, ",\"\n\r")) {
@@ -505,6 +516,54 @@ static char *tvsim__results_csv(tvsim__rows *rows)
         return NULL;
     }
     return b.data;
+}
+
+/* GET /api/v1/batches/{id}/sensitivity?kpi=NAME: each varied parameter's
+ * first-order effect on the KPI over the runs done so far (serve_design.c). */
+static void tvsim__on_sensitivity(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
+                                  const char *id)
+{
+    char arg[96] = "";
+    if (lws_get_urlarg_by_name(wsi, "kpi", arg, sizeof arg) == NULL) arg[0] = '\0';
+    const char *kpi = strncmp(arg, "kpi=", 4) ? arg : arg + 4;
+    if (!kpi[0]) {
+        tvsim__respond_error(wsi, h, 400, "bad_value", "kpi",
+                             "kpi: is required: ?kpi=NAME, a KPI of the batch's results");
+        return;
+    }
+    tvsim_serve_batch_status st;
+    int rc = tvsim_serve_store_status(srv->store, id, &st);
+    if (rc == 1) {
+        tvsim__respond_error(wsi, h, 404, "not_found", "", "no batch \"%.64s\"", id);
+        return;
+    }
+    tvsim__rows rows = {0};
+    char **params = NULL, **results = NULL;
+    if (rc < 0 || tvsim_serve_store_results(srv->store, id, 0, tvsim__collect, &rows) < 0 ||
+        rows.oom || !(params = calloc(rows.n + 1, sizeof *params)) ||
+        !(results = calloc(rows.n + 1, sizeof *results))) {
+        tvsim__respond_error(wsi, h, 500, "store_error", "", "the job store failed");
+        goto out;
+    }
+    for (size_t i = 0; i < rows.n; i++) {
+        params[i] = rows.v[i].params;
+        results[i] = rows.v[i].result;
+    }
+    int status = 500;
+    char msg[1200];
+    char *json = tvsim__sensitivity_json(rows.n, params, results, kpi, &status, msg, sizeof msg);
+    if (json)
+        tvsim__respond(wsi, h, 200, "application/json", json);
+    else
+        tvsim__respond_error(wsi, h, status,
+                             status == 409   ? "not_ready"
+                             : status == 400 ? "bad_value"
+                                             : "internal",
+                             "kpi", "%s", msg);
+out:
+    free(params);
+    free(results);
+    tvsim__rows_free(&rows);
 }
 
 static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
@@ -611,12 +670,7 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
         tvsim__respond(wsi, h, 200, "application/json", b.data);
     }
 out:
-    for (size_t i = 0; i < rows.n; i++) {
-        free(rows.v[i].params);
-        free(rows.v[i].result);
-        free(rows.v[i].error);
-    }
-    free(rows.v);
+    tvsim__rows_free(&rows);
 }
 
 static void tvsim__on_batch_delete(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
@@ -888,6 +942,10 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
         if (!strcmp(slash, "/results")) {
             if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");
             return tvsim__on_results(wsi, srv, h, bid);
+        }
+        if (!strcmp(slash, "/sensitivity")) {
+            if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");
+            return tvsim__on_sensitivity(wsi, srv, h, bid);
         }
     }
     tvsim__respond_error(wsi, h, 404, "not_found", "", "no endpoint %.200s", p);

@@ -14,7 +14,8 @@ set(_tvsim_serve_tests
   test_fields
   test_labels
   test_results_formats
-  test_schema)
+  test_schema
+  test_designs)
 foreach(t ${_tvsim_serve_tests})
   add_test(NAME server.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
