@@ -43,8 +43,9 @@ async function waitFor(page, fn, arg, what, timeout = 20000) {
 
 const consoleProblems = [];
 
-async function openPage(ctx, base) {
+async function openPage(ctx, base, { beforeLoad } = {}) {
   const page = await ctx.newPage();
+  if (beforeLoad) await beforeLoad(page);
   page.on('console', (m) => {
     if (m.type() !== 'error') return;
     const url = (m.location() && m.location().url) || '';
@@ -243,13 +244,49 @@ test('a bad scenario shows the server\'s error at the field it names', async ({ 
   await page.close();
 });
 
+test('the builder offers the core\'s controller modes and parameters (from presets, no probing)', async ({ ctx, base }) => {
+  // Every WebSocket message the page sends, from before its scripts run.
+  const page = await openPage(ctx, base, {
+    beforeLoad: (p) => p.addInitScript(() => {
+      window.__sent = [];
+      const send = WebSocket.prototype.send;
+      WebSocket.prototype.send = function (data) { window.__sent.push(String(data)); return send.call(this, data); };
+    }),
+  });
+  const presets = await page.evaluate(async () => (await (await fetch('/api/v1/presets')).json()).controllers);
+  if (!presets || !Array.isArray(presets.modes)) fail(`GET /api/v1/presets has no controllers.modes list: ${JSON.stringify(presets)}`);
+  await page.check('input[name=source][value=builder]');
+  const offered = await page.$$eval('#b-ctrl option', (o) => o.map((x) => x.value));
+  if (JSON.stringify(offered) !== JSON.stringify(presets.modes)) fail(`the Controller list offers ${JSON.stringify(offered)}, the core's modes are ${JSON.stringify(presets.modes)}`);
+  if (await page.$eval('#b-ctrl', (s) => s.disabled)) fail('the Controller list is disabled');
+  // The parameters appear with a mode, each with its unit, ranged as the core says.
+  if (!(await page.$eval('#b-ctrl-params', (f) => f.hidden))) fail('controller parameters are shown with the controller off');
+  await page.selectOption('#b-ctrl', 'yaw_rate');
+  if (await page.$eval('#b-ctrl-params', (f) => f.hidden)) fail('no controller parameters with the yaw-rate controller chosen');
+  for (const [key, p] of Object.entries(presets.params || {})) {
+    const ctl = await page.$(`#b-ctrl-grid [data-param="${key}"]`);
+    if (!ctl) fail(`no control for the controller parameter ${key}`);
+    const label = await page.$eval(`#b-ctrl-grid label[for="${await ctl.getAttribute('id')}"]`, (l) => l.textContent);
+    const unit = (p.unit || '').replace(/\*/g, '·');
+    if (typeof p.default === 'number' && p.unit && p.unit !== '1' && !label.includes(unit)) fail(`the label of ${key} says "${label}", not its unit ${unit}`);
+    if (typeof p.min === 'number' && typeof p.max === 'number') {
+      const r = await page.$eval(`#b-ctrl-grid [data-param="${key}"]`, (i) => { const s = i.parentElement.querySelector('input[type=range]'); return s && [Number(s.min), Number(s.max)]; });
+      if (!r || r[0] !== p.min || r[1] !== p.max) fail(`the slider of ${key} spans ${r}, the core's range is [${p.min}, ${p.max}]`);
+    }
+  }
+  // The builder writes /controller/mode, and a changed gain at its own key.
+  await page.fill('#b-ctrl-grid [data-param="kp"]', '9000');
+  const doc = await page.evaluate(() => { document.getElementById('json-from-builder').click(); return JSON.parse(document.getElementById('json-editor').value); });
+  if (!doc.controller || doc.controller.mode !== 'yaw_rate') fail(`the builder's document has controller ${JSON.stringify(doc.controller)}`);
+  if (doc.controller.kp !== 9000 || 'ki' in doc.controller) fail(`only the changed gain is written: ${JSON.stringify(doc.controller)}`);
+  const creates = await page.evaluate(() => window.__sent.filter((m) => /"type":"create"/.test(m)));
+  if (creates.length) fail(`the page sent a create before Start was pressed: ${creates.join(' ')}`);
+  await page.close();
+});
+
 test('with a yaw controller, the TVD switch is its on/off input and its gains are controls', async ({ ctx, base }) => {
   const page = await openPage(ctx, base);
   await page.check('input[name=source][value=builder]');
-  // The page asks the core which controller modes it has; a core without them: skip.
-  await waitFor(page, () => window.tvsim.controllerModes !== undefined, null, 'the controller probe');
-  const modes = await page.evaluate(() => window.tvsim.controllerModes);
-  if (!modes.includes('yaw_rate')) throw new Skip(`this core has no yaw_rate controller (modes: ${modes.join(', ') || 'none'})`);
   await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'free', 'b-speed': 60, 'b-tvd': 0, 'b-mu': 1, 'b-duration': 600, 'b-ctrl': 'yaw_rate', 'b-name': 'ctrl_test' });
   await page.click('#start-btn');
   await waitFor(page, () => document.getElementById('tvd-label') && /controller_enable/.test(document.getElementById('tvd-label').textContent), null, 'the TVD switch to drive controller_enable');

@@ -8,7 +8,7 @@ import assert from 'node:assert/strict';
 const web = new URL('../../web/js/', import.meta.url);
 const { SampleStore } = await import(new URL('store.js', web));
 const { TimeView, mergeSessions, resolveSeries, PLOT_DEFS } = await import(new URL('plots.js', web));
-const { locatePointer, syntaxLine, builderDoc, MANOEUVRES } = await import(new URL('scenario.js', web));
+const { locatePointer, syntaxLine, builderDoc, MANOEUVRES, controllerModes, controllerParams, initialInputs, withTvd } = await import(new URL('scenario.js', web));
 const { parseValues } = await import(new URL('batch.js', web));
 const { displayUnit, fmt } = await import(new URL('units.js', web));
 const { tvdSpec } = await import(new URL('inputs.js', web));
@@ -168,4 +168,53 @@ test('the page writes MAT 5 files with valid, unique names', async () => {
   assert.equal(new TextDecoder().decode(bytes.slice(0, 10)), 'MATLAB 5.0');
   assert.equal(String.fromCharCode(bytes[126], bytes[127]), 'IM');
   assert.equal((bytes.length - 128) % 8, 0, 'every element is padded to 8 bytes');
+});
+
+test('controllers come from the presets as the core describes them', () => {
+  // The shape of `tvsim presets` (docs/rest.md): modes a list, params keyed by
+  // their /controller key with default, unit, min, max.
+  const presets = { controllers: {
+    modes: ['off', 'yaw_rate', 'sideslip'],
+    params: {
+      enabled: { default: true, input: 'controller_enable', doc: 'initial value' },
+      kp: { default: 8000, unit: 'N*m/(rad/s)', min: 0, max: 1e7, input: 'yaw_kp', doc: 'P gain' },
+      mz_max: { default: 6000, unit: 'N*m', min: 0, max: 1e5, min_exclusive: true, doc: 'limit' },
+      speed_kp: { default: 200, unit: 'N*m/(m/s)', min: 0, max: 1e6, doc: 'speed P gain' },
+    },
+  } };
+  assert.deepEqual(controllerModes(presets), ['off', 'yaw_rate', 'sideslip']);
+  assert.deepEqual(controllerModes({ controllers: { modes: {}, params: {} } }), []); // not a list: none
+  assert.deepEqual(controllerModes(null), []);
+  const rows = controllerParams(presets);
+  assert.deepEqual(rows.map((r) => [r.key, r.path, r.type]), [
+    ['enabled', '/controller/enabled', 'boolean'], ['kp', '/controller/kp', 'number'],
+    ['mz_max', '/controller/mz_max', 'number'], ['speed_kp', '/controller/speed/kp', 'number']]);
+  const kp = rows.find((r) => r.key === 'kp');
+  assert.deepEqual([kp.min, kp.max, kp.unit, kp.default], [0, 1e7, 'N*m/(rad/s)', 8000]);
+  assert.equal(rows.find((r) => r.key === 'mz_max').minExclusive, true);
+
+  const f = (value) => ({ value });
+  const form = {
+    name: f('c'), vehicle: f('toyota_new_ev'), tire: f(''), mech: f('ntu'), axle: f('rear'), mu: f('1'),
+    speed: f('60'), torque: f('8'), man: f('free'), amp: f('0'), tstart: f('1'), tvd: f('0'), ctrl: f('sideslip'), duration: f('5'),
+    ctrlParams: () => [['/controller/kp', 9000], ['/controller/speed/kp', 150]],
+  };
+  assert.deepEqual(builderDoc(form).controller, { mode: 'sideslip', enabled: true, kp: 9000, speed: { kp: 150 } });
+  form.ctrl = f('off'); // the core's default: no /controller at all
+  assert.equal(builderDoc(form).controller, undefined);
+});
+
+test('what a document says about its inputs and TVD at t = 0', () => {
+  const doc = { mode: 'vehicle', driveline: { mechanism: 'ntu' }, driver: { steer: [[0, 0], [1, 0.1]], drive_torque: 8 }, actuators: { tv_brake: 20 }, road: { mu: 0.8 } };
+  const v = initialInputs(doc);
+  assert.equal(v.steer, undefined); // a table: the scenario's own
+  assert.deepEqual([v.drive_torque, v.tv_brake, v.mu, v.brake], [8, 20, 0.8, 0]);
+  const req = { kind: 'scenario', doc, label: 'x' };
+  assert.deepEqual(withTvd(req, false).doc.actuators, { tv_brake: 0 });
+  assert.equal(withTvd(req, true).doc.actuators.tv_brake, 20);
+  assert.equal(withTvd({ ...req, doc: { ...doc, actuators: {} } }, true).doc.actuators.tv_brake, 30);
+  const ctrl = withTvd({ kind: 'scenario', doc: { ...doc, controller: { mode: 'yaw_rate' } }, label: 'c' }, false);
+  assert.equal(ctrl.doc.controller.enabled, false);
+  assert.equal(ctrl.label, 'c · TVD off');
+  assert.equal(doc.controller, undefined); // the request's document is not changed
 });

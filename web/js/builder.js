@@ -1,9 +1,11 @@
 // The scenario builder on the Start view: vehicle, tire model, mechanism, axle,
-// road mu, manoeuvre and controller, its lists filled from the server's presets
-// (so mechanisms added to the core appear without page changes).
+// road mu, manoeuvre and controller (its mode and parameters), its lists filled
+// from the server's presets (so mechanisms and controllers added to the core
+// appear without page changes).
 
 import { $, el } from './dom.js';
-import { MANOEUVRES, builderDoc, builderPhases } from './scenario.js';
+import { MANOEUVRES, builderDoc, builderPhases, controllerModes, controllerParams, numField } from './scenario.js';
+import { prettyUnit } from './units.js';
 
 const FIELDS = { name: 'b-name', vehicle: 'b-vehicle', tire: 'b-tire', mech: 'b-mech', axle: 'b-axle', mu: 'b-mu', speed: 'b-speed', torque: 'b-torque', man: 'b-man', amp: 'b-amp', tstart: 'b-tstart', tvd: 'b-tvd', ctrl: 'b-ctrl', duration: 'b-duration' };
 
@@ -23,7 +25,11 @@ export function initBuilder(app) {
   const mans = p.manoeuvres ? Object.fromEntries(Object.entries(p.manoeuvres).map(([k, v]) => [k, { label: v.doc || k }])) : null;
   for (const [k, m] of Object.entries(MANOEUVRES)) B.man.append(el('option', { value: k, text: m.label }));
   if (mans) for (const [k, m] of Object.entries(mans)) if (!MANOEUVRES[k]) B.man.append(el('option', { value: k, text: `${m.label} (core)`, disabled: true }));
-  fillControllers(B, p.controllers ? Object.keys(p.controllers) : app.controllerModes || []);
+  app.controllerModes = fillControllers(B, p);
+  B.ctrlParams = buildControllerParams(p);
+  const onCtrl = () => { $('b-ctrl-params').hidden = B.ctrl.value === 'off'; };
+  B.ctrl.addEventListener('change', onCtrl);
+  onCtrl();
   const onMech = () => {
     const m = B.mech.value;
     const lbl = document.querySelector('label[for=b-tvd]');
@@ -43,29 +49,52 @@ export function initBuilder(app) {
   B.man.addEventListener('change', onMan);
   onMan();
 
-  probeControllers(app).then((modes) => { app.controllerModes = modes; fillControllers(B, modes); });
   return { doc: () => builderDoc(B), phases: () => builderPhases(B) };
 }
 
-function fillControllers(B, modes) {
+// The Controller list: exactly the modes the core lists (presets.controllers.modes).
+function fillControllers(B, presets) {
+  const modes = controllerModes(presets);
   B.ctrl.textContent = '';
-  const list = modes.filter((m) => m !== 'off');
-  B.ctrl.append(el('option', { value: '', text: list.length ? 'none' : 'none (no controllers in this build yet)' }));
-  for (const c of list) B.ctrl.append(el('option', { value: c, text: c.replace(/_/g, ' ') }));
-  B.ctrl.disabled = !list.length;
+  for (const m of modes) B.ctrl.append(el('option', { value: m, text: m === 'off' ? 'off (no yaw controller)' : m.replace(/_/g, ' ') }));
+  if (!modes.includes('off')) B.ctrl.prepend(el('option', { value: 'off', text: modes.length ? 'off (no yaw controller)' : 'off (this server lists no controllers)' }));
+  B.ctrl.value = 'off';
+  B.ctrl.disabled = !modes.some((m) => m !== 'off');
+  return modes;
 }
 
-// Which controller modes the core knows: from the presets when they list them,
-// else from the server's own validation of a probe (a create it refuses, over the
-// WebSocket, so no session starts and no request fails in the console).
-async function probeControllers(app) {
-  if (app.presets && app.presets.controllers) return Object.keys(app.presets.controllers);
-  try {
-    await app.conn.request({ type: 'create', paused: true, scenario: { mode: 'vehicle', duration: 1, controller: { mode: '?' } } }, 'created')
-      .then((c) => app.conn.request({ type: 'close', session: c.session }, 'closed'));
-  } catch (e) {
-    const m = /must be one of ([^,]+(?:, [^,]+)*), got/.exec(e.message || '');
-    if (m && /\/controller\/mode/.test(e.path || '')) return m[1].split(/,\s*/).map((x) => x.replace(/^['"]|['"]$/g, ''));
+// A control per controller parameter (presets.controllers.params), its unit in the
+// label and, for a number with a range, a slider over [min, max] beside the field.
+// Returns the [path, value] pairs that differ from the core's defaults.
+function buildControllerParams(presets) {
+  const grid = $('b-ctrl-grid');
+  grid.textContent = '';
+  const rows = [];
+  for (const p of controllerParams(presets)) {
+    const id = `b-cp-${p.key.replace(/[^a-z0-9_]/gi, '_')}`;
+    const unit = p.unit && p.type === 'number' ? ` (${prettyUnit(p.unit)})` : '';
+    grid.append(el('label', { for: id, title: p.doc, text: `${p.key}${unit}` }));
+    if (p.type === 'boolean') {
+      const cb = el('input', { id, type: 'checkbox', 'data-path': p.path, 'data-param': p.key, title: p.doc });
+      cb.checked = !!p.default;
+      grid.append(cb);
+      rows.push(() => (cb.checked !== !!p.default ? [p.path, cb.checked] : null));
+      continue;
+    }
+    const num = el('input', { id, type: 'number', step: 'any', value: p.default !== undefined ? String(p.default) : '', min: p.min, max: p.max, 'data-path': p.path, 'data-param': p.key, title: p.doc });
+    const cell = el('div', { class: 'param-ctl' });
+    if (p.min !== undefined && p.max !== undefined && p.max > p.min) {
+      const range = el('input', { id: `${id}-range`, type: 'range', min: String(p.min), max: String(p.max), step: String((p.max - p.min) / 1000), value: String(p.default !== undefined ? p.default : p.min), 'aria-label': `${p.key}${unit}, slider`, tabindex: '-1' });
+      range.addEventListener('input', () => { num.value = range.value; });
+      num.addEventListener('input', () => { if (Number.isFinite(Number(num.value))) range.value = num.value; });
+      cell.append(range);
+    }
+    cell.append(num);
+    grid.append(cell);
+    rows.push(() => {
+      const v = numField(num);
+      return v === undefined || v === p.default ? null : [p.path, v];
+    });
   }
-  return [];
+  return () => rows.map((r) => r()).filter(Boolean);
 }

@@ -98,10 +98,61 @@ export function builderDoc(f) {
   const tvd = numField(f.tvd);
   if (mech === 'ntu' && tvd !== undefined) doc.actuators = { tv_brake: tvd };
   if (mech === 'in_wheel' && tvd !== undefined) doc.actuators = { k_fl: tvd, k_rl: tvd };
-  if (f.ctrl.value) doc.controller = { mode: f.ctrl.value, enabled: true };
+  if (f.ctrl.value && f.ctrl.value !== 'off') {
+    doc.controller = { mode: f.ctrl.value, enabled: true };
+    for (const [path, v] of f.ctrlParams ? f.ctrlParams() : []) setPointer(doc, path, v);
+  }
   for (const k of Object.keys(doc)) if (doc[k] === undefined) delete doc[k];
   for (const o of [doc.driver, doc.road]) for (const k of Object.keys(o)) if (o[k] === undefined) delete o[k];
   return doc;
+}
+
+// Sets the member a JSON pointer names, creating the objects on its way.
+export function setPointer(doc, ptr, value) {
+  const keys = splitPointer(ptr);
+  let o = doc;
+  for (const k of keys.slice(0, -1)) {
+    if (!o[k] || typeof o[k] !== 'object') o[k] = {};
+    o = o[k];
+  }
+  o[keys[keys.length - 1]] = value;
+}
+
+// ------------------------------------------------------------ controllers
+
+// The controller modes the core offers (`tvsim presets`: controllers.modes, a list
+// such as "off", "yaw_rate", "sideslip"); none from a server that does not list them.
+export function controllerModes(presets) {
+  const c = presets && presets.controllers;
+  return c && Array.isArray(c.modes) ? c.modes.filter((m) => typeof m === 'string') : [];
+}
+
+// Where a controller parameter of the presets goes in a scenario: its own path
+// when the presets give one, else /controller/<key>; the speed PI's gains are
+// listed as speed_kp, speed_ki and live in /controller/speed (docs/scenario.md).
+export function controllerParamPath(key, p) {
+  if (p && typeof p.path === 'string') return p.path;
+  const speed = /^speed_(.+)$/.exec(key);
+  return speed ? `/controller/speed/${speed[1]}` : `/controller/${key.replace(/~/g, '~0').replace(/\//g, '~1')}`;
+}
+
+// The controller's parameters (controllers.params: key -> {default, unit, min,
+// max, doc, input}) as rows for a form: type 'boolean' or 'number'.
+export function controllerParams(presets) {
+  const c = presets && presets.controllers;
+  const params = c && c.params && typeof c.params === 'object' ? c.params : {};
+  return Object.entries(params).filter(([, p]) => p && typeof p === 'object').map(([key, p]) => ({
+    key,
+    path: controllerParamPath(key, p),
+    type: typeof p.default === 'boolean' ? 'boolean' : 'number',
+    default: p.default,
+    unit: p.unit,
+    min: typeof p.min === 'number' ? p.min : undefined,
+    max: typeof p.max === 'number' ? p.max : undefined,
+    minExclusive: !!p.min_exclusive,
+    input: p.input,
+    doc: p.doc || '',
+  }));
 }
 
 // The mechanism of a scenario document, when it says.
