@@ -1,7 +1,8 @@
-// What the page knows about live inputs. The server lists each session's input
-// names; until it also sends units and ranges (web/DASHBOARD_NOTES.md request 2)
-// this table gives the known ones a slider in display units. An input the table
-// does not know gets a number field, so later inputs (tvd_enable, controller
+// What the page knows about live inputs. The server lists each session's inputs
+// with their SI unit, range and starting value (`created.input_info`,
+// docs/protocol.md); this table gives the known ones a slider in display units
+// (deg, km/h, %). Another input gets a slider from input_info, or a number field
+// when the server sends no input_info, so later inputs (tvd_enable, controller
 // gains, ...) appear without page changes.
 
 const DEG = Math.PI / 180;
@@ -32,7 +33,7 @@ export const RIG_INPUTS = ['input_torque', 'load_left', 'load_right'];
 
 export function inputMeta(name, info) {
   if (info && info.unit !== undefined) {
-    // The server's metadata, when it sends it (request 2): SI units, shown as is
+    // The server's metadata (created.input_info): SI units, shown as is
     // unless the table has a display conversion for this input.
     const known = KNOWN_INPUTS[name];
     if (known) return known;

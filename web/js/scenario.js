@@ -4,8 +4,9 @@
 
 const DEG = Math.PI / 180;
 
-// Manoeuvres the builder offers until the core lists its own (presets.manoeuvres,
-// web/DASHBOARD_NOTES.md request 7). Each returns the steer table (road wheel, rad).
+// Manoeuvres the builder writes itself, as driver tables (the core's own manoeuvres,
+// presets.manoeuvres, are listed but not offered yet). Each returns the steer table
+// (road wheel, rad) and its phases for the event log.
 export const MANOEUVRES = {
   free: {
     label: 'Free driving (steer with the slider or keys)',
