@@ -6,8 +6,6 @@
 
 /* Speeds below this are floored in slip denominators and relaxation rates, m/s. */
 #define TVSIM__V_LOW 0.5
-/* Rolling resistance fades in over this wheel speed, rad/s (smooth sign()). */
-#define TVSIM__OMEGA_RR 0.5
 
 /* Wheel positions, the linear reference and the tyres' precomputed peaks. */
 void tvsim__body_setup(tvsim_session *s)
@@ -84,7 +82,9 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
         double kr = s->relax_long && tp->relaxation_long > 0 ? y[s->i_relax + i] : kappa;
         double ar =
             s->relax_lat && tp->relaxation_lat > 0 ? y[s->i_relax + 4 * s->relax_long + i] : alpha;
-        tvsim_tire_force f = tvsim_tire_eval(&s->tires[i], kr, ar, ev->fz[i], ev->mu[i]);
+        /* The tyre's forces and rolling moment in one call (physics.h). */
+        tvsim_wheel_force f =
+            tvsim_tire_wheel(&s->tires[i], kr, ar, ev->fz[i], ev->mu[i], omega, vxw);
         ev->fx[i] = f.fx;
         ev->fy[i] = f.fy;
         double fbx = cd * f.fx - sd * f.fy, fby = sd * f.fx + cd * f.fy;
@@ -95,8 +95,7 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
         ev->p_tire_long += f.fx * (omega * tp->radius - vxw);
         ev->p_cornering += -f.fy * vyw; /* §4.5 P_sy from the actual forces and slips */
         ev->p_dissipated += f.fx * (omega * tp->radius - vxw) - f.fy * vyw;
-        double mrr =
-            tp->rolling_resistance * ev->fz[i] * tp->radius * tanh(omega / TVSIM__OMEGA_RR);
+        double mrr = f.rolling_moment;
         ev->p_rolling += mrr * omega;
         ev->p_dissipated += mrr * omega;
         ev->tau_road[i] = -f.fx * tp->radius - mrr;

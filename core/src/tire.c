@@ -5,6 +5,9 @@
 
 #include "params.h"
 
+/* Rolling resistance fades in over this wheel speed, rad/s (a smooth sign()). */
+#define TVSIM__OMEGA_RR 0.5
+
 tvsim_tire_params tvsim_default_tire_params(void)
 {
     /* The tyre rows' defaults (param_rows.c): [H] Table 1's normalised CP. */
@@ -60,6 +63,9 @@ tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha
     const tvsim_tire_params *tire = &t->params;
     tvsim_tire_force f = {0.0, 0.0};
     if (fz <= 0.0) return f; /* wheel lifted */
+    /* ISO-W slip angle = -alpha; F_x, F_y axes coincide (docs/tyres.md). */
+    if (tire->model == TVSIM_TIRE_MF_TIR)
+        return tvsim_mf_forces(&tire->mf, kappa, -alpha, 0.0, fz, road_mu);
     double slip_lat = tan(alpha);
     if (tire->model == TVSIM_TIRE_LINEAR) {
         f.fx = tire->longitudinal_stiffness * fz * kappa;
@@ -89,4 +95,18 @@ tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha
     f.fx = (nx / rho) * tvsim_magic_formula(sx, bx, tire->shape_long, d, tire->curvature_long);
     f.fy = (ny / rho) * tvsim_magic_formula(sy, by, tire->shape_lat, d, tire->curvature_lat);
     return f;
+}
+
+tvsim_wheel_force tvsim_tire_wheel(const tvsim_tire *t, double kappa, double alpha, double fz,
+                                   double road_mu, double omega, double vx)
+{
+    const tvsim_tire_params *tp = &t->params;
+    tvsim_tire_force f = tvsim_tire_eval(t, kappa, alpha, fz, road_mu);
+    tvsim_wheel_force w = {f.fx, f.fy, 0.0};
+    double load = fz > 0.0 ? fz : 0.0;
+    double moment = tp->model == TVSIM_TIRE_MF_TIR && tp->mf.has_rolling
+                        ? tvsim_mf_rolling_moment(&tp->mf, load, f.fx, vx, 0.0)
+                        : tp->rolling_resistance * load * tp->radius;
+    w.rolling_moment = moment * tanh(omega / TVSIM__OMEGA_RR);
+    return w;
 }

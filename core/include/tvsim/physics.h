@@ -19,58 +19,14 @@ extern "C" {
 
 typedef enum tvsim_tire_model {
     TVSIM_TIRE_MAGIC_FORMULA = 0, /* Pacejka MF, friction-ellipse combined slip */
-    TVSIM_TIRE_LINEAR = 1         /* F = stiffness * F_z * slip, no saturation */
+    TVSIM_TIRE_LINEAR = 1,        /* F = stiffness * F_z * slip, no saturation */
+    TVSIM_TIRE_MF_TIR = 2         /* Magic Formula 5.2/6.1/6.2 of a .tir file (below) */
 } tvsim_tire_model;
-
-typedef struct tvsim_tire_params {
-    tvsim_tire_model model;
-    double cornering_stiffness;    /* dF_y/d(alpha) per unit F_z at zero slip, 1/rad */
-    double longitudinal_stiffness; /* dF_x/d(kappa) per unit F_z at zero slip, 1 */
-    double mu;                     /* peak friction coefficient on a mu = 1 road, 1 */
-    double shape_lat;              /* MF shape factor C_y, 1 (> 1 gives a peak) */
-    double curvature_lat;          /* MF curvature factor E_y, 1 (< 1) */
-    double shape_long;             /* MF shape factor C_x, 1 */
-    double curvature_long;         /* MF curvature factor E_x, 1 */
-    double relaxation_lat;         /* lateral relaxation length, m (0: none) */
-    double relaxation_long;        /* longitudinal relaxation length, m (0: none) */
-    double radius;                 /* effective rolling radius, m */
-    double rolling_resistance;     /* rolling resistance coefficient mu_r, 1 */
-} tvsim_tire_params;
-
-/* A passenger-car tyre: 16.1 /rad cornering stiffness ([H] Table 1), mu 1.0. */
-tvsim_tire_params tvsim_default_tire_params(void);
-
-/* The pure-slip Magic Formula y = D sin(C atan(B x - E (B x - atan(B x)))). */
-double tvsim_magic_formula(double x, double B, double C, double D, double E);
-
-/* B*x at the MF peak for shape C (> 1) and curvature E (< 1): the root of
- * C atan(phi - E (phi - atan(phi))) = pi/2. Depends on C and E only. */
-double tvsim_magic_formula_peak_argument(double C, double E);
 
 typedef struct tvsim_tire_force {
     double fx; /* longitudinal force in the wheel frame, N (forward +) */
     double fy; /* lateral force in the wheel frame, N (left +) */
 } tvsim_tire_force;
-
-/* Tyre forces for longitudinal slip kappa (1), slip angle alpha (rad, positive
- * gives positive F_y), normal load fz (N) and road friction road_mu (1).
- * Magic Formula: D = mu * road_mu * F_z, B from the normalised stiffness, and
- * combined slip by the normalised slip vector, so |F| stays inside the
- * friction ellipse (D_x, D_y). */
-tvsim_tire_force tvsim_tire_forces(const tvsim_tire_params *tire, double kappa, double alpha,
-                                   double fz, double road_mu);
-
-/* A tyre with its Magic Formula peak arguments worked out once, for the
- * right-hand side (tvsim_tire_forces() recomputes them on every call). */
-typedef struct tvsim_tire {
-    tvsim_tire_params params;
-    double peak_long; /* B_x * kappa at the F_x peak */
-    double peak_lat;  /* B_y * tan(alpha) at the F_y peak */
-} tvsim_tire;
-
-void tvsim_tire_init(tvsim_tire *tire, const tvsim_tire_params *params);
-tvsim_tire_force tvsim_tire_eval(const tvsim_tire *tire, double kappa, double alpha, double fz,
-                                 double road_mu);
 
 /* ---------------------------------------------------------------------------
  * Magic Formula tyres from TYDEX/TNO .tir property files (docs/tyres.md):
@@ -157,6 +113,71 @@ tvsim_tire_force tvsim_mf_forces_pure(const tvsim_mf_tire *tire, double kappa, d
  * (rad): the MF 6.1 M_y (QSY1..QSY8); 0 when the file has no QSY1. */
 double tvsim_mf_rolling_moment(const tvsim_mf_tire *tire, double fz, double fx, double vx,
                                double gamma);
+
+typedef struct tvsim_tire_params {
+    tvsim_tire_model model;
+    double cornering_stiffness;    /* dF_y/d(alpha) per unit F_z at zero slip, 1/rad */
+    double longitudinal_stiffness; /* dF_x/d(kappa) per unit F_z at zero slip, 1 */
+    double mu;                     /* peak friction coefficient on a mu = 1 road, 1 */
+    double shape_lat;              /* MF shape factor C_y, 1 (> 1 gives a peak) */
+    double curvature_lat;          /* MF curvature factor E_y, 1 (< 1) */
+    double shape_long;             /* MF shape factor C_x, 1 */
+    double curvature_long;         /* MF curvature factor E_x, 1 */
+    double relaxation_lat;         /* lateral relaxation length, m (0: none) */
+    double relaxation_long;        /* longitudinal relaxation length, m (0: none) */
+    double radius;                 /* effective rolling radius, m */
+    double rolling_resistance;     /* rolling resistance coefficient mu_r, 1 */
+    /* TVSIM_TIRE_MF_TIR: the tyre read from the .tir file. Its UNLOADED_RADIUS
+     * is radius, its K_xkappa and K_yalpha at FNOMIN per unit load are the two
+     * stiffnesses above (for the linear reference), and its QSY* (when given)
+     * replace rolling_resistance; mu, shape_* and curvature_* are not used. */
+    tvsim_mf_tire mf;
+} tvsim_tire_params;
+
+/* A passenger-car tyre: 16.1 /rad cornering stiffness ([H] Table 1), mu 1.0. */
+tvsim_tire_params tvsim_default_tire_params(void);
+
+/* The pure-slip Magic Formula y = D sin(C atan(B x - E (B x - atan(B x)))). */
+double tvsim_magic_formula(double x, double B, double C, double D, double E);
+
+/* B*x at the MF peak for shape C (> 1) and curvature E (< 1): the root of
+ * C atan(phi - E (phi - atan(phi))) = pi/2. Depends on C and E only. */
+double tvsim_magic_formula_peak_argument(double C, double E);
+
+/* Tyre forces for longitudinal slip kappa (1), slip angle alpha (rad, positive
+ * gives positive F_y), normal load fz (N) and road friction road_mu (1).
+ * Magic Formula: D = mu * road_mu * F_z, B from the normalised stiffness, and
+ * combined slip by the normalised slip vector, so |F| stays inside the
+ * friction ellipse (D_x, D_y). */
+tvsim_tire_force tvsim_tire_forces(const tvsim_tire_params *tire, double kappa, double alpha,
+                                   double fz, double road_mu);
+
+/* A tyre with its Magic Formula peak arguments worked out once, for the
+ * right-hand side (tvsim_tire_forces() recomputes them on every call). */
+typedef struct tvsim_tire {
+    tvsim_tire_params params;
+    double peak_long; /* B_x * kappa at the F_x peak */
+    double peak_lat;  /* B_y * tan(alpha) at the F_y peak */
+} tvsim_tire;
+
+void tvsim_tire_init(tvsim_tire *tire, const tvsim_tire_params *params);
+tvsim_tire_force tvsim_tire_eval(const tvsim_tire *tire, double kappa, double alpha, double fz,
+                                 double road_mu);
+
+/* What a tyre does to its wheel and the body, in one call: F_x, F_y in the
+ * wheel frame (N; the body's slip angle alpha, positive gives F_y > 0 with the
+ * simple tyres) and the rolling-resistance moment (N*m) against the wheel's
+ * rotation, faded in as tanh(omega / 0.5 rad/s). omega is the wheel speed
+ * (rad/s), vx the wheel centre's forward speed (m/s). A .tir tyre is evaluated
+ * at the ISO-W slip angle -alpha (docs/tyres.md "Signs and axes"), with its
+ * own M_y when the file has QSY1; otherwise M_rr = mu_r F_z r. */
+typedef struct tvsim_wheel_force {
+    double fx, fy;         /* N */
+    double rolling_moment; /* N*m, signed like omega: it opposes the rotation */
+} tvsim_wheel_force;
+
+tvsim_wheel_force tvsim_tire_wheel(const tvsim_tire *tire, double kappa, double alpha, double fz,
+                                   double road_mu, double omega, double vx);
 
 /* ---------------------------------------------------------------------------
  * Linear single-track (bicycle) model, physics.md §4.6 eq. (13)
