@@ -392,6 +392,9 @@ struct tvsim_scenario {
     tvsim__driveline_def driveline;
     int n_signals;
     tvsim__signal_def signals[TVSIM__MAX_SIGNALS];
+    /* While tvsim_scenario_load parses: the scenario file's directory, for
+     * "tir_file" (docs/tyres.md); NULL otherwise, so the server reads no path. */
+    const char *source_dir;
 };
 
 int tvsim__scenario_copy(tvsim_scenario *dst, const tvsim_scenario *src);

@@ -186,10 +186,25 @@ static const tvsim__param vehicle_rows[] = {
                             "`superposition` TVD's control motor"),
 };
 
-static const char *const tire_models[] = {"magic_formula", "linear", NULL};
+static const char *const tire_models[] = {"magic_formula", "linear", "mf_tir", NULL};
 static const tvsim__param tire_rows[] = {
     ENUM("model", tire_t, model, tire_models, 0,
-         "Pacejka Magic Formula with combined slip, or linear (no saturation)"),
+         "Pacejka Magic Formula with combined slip, linear (no saturation), or the Magic "
+         "Formula 5.2/6.1/6.2 of a .tir file (`tir` or `tir_file`; [docs/tyres.md](tyres.md))"),
+    {.key = "tir",
+     .type = TVSIM__P_SPECIAL,
+     .flags = BYCODE | NOPRESET,
+     .type_text = "string",
+     .def_text = "–",
+     .doc = "`mf_tir`: the text of a TYDEX/TNO .tir property file (at most 1 MiB); its "
+            "UNLOADED_RADIUS sets `radius`, its QSY* (if any) the rolling resistance"},
+    {.key = "tir_file",
+     .type = TVSIM__P_SPECIAL,
+     .flags = BYCODE | NOPRESET,
+     .type_text = "string",
+     .def_text = "–",
+     .doc = "`mf_tir`, CLI only: a .tir file's path, relative to the scenario file; the server "
+            "refuses it (send the text in `tir`)"},
     NUM("cornering_stiffness", tire_t, cornering_stiffness, 0, 100, GT, "1/rad", 16.1,
         "C_α/F_z: dF_y/dα per unit load at zero slip ([H] Table 1 normalised CP)"),
     NUM("longitudinal_stiffness", tire_t, longitudinal_stiffness, 0, 200, GT, "1", 20,

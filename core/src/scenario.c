@@ -142,7 +142,10 @@ int tvsim__scenario_finalize(tvsim_scenario *sc, tvsim_error *err)
 
 /* A singular inertia matrix in a custom mechanism: point at the first of its
  * own links without inertia, the usual cause. */
-int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvsim_error *err)
+/* Parse with dir as the directory "tir_file" paths are relative to; NULL
+ * refuses them (the server's tvsim_scenario_parse). */
+static int parse_in(const char *json, size_t len, const char *dir, tvsim_scenario **out,
+                    tvsim_error *err)
 {
     if (err) memset(err, 0, sizeof *err);
     if (!out) return tvsim__fail(err, TVSIM_EINVAL, NULL, "out must not be NULL");
@@ -185,6 +188,7 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
         return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     }
     tvsim__scenario_defaults(sc);
+    sc->source_dir = dir;
     tvsim_error local;
     tvsim__jv jv = {err ? err : &local, 0};
     const cJSON *custom = NULL;
@@ -202,8 +206,14 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
         if (jv.err->code == 0) tvsim__fail(jv.err, TVSIM_ESCENARIO, "", "invalid scenario");
         return jv.err->code;
     }
+    sc->source_dir = NULL;
     *out = sc;
     return TVSIM_OK;
+}
+
+int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvsim_error *err)
+{
+    return parse_in(json, len, NULL, out, err);
 }
 
 int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err)
@@ -240,7 +250,16 @@ int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err
         free(buf);
         return tvsim__fail(err, TVSIM_EIO, NULL, "cannot read %s", path);
     }
-    int rc = tvsim_scenario_parse(buf, len, out, err);
+    /* "tir_file" is relative to the scenario file's directory. */
+    char dir[1024];
+    const char *slash = strrchr(path, '/');
+    if (!slash)
+        snprintf(dir, sizeof dir, ".");
+    else if (slash == path)
+        snprintf(dir, sizeof dir, "/");
+    else
+        snprintf(dir, sizeof dir, "%.*s", (int)(slash - path < 1000 ? slash - path : 1000), path);
+    int rc = parse_in(buf, len, dir, out, err);
     free(buf);
     return rc;
 }
@@ -265,6 +284,13 @@ const char *tvsim_scenario_mode(const tvsim_scenario *sc)
 double tvsim_scenario_duration(const tvsim_scenario *sc)
 {
     return sc ? sc->duration : 0.0;
+}
+
+const struct tvsim_mf_tire *tvsim_scenario_mf_tire(const tvsim_scenario *sc, int axle)
+{
+    if (!sc || axle < 0 || axle > 1 || sc->mode != TVSIM__MODE_VEHICLE) return NULL;
+    const tvsim_tire_params *t = axle ? &sc->vehicle.tire_rear : &sc->vehicle.tire_front;
+    return t->model == TVSIM_TIRE_MF_TIR ? &t->mf : NULL;
 }
 
 int tvsim_scenario_set_sample_rate(tvsim_scenario *sc, double rate_hz)

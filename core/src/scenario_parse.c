@@ -11,10 +11,62 @@
 #include <cjson/cJSON.h>
 
 #include "scenario.h"
+#include "tvsim/tir.h"
 
-static int parse_tire(tvsim__jv *jv, const cJSON *o, const char *path, tvsim_tire_params *t)
+/* A .tir tyre by content ("tir") or, from tvsim_scenario_load only, by path
+ * ("tir_file", relative to the scenario file): docs/tyres.md. */
+static int parse_tir(tvsim__jv *jv, const cJSON *o, const char *path, const char *dir,
+                     tvsim_tire_params *t, int *has_tir)
 {
-    return tvsim__params_read(jv, o, path, &tvsim__section_tire, -1, t, NULL);
+    const cJSON *text = cJSON_GetObjectItemCaseSensitive(o, "tir");
+    const cJSON *file = cJSON_GetObjectItemCaseSensitive(o, "tir_file");
+    if (!text && !file) return 0;
+    char p[300];
+    const char *key = text ? "tir" : "tir_file";
+    snprintf(p, sizeof p, "%s/%s", path, key);
+    if (text && file) return tvsim__jv_fail(jv, p, "give \"tir\" or \"tir_file\", not both");
+    const cJSON *v = text ? text : file;
+    if (!cJSON_IsString(v)) return tvsim__jv_fail(jv, p, "must be a string");
+    if (t->model != TVSIM_TIRE_MF_TIR) return tvsim__jv_fail(jv, p, "needs \"model\": \"mf_tir\"");
+    tvsim_error e;
+    int rc;
+    if (text) {
+        rc = tvsim_tir_parse(v->valuestring, strlen(v->valuestring), "tir", &t->mf, &e);
+    } else {
+        if (!dir)
+            return tvsim__jv_fail(jv, p,
+                                  "a file path is read only by the command line (tvsim run, "
+                                  "validate); send the file's text in \"tir\"");
+        if (!v->valuestring[0] || strlen(v->valuestring) > 1024)
+            return tvsim__jv_fail(jv, p, "must be a path of 1 to 1024 characters");
+        char full[2200];
+        if (v->valuestring[0] == '/' || !dir[0])
+            snprintf(full, sizeof full, "%s", v->valuestring);
+        else
+            snprintf(full, sizeof full, "%s/%s", dir, v->valuestring);
+        rc = tvsim_tir_load(full, &t->mf, &e);
+    }
+    if (rc != TVSIM_OK) return tvsim__jv_fail(jv, p, "%s", e.message);
+    *has_tir = 1;
+    return 0;
+}
+
+static int parse_tire(tvsim__jv *jv, const cJSON *o, const char *path, const char *dir,
+                      tvsim_tire_params *t, int *has_tir)
+{
+    if (tvsim__params_read(jv, o, path, &tvsim__section_tire, -1, t, NULL)) return -1;
+    return parse_tir(jv, o, path, dir, t, has_tir);
+}
+
+/* A .tir tyre sets the radius and, for the linear reference, the normalised
+ * stiffnesses at FNOMIN (K_xkappa / F_z, |K_yalpha| / F_z). */
+static void mf_derived(tvsim_tire_params *t)
+{
+    double kxk, kya;
+    tvsim_mf_slip_stiffness(&t->mf, t->mf.fnomin, 0.0, &kxk, &kya);
+    t->radius = t->mf.unloaded_radius;
+    t->longitudinal_stiffness = kxk / t->mf.fnomin;
+    t->cornering_stiffness = fabs(kya) / t->mf.fnomin;
 }
 
 static int parse_losses(tvsim__jv *jv, const cJSON *o, const char *path, tvsim__motor_def *m)
@@ -88,7 +140,7 @@ static int parse_motor(tvsim__jv *jv, const cJSON *o, const char *path, int vari
 /* /vehicle: a preset name, or an object that starts from a preset (applied
  * first, whatever the member order), then the members, then tire, tire_front,
  * tire_rear, motor and control_motor. */
-static int parse_vehicle(tvsim__jv *jv, const cJSON *o, tvsim__vehicle_def *v)
+static int parse_vehicle(tvsim__jv *jv, const cJSON *o, const char *dir, tvsim__vehicle_def *v)
 {
     const char *path = "/vehicle";
     char preset[TVSIM__NAME_MAX] = "generic_sedan", p[256];
@@ -114,9 +166,19 @@ static int parse_vehicle(tvsim__jv *jv, const cJSON *o, tvsim__vehicle_def *v)
     }
     if (tvsim__params_read(jv, o, path, &tvsim__section_vehicle, -1, v, NULL)) return -1;
     const cJSON *t = cJSON_GetObjectItemCaseSensitive(o, "tire");
+    int has_tir[2] = {0, 0};
+    const char *last[2] = {"/vehicle/tire", "/vehicle/tire"}; /* last set each axle's tyre */
     if (t) {
         tvsim__jv_join(p, sizeof p, path, "tire");
-        if (parse_tire(jv, t, p, &v->tire_front) == 0) parse_tire(jv, t, p, &v->tire_rear);
+        if (parse_tire(jv, t, p, dir, &v->tire_front, &has_tir[0]) == 0) {
+            /* One .tir read serves both axles. */
+            tvsim_mf_tire mf = v->tire_front.mf;
+            if (tvsim__params_read(jv, t, p, &tvsim__section_tire, -1, &v->tire_rear, NULL) == 0 &&
+                has_tir[0]) {
+                v->tire_rear.mf = mf;
+                has_tir[1] = 1;
+            }
+        }
     }
     const char *axle_keys[2] = {"tire_front", "tire_rear"};
     tvsim_tire_params *axle[2] = {&v->tire_front, &v->tire_rear};
@@ -124,8 +186,19 @@ static int parse_vehicle(tvsim__jv *jv, const cJSON *o, tvsim__vehicle_def *v)
         t = cJSON_GetObjectItemCaseSensitive(o, axle_keys[i]);
         if (t) {
             tvsim__jv_join(p, sizeof p, path, axle_keys[i]);
-            parse_tire(jv, t, p, axle[i]);
+            parse_tire(jv, t, p, dir, axle[i], &has_tir[i]);
+            last[i] = i ? "/vehicle/tire_rear" : "/vehicle/tire_front";
         }
+    }
+    for (int i = 0; i < 2 && !jv->failed; i++) {
+        if (axle[i]->model != TVSIM_TIRE_MF_TIR) continue;
+        if (!has_tir[i]) {
+            tvsim__jv_join(p, sizeof p, last[i], "model");
+            return tvsim__jv_fail(jv, p,
+                                  "\"mf_tir\" needs \"tir\" (the file's text) or "
+                                  "\"tir_file\"");
+        }
+        mf_derived(axle[i]);
     }
     t = cJSON_GetObjectItemCaseSensitive(o, "motor");
     if (t && !jv->failed) {
@@ -594,7 +667,7 @@ int tvsim__scenario_parse_document(tvsim__jv *jv, const cJSON *root, tvsim_scena
     if ((o = cJSON_GetObjectItemCaseSensitive(root, "vehicle"))) {
         if (sc->mode == TVSIM__MODE_RIG)
             return tvsim__jv_fail(jv, "/vehicle", "is not used in rig mode; remove it");
-        if (parse_vehicle(jv, o, &sc->vehicle)) return -1;
+        if (parse_vehicle(jv, o, sc->source_dir, &sc->vehicle)) return -1;
     }
     if ((o = cJSON_GetObjectItemCaseSensitive(root, "road"))) {
         const char *k[4];

@@ -209,6 +209,12 @@ static void parse_rows(const tvsim__section *s)
             for (int k = 0; p->choices[k]; k++) {
                 snprintf(msg, sizeof msg, "= \"%s\"", p->choices[k]);
                 if (!strcmp(s->id, "root") && !strcmp(p->key, "mode") && k == 1) continue;
+                /* A .tir tyre needs its file too (tests/unit/test_tir.c runs it). */
+                if (!strcmp(s->id, "tire") && !strcmp(p->choices[k], "mf_tir")) {
+                    parse_case(s, p, v, cJSON_CreateString(p->choices[k]), "needs \"tir\"",
+                               "without its file");
+                    continue;
+                }
                 if (!strcmp(s->id, "tire") || !strcmp(s->id, "solver") ||
                     !strcmp(s->id, "controller") || k == (int)p->def)
                     parse_case(s, p, v, cJSON_CreateString(p->choices[k]), NULL, msg);

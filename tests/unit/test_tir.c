@@ -12,10 +12,17 @@
  *    K_yalpha, the peak is mu F_z at F_NOMIN, combined slip reduces both forces
  *    and equals pure slip on the axes, the ISO-W sign of F_y, road friction,
  *    pressure, MF 5.2 = MF 6.1 when the 6.1-only terms vanish, rolling moment.
+ * 4. In a scenario: "model": "mf_tir" with "tir" (text) runs, its energy
+ *    balance closes, radius and rolling resistance come from the file, and a
+ *    left steer turns left; "tir_file" is read relative to the scenario file by
+ *    tvsim_scenario_load and refused by tvsim_scenario_parse (the server's);
+ *    the errors name the JSON path and, inside the file, the line and keyword.
  * (tests/tyre/mf_reference.py compares `tvsim tire` with an independent
  * evaluation of the published equations.)
  */
 #include <dirent.h>
+
+#include <cjson/cJSON.h>
 
 #include "testutil.h"
 #include "tvsim/tir.h"
@@ -319,6 +326,125 @@ static void pressure_and_versions(void)
           "camber thrust present");
 }
 
+/* A scenario document with the passenger tyre's text inline; the caller frees it. */
+static char *scenario_with_tir(const char *tir, const char *extra_tire_key, double speed,
+                               double steer, double drag)
+{
+    cJSON *doc = cJSON_CreateObject();
+    cJSON_AddNumberToObject(doc, "duration", 2);
+    cJSON *solver = cJSON_AddObjectToObject(doc, "solver");
+    cJSON_AddNumberToObject(solver, "rtol", 1e-8);
+    cJSON_AddNumberToObject(solver, "atol", 1e-8);
+    cJSON *v = cJSON_AddObjectToObject(doc, "vehicle");
+    cJSON_AddStringToObject(v, "preset", "generic_sedan");
+    cJSON_AddNumberToObject(v, "drag_area", drag);
+    cJSON_AddNumberToObject(v, "mass", 1500);
+    cJSON_AddNumberToObject(v, "front_weight_fraction", 0.55);
+    cJSON *t = cJSON_AddObjectToObject(v, "tire");
+    cJSON_AddStringToObject(t, "model", "mf_tir");
+    if (tir) cJSON_AddStringToObject(t, "tir", tir);
+    if (extra_tire_key) cJSON_AddStringToObject(t, extra_tire_key, "x.tir");
+    cJSON *d = cJSON_AddObjectToObject(doc, "driver");
+    cJSON_AddNumberToObject(d, "initial_speed", speed);
+    cJSON *st = cJSON_AddArrayToObject(d, "steer");
+    double pts[3][2] = {{0, 0}, {0.5, 0}, {0.6, steer}};
+    for (int i = 0; i < 3; i++)
+        cJSON_AddItemToArray(st, cJSON_CreateDoubleArray(pts[i], 2));
+    char *text = cJSON_PrintUnformatted(doc);
+    cJSON_Delete(doc);
+    return text;
+}
+
+static void in_a_scenario(void)
+{
+    size_t len = 0;
+    char *tir = tu_read_file(PASSENGER, &len);
+    tvsim_mf_tire mf;
+    if (!tir || !load_ok(PASSENGER, &mf)) return;
+    /* Runs, turns left for a left steer, energy balance closes. */
+    char *json = scenario_with_tir(tir, NULL, 20.0, 0.04, 0.6);
+    tu_run r = tu_run_json(json);
+    free(json);
+    CHECK(r.status == TVSIM_OK, "mf_tir scenario runs");
+    CHECK(tu_last(&r, "yaw_rate") > 0.1 && tu_last(&r, "ay") > 2.0,
+          "left steer turns left: yaw rate %g, ay %g", tu_last(&r, "yaw_rate"), tu_last(&r, "ay"));
+    CHECK(tu_last(&r, "fy_fl") > 0, "front-left tyre pushes left (ISO-W -> body axes)");
+    tvsim_energy e;
+    tvsim_session_energy(r.session, &e);
+    double scale = fabs(e.work) + fabs(e.dissipated) + fabs(e.kinetic0);
+    double err = (e.kinetic - e.kinetic0) - (e.work - e.dissipated);
+    CHECK(fabs(err) <= 1e-5 * scale, "energy balance with .tir tyres: %g J of %g J", err, scale);
+    tu_free(&r);
+    /* Radius and rolling moment from the file: straight, no drag, at t = 0. */
+    json = scenario_with_tir(tir, NULL, 10.0, 0.0, 0.0);
+    r = tu_run_json(json);
+    free(json);
+    double omega = 10.0 / mf.unloaded_radius;
+    CHECK_REL(tu_at(&r, "omega_fl", 0.0), omega, 1e-9, "wheel speed v / UNLOADED_RADIUS");
+    /* 1500 kg, 55 % front: M_y per wheel from QSY1, QSY3, QSY7, QSY8 at its static load. */
+    double fr = 0.55;
+    double g = 9.80665, m = 1500.0, p_roll = 0.0;
+    double loads[4] = {m * g * fr / 2, m * g * fr / 2, m * g * (1 - fr) / 2, m * g * (1 - fr) / 2};
+    for (int i = 0; i < 4; i++) {
+        double my = mf.fnomin * mf.unloaded_radius * (mf.qsy1 + mf.qsy3 * 10.0 / mf.longvl) *
+                    pow(loads[i] / mf.fnomin, mf.qsy7) * pow(mf.inflpres / mf.nompres, mf.qsy8);
+        p_roll += my * omega * tanh(omega / 0.5);
+    }
+    CHECK_REL(tu_at(&r, "power_rolling", 0.0), p_roll, 2e-3, "rolling power from QSY*");
+    tu_free(&r);
+    /* Errors: path, and line and keyword inside the text. */
+    struct {
+        const char *tir, *extra, *path, *want;
+    } bad[] = {
+        {"[MODEL]\nFITTYP = 61\nPDY1 = abc\n", NULL, "/vehicle/tire/tir",
+         "/vehicle/tire/tir: tir:3: PDY1: not a number"},
+        {NULL, NULL, "/vehicle/tire/model", "needs \"tir\""},
+        {tir, "tir_file", "/vehicle/tire/tir", "not both"},
+        {NULL, "tir_file", "/vehicle/tire/tir_file", "read only by the command line"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        json = scenario_with_tir(bad[i].tir, bad[i].extra, 10.0, 0.0, 0.0);
+        tvsim_error e2;
+        tvsim_scenario *s2 = NULL;
+        int rc = tvsim_scenario_parse(json, strlen(json), &s2, &e2);
+        CHECK(rc == TVSIM_ESCENARIO && strcmp(e2.path, bad[i].path) == 0 &&
+                  strstr(e2.message, bad[i].want),
+              "bad case %zu: rc %d path %s message %s", i, rc, e2.path, e2.message);
+        tvsim_scenario_free(s2);
+        free(json);
+    }
+    static const char wrong_model[] = "{\"vehicle\": {\"tire\": {\"tir\": \"x\"}}}";
+    tvsim_error e3;
+    tvsim_scenario *s3 = NULL;
+    CHECK(tvsim_scenario_parse(wrong_model, strlen(wrong_model), &s3, &e3) == TVSIM_ESCENARIO &&
+              strstr(e3.message, "/vehicle/tire/tir: needs \"model\": \"mf_tir\""),
+          "tir without mf_tir: %s", e3.message);
+    /* tir_file: relative to the scenario file with tvsim_scenario_load only. */
+    const char *rel = TVSIM_SOURCE_DIR "/tests/data/tir_scenarios/tir_file_relative.json";
+    tvsim_scenario *s4 = NULL;
+    int rc = tvsim_scenario_load(rel, &s4, &e3);
+    CHECK(rc == TVSIM_OK, "tir_file relative to the scenario: %s", e3.message);
+    if (rc == TVSIM_OK) {
+        const tvsim_mf_tire *f = tvsim_scenario_mf_tire(s4, 0), *b = tvsim_scenario_mf_tire(s4, 1);
+        CHECK(f && f->version == TVSIM_MF_52 && b && b->version == TVSIM_MF_61 &&
+                  f->n_defaulted == 1 && fabs(b->fnomin - 4000.0) < 1e-9,
+              "per-axle .tir tyres (PAC2002 front, MF 6.1 in kN rear)");
+        tvsim_session *ses = NULL;
+        CHECK(tvsim_session_create(s4, &ses, &e3) == TVSIM_OK, "session: %s", e3.message);
+        tvsim_session_free(ses);
+        tvsim_scenario_free(s4);
+    }
+    size_t n = 0;
+    char *doc = tu_read_file(rel, &n);
+    tvsim_scenario *s5 = NULL;
+    rc = doc ? tvsim_scenario_parse(doc, n, &s5, &e3) : -1;
+    CHECK(rc == TVSIM_ESCENARIO && strcmp(e3.path, "/vehicle/tire_front/tir_file") == 0,
+          "the same document as text: tir_file refused (%s)", e3.message);
+    free(doc);
+    CHECK(tvsim_scenario_mf_tire(NULL, 0) == NULL, "no scenario, no tyre");
+    free(tir);
+}
+
 int main(void)
 {
     bad_corpus();
@@ -328,5 +454,6 @@ int main(void)
     fit_properties(EV);
     fit_properties(GOOD_DIR "/mf52_pac2002.tir");
     pressure_and_versions();
+    in_a_scenario();
     return tu_finish();
 }

@@ -80,6 +80,12 @@ const char *tvsim_scenario_axle_mechanism(const tvsim_scenario *scenario, int ax
  * size bytes (NUL-terminated); returns the length it needed, as snprintf. */
 int tvsim_scenario_driveline_label(const tvsim_scenario *scenario, char *buf, size_t size);
 
+/* The Magic Formula tyre read from a .tir file for one axle (0 front, 1 rear),
+ * or NULL when that axle's tyre is not "mf_tir" (physics.h, docs/tyres.md).
+ * Its defaulted[] lists the optional keywords the file left out. */
+struct tvsim_mf_tire;
+const struct tvsim_mf_tire *tvsim_scenario_mf_tire(const tvsim_scenario *scenario, int axle);
+
 /* Set the output sample rate (Hz), as the CLI's --rate does. */
 int tvsim_scenario_set_sample_rate(tvsim_scenario *scenario, double rate_hz);
 
