@@ -8,6 +8,7 @@
 
 #include "cmd_tire.h"
 #include "out.h"
+#include "tvsim/tir.h"
 #include "tvsim/tvsim.h"
 
 #define EXIT_INVALID 2
@@ -373,6 +374,16 @@ int main(int argc, char **argv)
         if (load(argv[2], &sc)) return EXIT_INVALID;
         printf("ok: %s (%s mode, %.6g s)\n", tvsim_scenario_name(sc), tvsim_scenario_mode(sc),
                tvsim_scenario_duration(sc));
+        /* .tir tyres: the version and the optional keywords that took defaults. */
+        for (int axle = 0; axle < 2; axle++) {
+            const tvsim_mf_tire *mf = tvsim_scenario_mf_tire(sc, axle);
+            if (!mf) continue;
+            printf("tyre %s: %s (FITTYP %d), defaulted:", axle ? "rear" : "front",
+                   tvsim_mf_version_name(mf->version), mf->fittyp);
+            for (int i = 0; i < mf->n_defaulted; i++)
+                printf("%s %s", i ? "," : "", mf->defaulted[i]);
+            printf("%s\n", mf->n_defaulted ? "" : " none");
+        }
         tvsim_scenario_free(sc);
         return 0;
     }
