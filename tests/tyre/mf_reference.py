@@ -16,7 +16,9 @@ Checks, for every tyre file named below:
      slip equal K_xkappa and K_yalpha (finite differences of the CLI's numbers),
      the peak is mu F_z at F_NOMIN, combined slip reduces both forces;
   3. the CLI's errors: a bad file exits 2 naming the line and keyword, bad
-     arguments exit 2.
+     arguments exit 2;
+  4. the bundled scenarios that carry an example tyre in "tir" hold the text of
+     scenarios/tyres/*.tir verbatim.
 Prints one line per failure, then "N passed, M failed"; exits 1 on a failure.
 
 usage: mf_reference.py TVSIM_BINARY SOURCE_DIR [--table]
@@ -339,12 +341,31 @@ def cli_errors():
     check(rc == 0 and len(r) == 1 and r[0][:3] == (4000.0, 0.0, 0.0), "defaults: %s" % out)
 
 
+def embedded_copies():
+    tyres = {open(os.path.join(SRC, "scenarios/tyres", f)).read(): f
+             for f in os.listdir(os.path.join(SRC, "scenarios/tyres")) if f.endswith(".tir")}
+    found = 0
+    for f in sorted(os.listdir(os.path.join(SRC, "scenarios"))):
+        if not f.endswith(".json"):
+            continue
+        doc = json.load(open(os.path.join(SRC, "scenarios", f)))
+        veh = doc.get("vehicle") if isinstance(doc.get("vehicle"), dict) else {}
+        for key in ("tire", "tire_front", "tire_rear"):
+            tir = (veh.get(key) or {}).get("tir")
+            if tir is None:
+                continue
+            found += 1
+            check(tir in tyres, "%s /vehicle/%s/tir is not a copy of a scenarios/tyres file" % (f, key))
+    check(found >= 2, "bundled scenarios with an example tyre: %d" % found)
+
+
 for rel in FILES:
     t = Tyre(os.path.join(SRC, rel))
     compare_grid(rel, t)
     if "mm_kn" not in rel:
         properties(rel, t)
 cli_errors()
+embedded_copies()
 if TABLE:
     print("| quantity | expected | got | |")
     print("|---|---|---|---|")
