@@ -27,7 +27,8 @@ file(REAL_PATH ${TVSIM_CJSON_SO} _cjson_real)
 file(GLOB _core_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/core/src/*.c)
 add_library(tvsim_fmu SHARED fmu.c ${_core_sources})
 target_include_directories(tvsim_fmu PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
-                           ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_SOURCE_DIR}/core/src)
+                           ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_BINARY_DIR}/core/include
+                           ${PROJECT_SOURCE_DIR}/core/src)
 # SUNDIALS' headers only; its code comes from the .a files.
 get_target_property(_sundials_inc SUNDIALS::cvode_shared INTERFACE_INCLUDE_DIRECTORIES)
 if(_sundials_inc)
@@ -71,5 +72,4 @@ set_source_files_properties(${_blobs} DIRECTORY ${PROJECT_SOURCE_DIR}/server
                             PROPERTIES OBJECT_DEPENDS ${_fmu_so})
 add_dependencies(tvsim tvsim_fmu)
 target_include_directories(tvsim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(tvsim PRIVATE TVSIM_VERSION="${PROJECT_VERSION}")
 set(TVSIM_WITH_FMU ON PARENT_SCOPE)

@@ -12,10 +12,6 @@
 #include "out.h"
 #include "tvsim/tvsim.h"
 
-#ifndef TVSIM_VERSION
-#define TVSIM_VERSION "0.1.0"
-#endif
-
 int tvsim__fmu_main(int argc, char **argv);
 
 /* The FMU library and the libcjson it needs, embedded by fmu/CMakeLists.txt
@@ -178,7 +174,7 @@ static char *model_description(const tvsim_scenario *sc, tvsim_session *s, const
     xprintf(&b,
             "\" generationTool=\"TVSim %s\" variableNamingConvention=\"flat\""
             " numberOfEventIndicators=\"0\">\n",
-            TVSIM_VERSION);
+            tvsim_version());
     xprintf(&b,
             "  <CoSimulation modelIdentifier=\"%s\" needsExecutionTool=\"false\""
             " canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\""

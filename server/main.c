@@ -33,6 +33,7 @@ static void usage(FILE *f)
         "                           [--format csv|json]\n"
         "       tvsim schema\n"
         "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
+        "       tvsim --version\n"
         "\n"
         "run       simulate a scenario and write its channels (CSV to stdout by default);\n"
         "          --kpi prints one JSON object of KPIs instead, --summary a short summary;\n"
@@ -409,6 +410,10 @@ int main(int argc, char **argv)
             return EXIT_INVALID;
         }
         return tvsim_serve_main(argc - 1, argv + 1);
+    }
+    if (strcmp(cmd, "--version") == 0) {
+        printf("tvsim %s\n", tvsim_version());
+        return 0;
     }
     if (strcmp(cmd, "--help") == 0 || strcmp(cmd, "-h") == 0 || strcmp(cmd, "help") == 0) {
         usage(stdout);

@@ -33,7 +33,6 @@
 #define PATH_MAX 4096
 #endif
 
-#define TVSIM__SERVE_VERSION  "0.1.0"
 #define TVSIM__SERVE_PROTOCOL "tvsim.v1"
 #define TVSIM__SERVE_ID_LEN   40 /* "s_" + 32 hex digits + NUL fits */
 

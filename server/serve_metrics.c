@@ -70,6 +70,11 @@ char *tvsim__serve_metrics_text(tvsim__serve_server *srv)
         }
     }
     tvsim__serve_buf_printf(&b,
+                            "# HELP tvsim_build_info The running tvsim's version.\n"
+                            "# TYPE tvsim_build_info gauge\n"
+                            "tvsim_build_info{version=\"%s\"} 1\n",
+                            tvsim_version());
+    tvsim__serve_buf_printf(&b,
                             "# HELP tvsim_sessions Live sessions by state.\n"
                             "# TYPE tvsim_sessions gauge\n"
                             "tvsim_sessions{state=\"running\"} %zu\n"

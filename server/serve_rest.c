@@ -176,7 +176,7 @@ static void tvsim__on_health(struct lws *wsi, tvsim__serve_server *srv, tvsim__h
                             "{\"status\":\"%s\",\"version\":\"%s\",\"protocol\":\"%s\","
                             "\"sessions\":%zu,\"connections\":%zu,\"workers\":%d,"
                             "\"batch_runs_queued\":%ld,\"uptime_s\":",
-                            srv->stopping ? "stopping" : "ok", TVSIM__SERVE_VERSION,
+                            srv->stopping ? "stopping" : "ok", tvsim_version(),
                             TVSIM__SERVE_PROTOCOL, srv->nsessions, srv->nconns, srv->opt.workers,
                             atomic_load(&srv->batch_queued));
     tvsim__serve_buf_double(&b, tvsim__serve_wall_s() - srv->started_wall_s);

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # End-to-end CLI test: every bundled scenario through `tvsim run` (CSV and
-# JSON), `validate`, `presets`, and the documented exit codes.
+# JSON), `validate`, `presets`, `--version`, and the documented exit codes.
 # usage: run_cli.sh TVSIM_BINARY SOURCE_DIR
 set -u
 tvsim=$1
@@ -57,6 +57,10 @@ expect 3 "a simulation failure exits 3" -- "$tvsim" run "$tmp/fail.json" --out "
 grep -q 'CV_TOO_MUCH_WORK' "$tmp/err" && ok || bad "failure names the CVODE flag: $(cat "$tmp/err")"
 expect 0 "presets" -- "$tvsim" presets
 python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); assert "toyota_new_ev" in d["vehicles"] and "ntu" in d["mechanisms"] and d["vehicles"]["toyota_new_ev"]["mass"]["unit"]=="kg"' "$tmp/out" && ok || bad "presets JSON"
+expect 0 "--version" -- "$tvsim" --version
+version=$(sed -n 's/^project(tvsim VERSION \([0-9.]*\).*/\1/p' "$src/CMakeLists.txt")
+[ -n "$version" ] && [ "$(cat "$tmp/out")" = "tvsim $version" ] && ok ||
+    bad "--version prints \"tvsim $version\" (CMakeLists.txt): $(cat "$tmp/out")"
 
 echo "$passed passed, $failed failed"
 [ "$failed" = 0 ]

@@ -21,9 +21,16 @@
 
 #include <stddef.h>
 
+#include "tvsim/version.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* The library's version, "MAJOR.MINOR.PATCH": TVSIM_VERSION_STRING of the build
+ * that compiled libtvsim (the header's macros say which one a caller compiled
+ * against). */
+const char *tvsim_version(void);
 
 /* Return codes: 0 is success, every error is negative. */
 #define TVSIM_OK        0
