@@ -22,6 +22,6 @@ ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:quarantine_size_mb=16:thread_local_
 # harness fails on a report in the server's stderr.
 cmake -S . -B build-tsan -DTVSIM_WERROR=ON -DTVSIM_TSAN=ON -DCMAKE_BUILD_TYPE=Debug
 cmake --build build-tsan -j"$jobs" --target tvsim test_threads
-export TSAN_OPTIONS="halt_on_error=0:second_deadlock_stack=1"
-ctest --test-dir build-tsan --output-on-failure -j"$jobs" -L server
+export TSAN_OPTIONS="halt_on_error=0:second_deadlock_stack=1" TVSIM_TEST_TIME_SCALE=4
+ctest --test-dir build-tsan --output-on-failure -L server
 ctest --test-dir build-tsan --output-on-failure -R '^test_threads$'

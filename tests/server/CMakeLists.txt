@@ -3,6 +3,13 @@
 # /usr/bin/python3). In a -DTVSIM_SANITIZE=ON build the same tests check that the
 # server exits clean under ASan/UBSan (the harness fails on any sanitizer report).
 set(TVSIM_SERVE_PYTHON /usr/bin/python3 CACHE FILEPATH "Python with python3-websockets")
+# ThreadSanitizer runs the server several times slower (tests/run-all.sh scales
+# the harness's wait bounds by TVSIM_TEST_TIME_SCALE in that stage).
+if(TVSIM_TSAN)
+  set(_tvsim_serve_timeout 1500)
+else()
+  set(_tvsim_serve_timeout 300)
+endif()
 set(_tvsim_serve_tests
   test_sessions
   test_concurrency
@@ -21,5 +28,5 @@ foreach(t ${_tvsim_serve_tests})
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
                    --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-  set_tests_properties(server.${t} PROPERTIES LABELS "server" TIMEOUT 300)
+  set_tests_properties(server.${t} PROPERTIES LABELS "server" TIMEOUT ${_tvsim_serve_timeout})
 endforeach()

@@ -27,6 +27,11 @@ PROTOCOL = "tvsim.v1"
 SANITIZER_MARKS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:",
                    "WARNING: ThreadSanitizer", "SUMMARY: UndefinedBehaviorSanitizer")
 
+# Every wait bound is multiplied by TVSIM_TEST_TIME_SCALE (default 1): the
+# ThreadSanitizer stage of tests/run-all.sh sets it, since TSan runs the server
+# 5-15 times slower. Bounds only, never a sleep: a passing test takes as long.
+TIME_SCALE = float(os.environ.get("TVSIM_TEST_TIME_SCALE") or 1)
+
 FAILURES = []
 
 
@@ -83,7 +88,7 @@ class Server:
         self.stderr_file = open(self.stderr_path, "ab")
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.stderr_file,
                                      env=self.env)
-        deadline = time.time() + timeout
+        deadline = time.time() + timeout * TIME_SCALE
         line = b""
         while time.time() < deadline:
             line = self.proc.stdout.readline()
@@ -128,7 +133,7 @@ class Server:
             self.proc.send_signal(signal.SIGTERM)
         self.terminated = False
         try:
-            code = self.proc.wait(timeout=timeout)
+            code = self.proc.wait(timeout=timeout * TIME_SCALE)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             code = self.proc.wait()
@@ -151,7 +156,7 @@ class Server:
     # --- HTTP -----------------------------------------------------------------
 
     def http(self, method, path, body=None, headers=None, raw_body=None, timeout=60):
-        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=timeout)
+        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=timeout * TIME_SCALE)
         data = raw_body if raw_body is not None else (
             json.dumps(body).encode() if body is not None else None)
         h = {"Content-Type": "application/json"} if data is not None else {}
@@ -188,7 +193,7 @@ class Server:
 
 async def connect(server, **kw):
     kw.setdefault("max_size", 64 * 1024 * 1024)
-    kw.setdefault("open_timeout", 20)
+    kw.setdefault("open_timeout", 20 * TIME_SCALE)
     return await websockets.connect(server.url("/ws"), subprotocols=[PROTOCOL], **kw)
 
 
@@ -240,7 +245,7 @@ class Client:
         fut = asyncio.get_event_loop().create_future()
         self.waiters[rid] = fut
         await self.ws.send(json.dumps(msg))
-        return await asyncio.wait_for(fut, timeout)
+        return await asyncio.wait_for(fut, timeout * TIME_SCALE)
 
     async def create(self, scenario=None, subscribe=None, **kw):
         msg = {"type": "create"}

@@ -6,7 +6,10 @@ import harness
 from harness import check
 
 N_CONN = 8
-PER_CONN = 25
+# Under ThreadSanitizer (TVSIM_TEST_TIME_SCALE > 1) the server runs several
+# times slower: fewer sessions per connection still share the pool and the
+# connections, and must still keep real time.
+PER_CONN = max(2, int(25 / harness.TIME_SCALE))
 SECONDS = 4.0
 
 
