@@ -6,6 +6,7 @@ import asyncio
 import csv
 import io
 import sqlite3
+import subprocess
 import time
 
 import harness
@@ -18,7 +19,7 @@ def base(duration=2.0):
 
 
 def wait_done(srv, bid, timeout=120.0):
-    deadline = time.time() + timeout
+    deadline = time.time() + timeout * harness.TIME_SCALE
     st = None
     while time.time() < deadline:
         _, _, st = srv.json("GET", "/api/v1/batches/" + bid)
@@ -43,6 +44,12 @@ async def main(a):
         st, h, doc = srv.json("GET", "/api/v1/health")
         check(st == 200 and doc["status"] == "ok", "health: %r %r" % (st, doc))
         check(h.get("content-type", "").startswith("application/json"), "health is JSON")
+        # One version everywhere: health, /metrics and `tvsim --version` (tvsim_version()).
+        cli = subprocess.run([a.tvsim, "--version"], capture_output=True, text=True).stdout.split()
+        check(cli[:1] == ["tvsim"] and len(cli) == 2 and doc.get("version") == cli[1],
+              "health version %r is tvsim --version %r" % (doc.get("version"), cli))
+        check(srv.metrics().get('tvsim_build_info{version="%s"}' % doc.get("version")) == 1,
+              "/metrics tvsim_build_info carries the version")
         st, _, doc = srv.json("GET", "/api/v1/presets")
         check(st == 200 and isinstance(doc, dict), "presets: %r" % st)
         st, _, doc = srv.json("POST", "/api/v1/validate", base())
