@@ -1,5 +1,6 @@
 /* Driveline reduction through the null space of the constraint matrix, with
  * one cached reduction per set of stuck friction elements (physics.md §1). */
+#include <assert.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -204,6 +205,25 @@ static int compute_mode(const tvsim__driveline *dl, tvsim__dl_mode *mode, tvsim_
     int indep[TVSIM__MAX_ACTIVE_ROWS], lossy = 0;
     int m = build_rows(dl, mode->stuck_mask, mode->branch_mask, a, bt, &lossy);
     int d = n > 0 ? tvsim__nullspace(a, m, n, nsp, indep) : 0;
+#ifndef NDEBUG
+    /* The independent rows and the null space split the speeds: rank + d = n,
+     * and every row, dependent or not, annihilates the null space (A N = 0). */
+    {
+        int rank = 0;
+        for (int i = 0; i < m; i++)
+            rank += indep[i] != 0;
+        assert(n == 0 || rank + d == n);
+        for (int i = 0; i < m && n > 0; i++)
+            for (int j = 0; j < d; j++) {
+                double s = 0.0, scale = 1.0;
+                for (int k = 0; k < n; k++) {
+                    s += a[i * n + k] * nsp[k * d + j];
+                    scale += fabs(a[i * n + k] * nsp[k * d + j]);
+                }
+                assert(fabs(s) <= 1e-8 * scale);
+            }
+    }
+#endif
     mode->n_active = m;
     mode->dof = d;
     mode->accel = calloc((size_t)(n * n) + 1, sizeof(double));
@@ -274,6 +294,7 @@ static int compute_mode(const tvsim__driveline *dl, tvsim__dl_mode *mode, tvsim_
 tvsim__dl_mode *tvsim__driveline_mode(tvsim__driveline *dl, tvsim_error *err)
 {
     uint32_t mask = tvsim__driveline_stuck_mask(dl), branches = tvsim__driveline_branch_mask(dl);
+    assert(dl->n_cached >= 0 && dl->n_cached <= TVSIM__MODE_CACHE);
     dl->use_clock++;
     for (int i = 0; i < dl->n_cached; i++)
         if (dl->cache[i].stuck_mask == mask && dl->cache[i].branch_mask == branches) {
@@ -290,6 +311,7 @@ tvsim__dl_mode *tvsim__driveline_mode(tvsim__driveline *dl, tvsim_error *err)
         free(slot->accel);
         free(slot->mult);
     }
+    assert(slot >= dl->cache && slot < dl->cache + dl->n_cached);
     memset(slot, 0, sizeof *slot);
     slot->stuck_mask = mask;
     slot->branch_mask = branches;
@@ -298,6 +320,7 @@ tvsim__dl_mode *tvsim__driveline_mode(tvsim__driveline *dl, tvsim_error *err)
         free(slot->accel);
         free(slot->mult);
         /* Drop the slot by moving the last entry into it. */
+        assert(dl->n_cached > 0);
         *slot = dl->cache[--dl->n_cached];
         dl->current = NULL;
         return NULL;

@@ -1,5 +1,6 @@
 /* Sessions: CVODE integration with stops at discontinuities, stick/slip roots,
  * the sample and event buffers, and the public session API. */
+#include <assert.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -76,11 +77,13 @@ static void accumulate_stats(tvsim_session *s)
 
 static double *ring_slot(tvsim_session *s, size_t i)
 {
+    assert(s->sample_head < TVSIM_SAMPLE_BUFFER && i < TVSIM_SAMPLE_BUFFER);
     return &s->samples[((s->sample_head + i) % TVSIM_SAMPLE_BUFFER) * (size_t)s->n_channels];
 }
 
 static void emit_sample(tvsim_session *s)
 {
+    assert(s->sample_count < TVSIM_SAMPLE_BUFFER); /* callers stop when the ring is full */
     tvsim__model_outputs(s, s->t, N_VGetArrayPointer(s->y), ring_slot(s, s->sample_count));
     s->sample_count++;
     s->next_sample++;
@@ -417,6 +420,7 @@ size_t tvsim_session_read(tvsim_session *s, double *buf, size_t max_samples)
     size_t width = (size_t)s->n_channels;
     for (size_t i = 0; i < n; i++)
         memcpy(&buf[i * width], ring_slot(s, i), sizeof(double) * width);
+    assert(n <= s->sample_count && s->sample_head < TVSIM_SAMPLE_BUFFER);
     s->sample_head = (s->sample_head + n) % TVSIM_SAMPLE_BUFFER;
     s->sample_count -= n;
     if (s->sample_count == 0)
