@@ -360,6 +360,36 @@ test('a small batch runs to completion, and its KPI table has every row', async 
   await page.close();
 });
 
+test('a Sobol design over two parameters plots each one\'s first-order sensitivity', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'open', 'b-man': 'free', 'b-speed': 60, 'b-mu': 1, 'b-name': 'design_test' });
+  await page.click('#tab-batch');
+  await page.selectOption('#batch-base', 'builder');
+  await page.fill('#batch-duration', '0.5');
+  await page.selectOption('#batch-design', 'sobol');
+  if (!(await page.$eval('#batch-seed', (i) => i.disabled))) fail('the seed is offered for a Sobol design, which has none');
+  // A bad range is shown at that parameter's values.
+  await page.fill('#p1-path', '/driver/initial_speed');
+  await page.fill('#p1-values', '30..10');
+  await page.fill('#p2-path', '/road/mu');
+  await page.fill('#p2-values', '0.3..1.0 log');
+  await page.click('#batch-submit');
+  await page.waitForSelector('#p1-values[aria-invalid=true] + .field-error', { timeout: 15000 });
+  await page.fill('#p1-values', '10..30');
+  await page.fill('#batch-samples', '32');
+  await page.click('#batch-submit');
+  await waitFor(page, () => document.getElementById('batch-state').dataset.state === 'done', null, 'the design batch to finish', 180000);
+  const rows = await page.$$eval('#kpi-table tbody tr', (r) => r.length);
+  if (rows !== 32) fail(`the KPI table has ${rows} rows, the design 32 runs`);
+  await page.selectOption('#kpi-select', 'final_speed');
+  await waitFor(page, () => document.getElementById('sens-plot').dataset.bars === '2', null, 'the sensitivity bars', 30000);
+  const bars = await page.$$eval('#sens-plot rect', (r) => r.map((x) => [x.dataset.path, Number(x.dataset.value)]));
+  const speed = bars.find((b) => b[0] === '/driver/initial_speed');
+  if (!speed || !(speed[1] > 0.5)) fail(`the initial speed's effect on final_speed is ${speed && speed[1]}`);
+  await page.screenshot({ path: path.join(OUT, 'design.png'), fullPage: true });
+  await page.close();
+});
+
 test('the layout fits laptop and wide screens without horizontal scrolling', async ({ ctx, base }) => {
   const page = await openPage(ctx, base);
   await page.click('#start-btn');

@@ -9,7 +9,7 @@ const web = new URL('../../web/js/', import.meta.url);
 const { SampleStore } = await import(new URL('store.js', web));
 const { TimeView, mergeSessions, resolveSeries, PLOT_DEFS } = await import(new URL('plots.js', web));
 const { locatePointer, syntaxLine, builderDoc, MANOEUVRES, controllerModes, controllerParams, initialInputs, withTvd } = await import(new URL('scenario.js', web));
-const { parseValues } = await import(new URL('batch.js', web));
+const { parseValues, parseDesignParam } = await import(new URL('batch.js', web));
 const { displayUnit, fmt } = await import(new URL('units.js', web));
 const { tvdSpec } = await import(new URL('inputs.js', web));
 
@@ -89,6 +89,15 @@ test('sweep values: lists and start:step:end ranges', () => {
   assert.deepEqual(parseValues('open ntu'), ['open', 'ntu']);
   assert.deepEqual(parseValues(''), []);
   assert.throws(() => parseValues('1:0:3'));
+});
+
+test('designed sweep parameters: ranges, log ranges and value lists', () => {
+  assert.deepEqual(parseDesignParam('10..30'), { min: 10, max: 30 });
+  assert.deepEqual(parseDesignParam(' 600 .. 2400 log'), { min: 600, max: 2400, scale: 'log' });
+  assert.deepEqual(parseDesignParam('open, ayc'), { values: ['open', 'ayc'] });
+  assert.deepEqual(parseDesignParam('0.4:0.3:1.0'), { values: [0.4, 0.7, 1] });
+  assert.throws(() => parseDesignParam('30..10'));
+  assert.throws(() => parseDesignParam(''));
 });
 
 test('the builder writes a scenario the core reads (units converted, bad numbers kept)', () => {

@@ -23,6 +23,21 @@ export function parseValues(text) {
   return s.split(/[,;\s]+/).filter(Boolean).map((w) => (Number.isFinite(Number(w)) ? Number(w) : w));
 }
 
+// A designed sweep's parameter from its text: "10..30" (a range), "600..2400 log"
+// (a range on a log scale) or a list of values as parseValues reads it.
+export function parseDesignParam(text) {
+  const s = text.trim();
+  const range = /^(-?[\d.eE+-]+)\s*\.\.\s*(-?[\d.eE+-]+)(\s+log)?$/.exec(s);
+  if (range) {
+    const min = Number(range[1]), max = Number(range[2]);
+    if (!Number.isFinite(min) || !Number.isFinite(max) || !(max > min)) throw new Error('a range needs min..max with max > min');
+    return range[3] ? { min, max, scale: 'log' } : { min, max };
+  }
+  const values = parseValues(s);
+  if (!values.length) throw new Error('give a range min..max, or values');
+  return { values };
+}
+
 // Whether a JSON pointer names an existing member of a document.
 export function hasPointer(doc, ptr) {
   let o = doc;
@@ -77,11 +92,18 @@ export function initBatch(app, src) {
     if (dur) base.duration = Number.isFinite(Number(dur)) ? Number(dur) : dur;
     const grid = {};
     const axes = [];
+    const type = $('batch-design').value;
+    const parameters = [];
     for (const k of ['p1', 'p2']) {
       const path = $(`${k}-path`).value.trim();
       const vt = $(`${k}-values`).value;
       if (!path && !vt.trim()) continue;
       if (!path) { fieldError($(`${k}-path`), 'give a JSON pointer, like /road/mu'); return; }
+      if (type !== 'grid') {
+        try { parameters.push({ path, ...parseDesignParam(vt) }); } catch (x) { fieldError($(`${k}-values`), x.message); return; }
+        axes.push({ key: k, path });
+        continue;
+      }
       let vals;
       try { vals = parseValues(vt); } catch (x) { fieldError($(`${k}-values`), x.message); return; }
       if (!vals.length) { fieldError($(`${k}-values`), 'give at least one value'); return; }
@@ -89,7 +111,13 @@ export function initBatch(app, src) {
       axes.push({ key: k, path });
     }
     if (!axes.length) { fieldError($('p1-path'), 'a sweep needs at least one parameter'); return; }
-    const body = { name: $('batch-name').value || 'sweep', sweep: { base, grid } };
+    const sweep = { base };
+    if (type === 'grid') sweep.grid = grid;
+    else {
+      sweep.design = { type, samples: Number($('batch-samples').value), parameters };
+      if (type !== 'sobol') sweep.design.seed = Number($('batch-seed').value);
+    }
+    const body = { name: $('batch-name').value || 'sweep', sweep };
     const r = await fetch('/api/v1/batches', { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(body) });
     const j = await r.json().catch(() => null);
     if (r.status !== 202) {
@@ -106,6 +134,11 @@ export function initBatch(app, src) {
       const keyOf = axes.find((a) => ep === `/sweep/grid/${esc(a.path)}` || (ep.startsWith(`/sweep/grid/${esc(a.path)}/`) && badKey(a)) ||
         (ep.startsWith('/sweep/base/') && a.path.startsWith(ep.slice('/sweep/base'.length)) &&
          !(src.baseHas && src.baseHas(base, ep.slice('/sweep/base'.length)))));
+      // A designed sweep: /sweep/design/parameters/<i>/... is that parameter's field.
+      const dm = /^\/sweep\/design\/parameters\/(\d+)(\/path)?/.exec(ep);
+      if (dm && axes[Number(dm[1])]) { fieldError($(`${axes[Number(dm[1])].key}-${dm[2] ? 'path' : 'values'}`), e2.message); return; }
+      if (/^\/sweep\/design\/samples/.test(ep)) { fieldError($('batch-samples'), e2.message); return; }
+      if (/^\/sweep\/design\/seed/.test(ep)) { fieldError($('batch-seed'), e2.message); return; }
       if (valuesOf) fieldError($(`${valuesOf.key}-values`), e2.message);
       else if (keyOf) fieldError($(`${keyOf.key}-path`), e2.message);
       else if (ep === '/sweep/base/duration') fieldError($('batch-duration'), e2.message);
@@ -114,6 +147,7 @@ export function initBatch(app, src) {
     }
     state.id = j.id;
     state.axes = axes;
+    state.design = type;
     state.name = body.name;
     state.total = j.total;
     state.lastDone = -1;
@@ -128,7 +162,16 @@ export function initBatch(app, src) {
     if (!state.id) return;
     await fetch(`/api/v1/batches/${state.id}`, { method: 'DELETE' });
   });
-  $('kpi-select').addEventListener('change', () => renderKpiPlot());
+  $('kpi-select').addEventListener('change', () => { renderKpiPlot(); renderSensitivity(); });
+  const showDesign = () => {
+    const designed = $('batch-design').value !== 'grid';
+    for (const id of ['batch-samples', 'batch-seed']) {
+      $(id).disabled = !designed || (id === 'batch-seed' && $('batch-design').value === 'sobol');
+    }
+    $('values-help').dataset.mode = designed ? 'design' : 'grid';
+  };
+  $('batch-design').addEventListener('change', showDesign);
+  showDesign();
 
   async function poll() {
     clearTimeout(state.timer);
@@ -137,14 +180,16 @@ export function initBatch(app, src) {
     if (id !== state.id) return;
     const st = await r.json();
     const done = st.done;
-    $('batch-progress').value = st.progress || 0;
-    $('batch-state').textContent = `${st.state}: ${done} of ${st.total} runs finished${st.failed ? `, ${st.failed} failed` : ''}${st.running ? `, ${st.running} running` : ''}${st.cancelled ? `, ${st.cancelled} cancelled` : ''}`;
-    $('batch-state').dataset.state = st.state;
     const terminal = !['queued', 'running'].includes(st.state);
+    // The results first, then the state: "done" is shown once the table has every run.
     if (done !== state.lastDone && (terminal || st.total <= 400)) {
       state.lastDone = done;
       await loadResults(id);
+      if (id !== state.id) return;
     }
+    $('batch-progress').value = st.progress || 0;
+    $('batch-state').textContent = `${st.state}: ${done} of ${st.total} runs finished${st.failed ? `, ${st.failed} failed` : ''}${st.running ? `, ${st.running} running` : ''}${st.cancelled ? `, ${st.cancelled} cancelled` : ''}`;
+    $('batch-state').dataset.state = st.state;
     if (terminal) {
       $('batch-cancel').disabled = true;
       const a = $('batch-csv');
@@ -162,6 +207,59 @@ export function initBatch(app, src) {
     state.results = await r.json();
     renderTable(state.results);
     renderKpiPlot();
+    if (['done', 'cancelled'].includes(state.results.state)) renderSensitivity();
+  }
+
+  // Each parameter's first-order effect on the chosen KPI (GET .../sensitivity),
+  // as horizontal bars: the share of the KPI's variance it explains alone.
+  async function renderSensitivity() {
+    const box = $('sens-plot');
+    box.textContent = '';
+    delete box.dataset.bars;
+    const k = $('kpi-select').value;
+    if (!state.id || !k || state.design === 'grid' || !state.design) return;
+    const id = state.id;
+    const r = await fetch(`/api/v1/batches/${id}/sensitivity?kpi=${encodeURIComponent(k)}`);
+    const j = await r.json().catch(() => null);
+    if (id !== state.id || k !== $('kpi-select').value) return;
+    const h = document.createElement('h3');
+    h.textContent = `Sensitivity of ${k} (first order)`;
+    box.append(h);
+    if (!r.ok) {
+      const p = document.createElement('p');
+      p.className = 'muted small';
+      p.textContent = (j && j.error && j.error.message) || `HTTP ${r.status}`;
+      box.append(p);
+      return;
+    }
+    const NS = 'http://www.w3.org/2000/svg';
+    const rowH = 26, left = 200, width = 480;
+    const svg = document.createElementNS(NS, 'svg');
+    svg.setAttribute('viewBox', `0 0 ${left + width + 60} ${rowH * j.parameters.length + 24}`);
+    svg.setAttribute('role', 'img');
+    svg.setAttribute('aria-label', `first-order sensitivity of ${k}`);
+    j.parameters.forEach((p, i) => {
+      const s = p.first_order == null ? 0 : Math.max(0, Math.min(1, p.first_order));
+      const y = 4 + i * rowH;
+      const label = document.createElementNS(NS, 'text');
+      label.setAttribute('x', left - 8); label.setAttribute('y', y + 16); label.setAttribute('text-anchor', 'end');
+      label.textContent = p.path;
+      const bar = document.createElementNS(NS, 'rect');
+      bar.setAttribute('x', left); bar.setAttribute('y', y); bar.setAttribute('height', rowH - 8);
+      bar.setAttribute('width', Math.max(1, s * width)); bar.setAttribute('fill', PALETTE[i % PALETTE.length]);
+      bar.dataset.path = p.path;
+      bar.dataset.value = String(p.first_order);
+      const val = document.createElementNS(NS, 'text');
+      val.setAttribute('x', left + s * width + 6); val.setAttribute('y', y + 16);
+      val.textContent = p.first_order == null ? 'n/a' : p.first_order.toFixed(2);
+      svg.append(label, bar, val);
+    });
+    box.append(svg);
+    const note = document.createElement('p');
+    note.className = 'muted small';
+    note.textContent = `${j.runs} runs; ${j.reference}`;
+    box.append(note);
+    box.dataset.bars = String(j.parameters.length);
   }
 
   function kpiNames(res) {
@@ -220,10 +318,13 @@ export function initBatch(app, src) {
     const p1 = state.axes[0].path, p2 = state.axes[1] && state.axes[1].path;
     const xs = [...new Set(res.results.map((r) => r.params && r.params[p1]).filter((v) => typeof v === 'number'))].sort((a, b) => a - b);
     if (!xs.length) { box.textContent = `${p1} is not numeric: see the table`; return; }
-    const groups = p2 ? [...new Set(res.results.map((r) => r.params && r.params[p2]))] : [undefined];
+    // A grid groups its runs by the second parameter; a sampled design has as many
+    // values as runs, so its runs are one scatter series over the first parameter.
+    const grouped = p2 && (!state.design || state.design === 'grid');
+    const groups = grouped ? [...new Set(res.results.map((r) => r.params && r.params[p2]))] : [undefined];
     const unit = (res.results.find((r) => r.kpis && r.kpis[k]) || { kpis: { [k]: {} } }).kpis[k].unit;
     const data = [xs, ...groups.map((g) => xs.map((x) => {
-      const row = res.results.find((r) => r.params && r.params[p1] === x && (!p2 || r.params[p2] === g));
+      const row = res.results.find((r) => r.params && r.params[p1] === x && (!grouped || r.params[p2] === g));
       const v = row && row.kpis && row.kpis[k];
       return v ? (typeof v === 'object' ? v.value : v) : null;
     }))];
@@ -238,7 +339,7 @@ export function initBatch(app, src) {
       scales: { x: { time: false } },
       axes: [{ label: p1, labelSize: 16 }, { label: prettyUnit(unit), labelSize: 16, size: 60 }],
       series: [{ label: p1 }, ...groups.map((g, i) => ({
-        label: p2 ? `${p2} = ${g}` : k, stroke: PALETTE[i % PALETTE.length], width: 2,
+        label: grouped ? `${p2} = ${g}` : k, stroke: grouped ? PALETTE[i % PALETTE.length] : null, width: grouped ? 2 : 0,
         points: { show: true, size: 7, fill: PALETTE[i % PALETTE.length] }, spanGaps: true,
       }))],
     }, data, holder);
