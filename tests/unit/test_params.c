@@ -96,7 +96,10 @@ static int make_context(const tvsim__section *s, int variant, const tvsim__param
         cJSON *d = obj_at(c->doc, "driveline");
         if (rig) cJSON_AddStringToObject(c->doc, "mode", "rig");
         cJSON_AddStringToObject(d, "mechanism", tvsim__mechanism_names[variant]);
-        if (variant == TVSIM__MECH_CUSTOM) return -1; /* its own rule, tests/data/bad */
+        if (variant == TVSIM__MECH_CUSTOM) { /* its own rule, tests/data/bad */
+            cJSON_Delete(c->doc);
+            return -1;
+        }
         c->target = obj_at(d, "params");
     } else if (!strcmp(id, "rig")) {
         cJSON_AddStringToObject(c->doc, "mode", "rig");
@@ -115,7 +118,8 @@ static int make_context(const tvsim__section *s, int variant, const tvsim__param
         c->target = obj_at(obj_at(c->doc, "driver"), "manoeuvre");
         cJSON_AddStringToObject(c->target, "type", tvsim__manoeuvre_names[variant]);
     } else {
-        return -1; /* driveline, axle: enums and objects read by code (tests/data/bad) */
+        cJSON_Delete(c->doc); /* driveline, axle: enums and objects read by code (tests/data/bad) */
+        return -1;
     }
     return 0;
 }
