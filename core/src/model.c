@@ -4,6 +4,7 @@
  * and the switching of the driveline's discrete states. The physics lives in
  * body.c, elements.c, friction.c, controller.c and driver.c; the channels in
  * outputs.c, the signals in inputs.c. */
+#include <assert.h>
 #include <math.h>
 #include <string.h>
 
@@ -115,15 +116,15 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
 {
     uint32_t mask0 = tvsim__driveline_stuck_mask(&s->dl);
     int released[TVSIM__MAX_FRICTION] = {0};
-    int slip_root[TVSIM__MAX_FRICTION] = {0};
-    tvsim__friction_slip_roots(s, at_root, roots_found, slip_root);
+    int own_root[TVSIM__MAX_FRICTION] = {0};
+    tvsim__friction_own_roots(s, at_root, roots_found, own_root);
     int changed_any = 0;
     for (int iter = 0; iter < 2 * s->dl.n_friction + 2; iter++) {
         tvsim__eval ev;
         double tc[TVSIM__MAX_FRICTION], lambda[TVSIM__MAX_ACTIVE_ROWS];
         tvsim__model_eval(s, t, y, &ev, NULL);
         tvsim__friction_stuck_torques(s, &ev, tc, lambda);
-        if (!tvsim__friction_switch(s, t, y, tc, slip_root, released)) break;
+        if (!tvsim__friction_switch(s, t, y, tc, own_root, released)) break;
         changed_any = 1;
         if (enter_mode(s) < 0) return -1;
         tvsim__driveline_project(&s->dl, s->dl.current, &y[s->i_omega]);
@@ -262,5 +263,9 @@ void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *o
     tvsim__model_eval(s, t, y, &ev, NULL);
     tvsim__friction_stuck_torques(s, &ev, tc, lambda);
     s->sample_saturated = ev.saturated;
+    /* No clutch or brake carries more than its capacity (physics.md §1). */
+    double excess = tvsim__friction_excess(s, t, tc);
+    if (excess > s->friction_excess) s->friction_excess = excess;
+    assert(excess <= 1e-6);
     tvsim__outputs_eval(s, t, y, &ev, tc, lambda, out);
 }

@@ -97,7 +97,8 @@ struct tvsim_session {
     tvsim__driver_state driver;
     int last_saturated, sample_saturated;
     signed char stuck_sign[TVSIM__MAX_FRICTION]; /* sign of a stuck element's torque */
-    int roots_here;                              /* root returns at last_root_t without progress */
+    double friction_excess; /* max over samples of (|T| - capacity) / capacity, 1 */
+    int roots_here;         /* root returns at last_root_t without progress */
     double last_root_t;
 
     /* Time and discontinuities */
@@ -135,7 +136,8 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err);
 void tvsim__model_initial_state(tvsim_session *s, double *y);
 void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval *ev, double *ydot);
 double tvsim__model_kinetic_energy(const tvsim_session *s, const double *y);
-/* Every output channel at (t, y) (outputs.c names them). */
+/* Every output channel at (t, y) (outputs.c names them). Also keeps the
+ * largest friction_excess and, in debug builds, asserts it within 1e-6. */
 void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *out);
 /* Root function values: one per friction element, then one per lossy mesh. */
 void tvsim__model_roots(tvsim_session *s, double t, const double *y, double *g);
@@ -172,13 +174,17 @@ void tvsim__friction_stuck_torques(const tvsim_session *s, const tvsim__eval *ev
 /* g[k] per element: capacity appearing, slip reaching zero, or break-away. */
 void tvsim__friction_roots(const tvsim_session *s, double t, const double *y, const double *stuck,
                            double *g);
-/* Which elements' roots at this return are slips reaching zero. */
-void tvsim__friction_slip_roots(const tvsim_session *s, int at_root, const int *roots_found,
-                                int *slip_root);
+/* Which elements' own root functions crossed zero at this return, and in
+ * which state (0 none, else 1 + state). */
+void tvsim__friction_own_roots(const tvsim_session *s, int at_root, const int *roots_found,
+                               int *own_root);
 /* One pass of the switching rules at (t, y) with the stuck torques of the
  * present mode; returns 1 if any state changed. released[] carries over passes. */
 int tvsim__friction_switch(tvsim_session *s, double t, const double *y, const double *stuck,
-                           const int *slip_root, int *released);
+                           const int *own_root, int *released);
+/* The largest (|T| - capacity) / capacity over the elements at t, 0 if none
+ * exceeds its capacity; stuck[] as from tvsim__friction_stuck_torques. */
+double tvsim__friction_excess(const tvsim_session *s, double t, const double *stuck);
 /* Stick and slip events for the elements whose state changed since stuck_before. */
 void tvsim__friction_events(tvsim_session *s, double t, uint32_t stuck_before);
 
