@@ -17,6 +17,7 @@
 /* Defined by the server (serve_*.c) when it is built in; weak so the CLI
  * links without it. */
 int tvsim_serve_main(int argc, char **argv) __attribute__((weak));
+int tvsim_worker_main(int argc, char **argv) __attribute__((weak));
 /* `tvsim fmu` (cmd_fmu.c). */
 int tvsim__fmu_main(int argc, char **argv);
 
@@ -33,6 +34,7 @@ static void usage(FILE *f)
         "                           [--format csv|json]\n"
         "       tvsim schema\n"
         "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
+        "       tvsim worker --store URI [--workers N]\n"
         "       tvsim --version\n"
         "\n"
         "run       simulate a scenario and write its channels (CSV to stdout by default);\n"
@@ -45,6 +47,7 @@ static void usage(FILE *f)
         "tire      a Magic Formula tyre from a .tir file: fz,kappa,alpha,fx,fy (ISO-W signs)\n"
         "schema    the JSON Schema of scenario documents (for editors and tools)\n"
         "serve     start the WebSocket/REST server and the dashboard\n"
+        "worker    run batch runs from a shared job store (docs/deploy.md)\n"
         "exit codes: 0 success, 2 invalid scenario or arguments, 3 simulation failure\n",
         f);
 }
@@ -414,6 +417,13 @@ int main(int argc, char **argv)
     if (strcmp(cmd, "--version") == 0) {
         printf("tvsim %s\n", tvsim_version());
         return 0;
+    }
+    if (strcmp(cmd, "worker") == 0) {
+        if (!tvsim_worker_main) {
+            fprintf(stderr, "tvsim: this build has no server\n");
+            return EXIT_INVALID;
+        }
+        return tvsim_worker_main(argc - 1, argv + 1);
     }
     if (strcmp(cmd, "--help") == 0 || strcmp(cmd, "-h") == 0 || strcmp(cmd, "help") == 0) {
         usage(stdout);

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #define TVSIM__RUN_SLICE_S 1.0 /* sim time between checks for due live sessions */
 
@@ -687,6 +688,11 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         otext ? tvsim_serve_store_batch_create(srv->store, id, otext, ex.n, ex.scenarios, ex.params)
               : -1;
     free(otext);
+    if (src == TVSIM_SERVE_STORE_EUNAVAIL) {
+        status = tvsim__fail(err_body, 503, "store_unavailable", "",
+                             "the job store cannot be reached; nothing was stored, retry later");
+        goto out;
+    }
     if (src) {
         status = tvsim__fail(err_body, 500, "store_error", "", "the job store refused the batch");
         goto out;
@@ -706,6 +712,28 @@ out:
 
 #define TVSIM__CLAIM_BLOCK 8 /* runs claimed (and stored) per store transaction */
 
+/* A result that could not be stored (the store went away) is retried until it is:
+ * the heartbeat keeps the lease meanwhile. On shutdown, after this long the runs are
+ * left to their leases. */
+#define TVSIM__FINISH_GIVE_UP_NS 10000000000LL
+
+static void tvsim__store_outcomes(tvsim__serve_server *srv, const tvsim_serve_outcome *o, int n)
+{
+    int64_t since = 0;
+    for (int attempt = 0;; attempt++) {
+        int rc = tvsim_serve_store_finish_many(srv->store, o, n);
+        if (rc == 0) return;
+        if (rc != TVSIM_SERVE_STORE_EUNAVAIL && attempt >= 2) break;
+        int64_t now = tvsim__serve_mono_ns();
+        if (!since) since = now;
+        if (tvsim__serve_pool_stopping(srv->pool) && now - since > TVSIM__FINISH_GIVE_UP_NS) break;
+        struct timespec ts = {0, 200000000L};
+        nanosleep(&ts, NULL);
+    }
+    if (!srv->opt.quiet)
+        fprintf(stderr, "tvsim: could not store %d batch results; their leases will expire\n", n);
+}
+
 int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
 {
     tvsim_serve_claim c[TVSIM__CLAIM_BLOCK];
@@ -719,25 +747,29 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
     tvsim_serve_outcome out[TVSIM__CLAIM_BLOCK];
     char *results[TVSIM__CLAIM_BLOCK] = {0};
     char errors[TVSIM__CLAIM_BLOCK][512];
-    int done = 0;
+    int done = 0, nout = 0;
     for (; done < n; done++) {
         /* Shutting down: the runs not started go back to the queue (checkpoint). */
         if (done > 0 && tvsim__serve_pool_stopping(srv->pool)) break;
+        /* A cancel reaches claimed runs here; so does a lease lost to a long stall. */
+        if (tvsim_serve_store_run_check(srv->store, &c[done]) == 0) continue;
         cJSON *o = c[done].options ? cJSON_Parse(c[done].options) : NULL;
         tvsim__serve_run_opts opts;
         tvsim__serve_run_opts_parse(o, &opts);
         cJSON_Delete(o);
         tvsim_error err;
         int r = tvsim__serve_run_scenario(srv, c[done].scenario, strlen(c[done].scenario), &opts,
-                                          &results[done], &err);
+                                          &results[nout], &err);
         tvsim__serve_run_opts_free(&opts);
-        snprintf(errors[done], sizeof errors[done], "%s", r == 0 ? "" : err.message);
-        out[done].run_id = c[done].run_id;
-        out[done].ok = r == 0;
-        out[done].result = results[done];
-        out[done].error = errors[done];
+        snprintf(errors[nout], sizeof errors[nout], "%s", r == 0 ? "" : err.message);
+        out[nout].run_id = c[done].run_id;
+        out[nout].ok = r == 0;
+        out[nout].result = results[nout];
+        out[nout].error = errors[nout];
+        nout++;
     }
-    tvsim_serve_store_finish_many(srv->store, out, done);
+    if (nout > 0) tvsim__store_outcomes(srv, out, nout);
+    atomic_fetch_add(&srv->metrics.batch_runs_done, (uint64_t)nout);
     for (int i = done; i < n; i++) {
         tvsim_serve_store_unclaim(srv->store, c[i].run_id);
         atomic_fetch_add(&srv->batch_queued, 1);

@@ -34,7 +34,7 @@
 #endif
 
 #define TVSIM__SERVE_PROTOCOL "tvsim.v1"
-#define TVSIM__SERVE_ID_LEN   40 /* "s_" + 32 hex digits + NUL fits */
+#define TVSIM__SERVE_ID_LEN   72 /* "s_" + node id (<= 32) + "_" + 32 hex digits + NUL */
 
 /* ---------------------------------------------------------------- options */
 
@@ -61,6 +61,11 @@ typedef struct tvsim_serve_options {
     int max_out_messages;     /* replies queued per connection before it is cut off */
     char cors_origin[256];    /* "" = CORS off; "*" or one origin */
     int quiet;
+    char store[1024];     /* job store URI; "" = DATA_DIR/tvsim.db (docs/deploy.md) */
+    int batch_workers;    /* workers that run batch runs; -1 = all, 0 = none */
+    double lease_s;       /* a claimed batch run is held this long without a heartbeat */
+    char node_id[33];     /* this node's id (several nodes behind a proxy), "" = none */
+    char public_url[512]; /* the WebSocket URL clients reach this node by, "" = ours */
 } tvsim_serve_options;
 
 /* ------------------------------------------------------------ small utils */
@@ -122,8 +127,9 @@ typedef struct tvsim__serve_metrics {
     _Atomic uint64_t runs_ok, runs_failed, batches_accepted;
     _Atomic uint64_t ticks, sim_us_live; /* simulated microseconds advanced by live sessions */
     _Atomic uint64_t sim_us_runs, run_cpu_ns;
-    tvsim__serve_hist run_duration;  /* wall time of one REST or batch run */
-    tvsim__serve_hist tick_lateness; /* how late a live tick started after its due time */
+    _Atomic uint64_t batch_runs_done; /* batch runs this process stored (runs/s) */
+    tvsim__serve_hist run_duration;   /* wall time of one REST or batch run */
+    tvsim__serve_hist tick_lateness;  /* how late a live tick started after its due time */
     /* Service-thread-only snapshot for the real-time factor gauge. */
     int64_t rtf_last_ns;
     uint64_t rtf_last_sim_us;
@@ -408,7 +414,8 @@ typedef struct tvsim__serve_server {
     int mail_signalled;
     int64_t mail_quiet_until_ns; /* after a drain, wake-ups wait for sul_mail instead */
     lws_sorted_usec_list_t sul_mail;
-    atomic_long batch_queued; /* runs waiting in the store (approximate, for 429) */
+    atomic_long batch_queued;         /* runs waiting in the store (approximate, for 429) */
+    struct tvsim__serve_agent *agent; /* heartbeats and wake-ups (serve_worker.c) */
 } tvsim__serve_server;
 
 /* serve_main.c */
@@ -521,5 +528,19 @@ int tvsim__serve_check_run_opts(const cJSON *o, const char *base, char *path, si
                                 char *msg, size_t msg_cap);
 /* Worker side: claims and runs one stored batch run. Returns 1 if one ran. */
 int tvsim__serve_batch_work_one(tvsim__serve_server *srv);
+
+/* serve_worker.c: the store agent thread (heartbeats that keep this process's
+ * leases, LISTEN/NOTIFY wake-ups of the batch workers, a cached view of the store
+ * for /api/v1/health and /metrics), and `tvsim worker`. */
+typedef struct tvsim__serve_agent tvsim__serve_agent;
+int tvsim__serve_agent_start(tvsim__serve_server *srv);
+void tvsim__serve_agent_stop(tvsim__serve_server *srv);
+/* Appends ,"store":{...},"worker_processes":[...] to the health JSON. */
+void tvsim__serve_agent_health(tvsim__serve_server *srv, tvsim__serve_buf *b);
+/* Appends the store and worker series to the metrics text. */
+void tvsim__serve_agent_metrics(tvsim__serve_server *srv, tvsim__serve_buf *b);
+/* 1 while the last look at the store found it reachable. */
+int tvsim__serve_agent_store_up(tvsim__serve_server *srv);
+int tvsim_worker_main(int argc, char **argv);
 
 #endif /* TVSIM_SERVE_INTERNAL_H */

@@ -90,6 +90,16 @@ static const tvsim__opt tvsim__opts[] = {
     {"cors-origin", TVSIM__OPT_STR, TVSIM__O(cors_origin), TVSIM__S(cors_origin), 0, 0,
      "allow this origin (or *) cross-origin REST access (default: off)"},
     {"quiet", TVSIM__OPT_FLAG, TVSIM__O(quiet), 0, 0, 1, "log errors only"},
+    {"store", TVSIM__OPT_STR, TVSIM__O(store), TVSIM__S(store), 0, 0,
+     "job store: sqlite:PATH or postgresql://user@host:port/db (default DATA_DIR/tvsim.db)"},
+    {"batch-workers", TVSIM__OPT_INT, TVSIM__O(batch_workers), 0, 0, 256,
+     "workers that also run batch runs (default: all; 0 leaves them to tvsim worker)"},
+    {"lease", TVSIM__OPT_DBL, TVSIM__O(lease_s), 0, 1, 86400,
+     "seconds a claimed batch run is held without a heartbeat (default 30)"},
+    {"node-id", TVSIM__OPT_STR, TVSIM__O(node_id), TVSIM__S(node_id), 0, 0,
+     "this node's id behind a proxy: in session ids and reconnect URLs (default none)"},
+    {"public-url", TVSIM__OPT_STR, TVSIM__O(public_url), TVSIM__S(public_url), 0, 0,
+     "WebSocket URL clients reach the nodes by, e.g. ws://lb:8000/ws (default this node's)"},
 };
 
 #define TVSIM__NOPTS (sizeof tvsim__opts / sizeof tvsim__opts[0])
@@ -125,6 +135,8 @@ static void tvsim__defaults(tvsim_serve_options *o)
     o->max_pending_runs = 256;
     o->max_trace_runs = 1000;
     o->max_out_messages = 1024;
+    o->batch_workers = -1;
+    o->lease_s = 30;
 }
 
 static int tvsim__set_option(tvsim_serve_options *o, const char *name, const char *value,
@@ -234,6 +246,8 @@ static void tvsim__usage(FILE *f)
         fprintf(f, "  --%-20s %s\n", tvsim__opts[i].name, tvsim__opts[i].help);
     fprintf(f, "  --%-20s %s\n  --%-20s %s\n", "config FILE", "read options from FILE", "help",
             "show this help");
+    fprintf(f, "Job store backends in this build: sqlite%s\n",
+            tvsim_serve_store_backend_available("postgresql") ? ", postgresql" : "");
 }
 
 /* Returns 0 to run, 1 when help was printed, -1 on a bad option. */
@@ -290,6 +304,13 @@ static int tvsim__parse_options(tvsim_serve_options *o, int argc, char **argv)
         if (tvsim__set_option(o, name, value, "command line")) return -1;
     }
     if (o->msg_burst < 1) o->msg_burst = 1;
+    if (o->batch_workers < 0 || o->batch_workers > o->workers) o->batch_workers = o->workers;
+    if (strspn(o->node_id, "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-") !=
+        strlen(o->node_id)) {
+        fprintf(stderr, "tvsim serve: node-id must be letters, digits and -, got \"%s\"\n",
+                o->node_id);
+        return -1;
+    }
     return 0;
 }
 
@@ -425,8 +446,12 @@ int tvsim_serve_main(int argc, char **argv)
         fprintf(stderr, "tvsim serve: no dashboard directory %s; serving the API only\n",
                 srv->opt.web_dir);
     }
-    char err[512];
-    if (tvsim_serve_store_open(srv->opt.data_dir, &srv->store, err, sizeof err)) {
+    char wid[96] = "";
+    if (srv->opt.node_id[0]) snprintf(wid, sizeof wid, "%s:%ld", srv->opt.node_id, (long)getpid());
+    tvsim_serve_store_config scfg = {srv->opt.store, srv->opt.data_dir, wid[0] ? wid : NULL,
+                                     "serve",        srv->opt.lease_s,  srv->opt.workers + 2};
+    char err[600];
+    if (tvsim_serve_store_open_config(&scfg, &srv->store, err, sizeof err)) {
         fprintf(stderr, "tvsim serve: %s\n", err);
         goto out;
     }
@@ -480,16 +505,32 @@ int tvsim_serve_main(int argc, char **argv)
         pthread_sigmask(SIG_SETMASK, &old, NULL);
         goto out;
     }
+    if (tvsim__serve_agent_start(srv)) {
+        fprintf(stderr, "tvsim serve: cannot start the store agent\n");
+        tvsim__serve_pool_stop(srv->pool);
+        tvsim__serve_pool_free(srv->pool);
+        srv->pool = NULL;
+        lws_context_destroy(srv->ctx);
+        srv->ctx = NULL;
+        pthread_sigmask(SIG_SETMASK, &old, NULL);
+        goto out;
+    }
     pthread_t sig_thread;
     int have_sig_thread = pthread_create(&sig_thread, NULL, tvsim__signal_thread, &sc) == 0;
     lws_sul_schedule(srv->ctx, 0, &srv->sul_housekeep, tvsim__housekeep, TVSIM__HOUSEKEEP_US);
 
     const char *shown = strcmp(srv->opt.host, "0.0.0.0") ? srv->opt.host : "localhost";
+    char shown_store[512];
+    tvsim_serve_store_describe(srv->store, shown_store, sizeof shown_store);
+    if (!srv->opt.public_url[0])
+        snprintf(srv->opt.public_url, sizeof srv->opt.public_url, "ws://%s:%d/ws", shown,
+                 srv->port);
     printf("tvsim serve: dashboard at http://%s:%d/\n", shown, srv->port);
     printf("tvsim serve: WebSocket ws://%s:%d/ws (protocol %s), REST http://%s:%d/api/v1, "
-           "%d workers, data in %s",
+           "%d workers, store %s",
            shown, srv->port, TVSIM__SERVE_PROTOCOL, shown, srv->port, srv->opt.workers,
-           srv->opt.data_dir);
+           shown_store);
+    if (srv->opt.node_id[0]) printf(", node %s", srv->opt.node_id);
     if (requeued > 0) printf(", %ld unfinished batch runs resumed", requeued);
     printf("\n");
     fflush(stdout);
@@ -501,6 +542,7 @@ int tvsim_serve_main(int argc, char **argv)
     if (!srv->opt.quiet) fprintf(stderr, "tvsim serve: shutting down\n");
     srv->stopping = 1;
     tvsim__serve_pool_stop(srv->pool);
+    tvsim__serve_agent_stop(srv);
     tvsim__serve_ws_drain_mailbox(srv);
     tvsim__serve_ws_close_all(srv, LWS_CLOSE_STATUS_GOINGAWAY, "server shutting down");
     int64_t deadline = tvsim__serve_mono_ns() + 2000000000;

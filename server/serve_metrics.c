@@ -135,6 +135,7 @@ char *tvsim__serve_metrics_text(tvsim__serve_server *srv)
     tvsim__gauge(&b, "tvsim_run_realtime_factor",
                  "Simulated seconds per wall second of run time, batch and REST runs.",
                  cpu ? (double)atomic_load(&m->sim_us_runs) * 1e3 / (double)cpu : 0.0);
+    tvsim__serve_agent_metrics(srv, &b);
     if (b.oom) {
         tvsim__serve_buf_free(&b);
         return NULL;

@@ -25,6 +25,7 @@ struct tvsim__serve_pool {
     int batch_hint;
     int stop;
     int busy;
+    int batch_busy; /* workers in a batch run (at most opt.batch_workers) */
     pthread_t *threads;
     int nthreads;
 };
@@ -173,13 +174,15 @@ static void *tvsim__worker(void *arg)
             p->busy--;
             continue;
         }
-        if (p->batch_hint) {
+        if (p->batch_hint && p->batch_busy < p->srv->opt.batch_workers) {
             unsigned long gen = p->batch_gen;
             p->busy++;
+            p->batch_busy++;
             pthread_mutex_unlock(&p->mu);
             int ran = tvsim__serve_batch_work_one(p->srv);
             pthread_mutex_lock(&p->mu);
             p->busy--;
+            p->batch_busy--;
             if (!ran && gen == p->batch_gen) p->batch_hint = 0;
             continue;
         }

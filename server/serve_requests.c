@@ -376,7 +376,16 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
         &b, ",\"token\":\"%s\",\"state\":\"%s\",\"pacing\":\"%s\",\"speed\":", s->token,
         o.paused ? "paused" : "running", pacing == TVSIM__PACE_MAX ? "max" : "realtime");
     tvsim__serve_buf_double(&b, s->speed);
-    tvsim__serve_buf_printf(&b, ",\"watchable\":%s}", s->watchable ? "true" : "false");
+    tvsim__serve_buf_printf(&b, ",\"watchable\":%s", s->watchable ? "true" : "false");
+    /* Where to reconnect and attach: this node, through the proxy (docs/deploy.md). */
+    tvsim__serve_buf_str(&b, ",\"node\":");
+    tvsim__serve_buf_json_str(&b, srv->opt.node_id);
+    char url[sizeof srv->opt.public_url + 48];
+    snprintf(url, sizeof url, "%s%s%s", srv->opt.public_url, srv->opt.node_id[0] ? "?node=" : "",
+             srv->opt.node_id);
+    tvsim__serve_buf_str(&b, ",\"reconnect\":");
+    tvsim__serve_buf_json_str(&b, url);
+    tvsim__serve_buf_str(&b, "}");
     tvsim__serve_conn_send_buf(r->c, &b);
     if (sub) {
         tvsim__serve_req r2 = *r;

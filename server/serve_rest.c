@@ -176,10 +176,13 @@ static void tvsim__on_health(struct lws *wsi, tvsim__serve_server *srv, tvsim__h
                             "{\"status\":\"%s\",\"version\":\"%s\",\"protocol\":\"%s\","
                             "\"sessions\":%zu,\"connections\":%zu,\"workers\":%d,"
                             "\"batch_runs_queued\":%ld,\"uptime_s\":",
-                            srv->stopping ? "stopping" : "ok", tvsim_version(),
-                            TVSIM__SERVE_PROTOCOL, srv->nsessions, srv->nconns, srv->opt.workers,
-                            atomic_load(&srv->batch_queued));
+                            srv->stopping                       ? "stopping"
+                            : !tvsim__serve_agent_store_up(srv) ? "degraded"
+                                                                : "ok",
+                            tvsim_version(), TVSIM__SERVE_PROTOCOL, srv->nsessions, srv->nconns,
+                            srv->opt.workers, atomic_load(&srv->batch_queued));
     tvsim__serve_buf_double(&b, tvsim__serve_wall_s() - srv->started_wall_s);
+    tvsim__serve_agent_health(srv, &b);
     tvsim__serve_buf_str(&b, "}");
     tvsim__respond(wsi, h, 200, "application/json", b.data);
 }
@@ -324,6 +327,16 @@ void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job 
     free(job);
 }
 
+/* A store failure: 503 while the store cannot be reached (never a wrong 404), else 500. */
+static void tvsim__store_failed(struct lws *wsi, tvsim__http *h, int rc)
+{
+    if (rc == TVSIM_SERVE_STORE_EUNAVAIL)
+        tvsim__respond_error(wsi, h, 503, "store_unavailable", "",
+                             "the job store cannot be reached; retry later");
+    else
+        tvsim__respond_error(wsi, h, 500, "store_error", "", "the job store failed");
+}
+
 static void tvsim__status_json(tvsim__serve_buf *b, const char *id,
                                const tvsim_serve_batch_status *st)
 {
@@ -364,7 +377,7 @@ static void tvsim__on_batch_get(struct lws *wsi, tvsim__serve_server *srv, tvsim
         return;
     }
     if (rc < 0) {
-        tvsim__respond_error(wsi, h, 500, "store_error", "", "the job store failed");
+        tvsim__store_failed(wsi, h, rc);
         return;
     }
     tvsim__serve_buf b;
@@ -373,7 +386,12 @@ static void tvsim__on_batch_get(struct lws *wsi, tvsim__serve_server *srv, tvsim
     tvsim__status_json(&b, id, &st);
     tvsim__serve_buf_str(&b, ",\"errors\":[");
     tvsim__errs_ctx e = {&b, 0};
-    tvsim_serve_store_results(srv->store, id, 1, tvsim__err_row, &e);
+    rc = tvsim_serve_store_results(srv->store, id, 1, tvsim__err_row, &e);
+    if (rc < 0) {
+        tvsim__serve_buf_free(&b);
+        tvsim__store_failed(wsi, h, rc);
+        return;
+    }
     tvsim__serve_buf_printf(&b, "],\"results\":\"/api/v1/batches/%s/results\"}", id);
     tvsim__respond(wsi, h, 200, "application/json", b.data);
 }
@@ -594,9 +612,13 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
         return;
     }
     tvsim__rows rows = {0};
-    if (rc < 0 || tvsim_serve_store_results(srv->store, id, 0, tvsim__collect, &rows) < 0 ||
-        rows.oom) {
-        tvsim__respond_error(wsi, h, 500, "store_error", "", "the job store failed");
+    if (rc >= 0) rc = tvsim_serve_store_results(srv->store, id, 0, tvsim__collect, &rows);
+    if (rc == 1) {
+        tvsim__respond_error(wsi, h, 404, "not_found", "", "no batch \"%.64s\"", id);
+        goto out;
+    }
+    if (rc < 0 || rows.oom) {
+        tvsim__store_failed(wsi, h, rc < 0 ? rc : TVSIM_SERVE_STORE_EFAIL);
         goto out;
     }
     if (!strcmp(f, "csv") && long_traces) { /* server/serve_results.c */
@@ -687,10 +709,11 @@ static void tvsim__on_batch_delete(struct lws *wsi, tvsim__serve_server *srv, tv
         return;
     }
     if (rc < 0) {
-        tvsim__respond_error(wsi, h, 500, "store_error", "", "the job store failed");
+        tvsim__store_failed(wsi, h, rc);
         return;
     }
-    atomic_store(&srv->batch_queued, tvsim_serve_store_queued(srv->store));
+    long queued = tvsim_serve_store_queued(srv->store);
+    if (queued >= 0) atomic_store(&srv->batch_queued, queued);
     tvsim__on_batch_get(wsi, srv, h, id);
 }
 
@@ -705,7 +728,11 @@ static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsi
         return;
     }
     tvsim_serve_batch_status st;
-    tvsim_serve_store_status(srv->store, id, &st);
+    if (tvsim_serve_store_status(srv->store, id, &st) != 0) {
+        /* Stored, but the store went away since: the client still gets its id. */
+        memset(&st, 0, sizeof st);
+        snprintf(st.state, sizeof st.state, "queued");
+    }
     snprintf(h->location, sizeof h->location, "/api/v1/batches/%s", id);
     tvsim__serve_buf b;
     tvsim__serve_buf_init(&b, 0);

@@ -126,6 +126,12 @@ int tvsim__serve_session_create(tvsim__serve_server *srv, tvsim_scenario *sc,
     }
     s->id[0] = 's';
     s->id[1] = '_';
+    if (srv->opt.node_id[0]) {
+        /* s_<node>_<hex>: a proxy can tell which node holds the session (deploy/). */
+        char hex[33];
+        snprintf(hex, sizeof hex, "%.32s", s->id + 2);
+        snprintf(s->id, sizeof s->id, "s_%.32s_%.32s", srv->opt.node_id, hex);
+    }
     pthread_mutex_init(&s->mu, NULL);
     s->heap_index = -1;
     s->state = o->paused ? TVSIM__SESSION_PAUSED : TVSIM__SESSION_RUNNING;

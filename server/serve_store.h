@@ -1,29 +1,63 @@
 /* The batch job store: accepted batches, their runs and results.
  *
- * A small interface so that a shared PostgreSQL can replace the embedded SQLite
- * (serve_store.c) without touching its callers: the SQL is kept portable (claims
- * are one UPDATE ... RETURNING on the oldest queued run; PostgreSQL would add
- * FOR UPDATE SKIP LOCKED to the sub-select). A run's result is a pure function
- * of its scenario, so a run claimed twice after a crash stores the same answer;
- * finish() only writes a run that is still 'running', so it is stored once.
- * All functions are thread-safe.
+ * One interface, two backends with the same schema and semantics (docs/deploy.md):
+ * embedded SQLite (serve_store_sqlite.c, the default: DATA_DIR/tvsim.db) and a shared
+ * PostgreSQL (serve_store_pg.c, when the build found libpq). A store URI picks one:
+ * "sqlite:PATH" or "postgresql://user@host:port/db".
+ *
+ * Claims lease runs to a worker id (this process) until now + lease; the process
+ * extends its leases with heartbeat(), and heartbeat() also puts runs whose lease
+ * expired (a worker that died) back in the queue. A run's result is a pure function
+ * of its scenario, and finish() only writes a run that is still 'running', so a
+ * result is stored once whoever computed it. Every function is thread-safe.
+ *
+ * Return codes: 0 (or a count) on success, TVSIM_SERVE_STORE_EUNAVAIL when the store
+ * cannot be reached (REST answers 503), another negative value on other errors.
  */
 #ifndef TVSIM_SERVE_STORE_H
 #define TVSIM_SERVE_STORE_H
 
 #include <stddef.h>
 
+#define TVSIM_SERVE_STORE_EFAIL    (-1) /* the store refused or failed the operation */
+#define TVSIM_SERVE_STORE_EUNAVAIL (-2) /* the store is unreachable (try again later) */
+
+#define TVSIM_SERVE_STORE_SCHEMA_VERSION 2
+
 typedef struct tvsim_serve_store tvsim_serve_store;
 
-/* Opens (creating) dir/tvsim.db. On failure writes a sentence into err. */
+typedef struct tvsim_serve_store_config {
+    const char *uri;       /* "sqlite:PATH", "postgresql://..."; NULL or "": data_dir's file */
+    const char *data_dir;  /* for the default SQLite file (DATA_DIR/tvsim.db) */
+    const char *worker_id; /* who holds this process's leases (unique per process) */
+    const char *kind;      /* "serve" or "worker", shown in the worker list */
+    double lease_s;        /* a claim is held this long without a heartbeat */
+    int connections;       /* PostgreSQL: connections kept open (>= 1) */
+} tvsim_serve_store_config;
+
+/* Opens the store named by cfg and runs its migrations (to SCHEMA_VERSION). On failure
+ * writes a sentence into err. */
+int tvsim_serve_store_open_config(const tvsim_serve_store_config *cfg, tvsim_serve_store **out,
+                                  char *err, size_t err_cap);
+/* Opens (creating) dir/tvsim.db, with this process's defaults. */
 int tvsim_serve_store_open(const char *dir, tvsim_serve_store **out, char *err, size_t err_cap);
 void tvsim_serve_store_close(tvsim_serve_store *st);
+/* "sqlite" or "postgresql". */
+const char *tvsim_serve_store_backend(const tvsim_serve_store *st);
+/* 1 when the backend was built in ("postgresql" needs libpq). */
+int tvsim_serve_store_backend_available(const char *backend);
+/* This process's id in the store (who holds its leases). */
+const char *tvsim_serve_store_worker_id(const tvsim_serve_store *st);
+/* The URI shown to people: the password, if any, replaced by "***". */
+void tvsim_serve_store_describe(const tvsim_serve_store *st, char *out, size_t cap);
 
-/* After a restart: runs left 'running' go back to 'queued'. Returns how many, or < 0. */
+/* At the start of the one process of an embedded store: runs left 'running' go back
+ * to 'queued' (a shared store leaves that to the leases). Returns how many, or < 0. */
 long tvsim_serve_store_recover(tvsim_serve_store *st);
 
 /* Stores a batch and its n runs (scenario JSON and the varied parameters as JSON
- * per run) in one transaction. options is the run-options JSON. 0 on success. */
+ * per run) in one transaction, and wakes the workers. options is the run-options
+ * JSON. 0 on success. */
 int tvsim_serve_store_batch_create(tvsim_serve_store *st, const char *id, const char *options,
                                    size_t n, char *const *scenarios, char *const *params);
 
@@ -35,11 +69,16 @@ typedef struct tvsim_serve_claim {
     char *options;  /* malloc'd */
 } tvsim_serve_claim;
 
-/* Claims the oldest queued run. 1 when claimed, 0 when none, < 0 on error. */
-int tvsim_serve_store_claim(tvsim_serve_store *st, tvsim_serve_claim *out);
-/* Claims up to max of the oldest queued runs in one transaction (fewer commits per
- * run). Returns how many, or < 0 on error. */
+/* Claims (leases) up to max of the oldest queued runs in one transaction. Returns how
+ * many, or < 0 on error. */
 int tvsim_serve_store_claim_many(tvsim_serve_store *st, tvsim_serve_claim *out, int max);
+/* Claims one run: 1 when claimed, 0 when none, < 0 on error. */
+int tvsim_serve_store_claim(tvsim_serve_store *st, tvsim_serve_claim *out);
+void tvsim_serve_claim_free(tvsim_serve_claim *c);
+
+/* Just before a claimed run starts: 1 to run it; 0 when its batch was cancelled (the
+ * run is then marked cancelled) or the lease was lost; < 0 on error. */
+int tvsim_serve_store_run_check(tvsim_serve_store *st, const tvsim_serve_claim *c);
 
 typedef struct tvsim_serve_outcome {
     long long run_id;
@@ -48,17 +87,17 @@ typedef struct tvsim_serve_outcome {
     const char *error;  /* sentence, when not */
 } tvsim_serve_outcome;
 
-/* Records several outcomes in one transaction (same rule as finish()). */
+/* Records several outcomes in one transaction; a run no longer 'running' keeps what
+ * it has (stored once). */
 int tvsim_serve_store_finish_many(tvsim_serve_store *st, const tvsim_serve_outcome *o, int n);
-void tvsim_serve_claim_free(tvsim_serve_claim *c);
 /* Records a claimed run's outcome (ok: result JSON; else error sentence). */
 int tvsim_serve_store_finish(tvsim_serve_store *st, long long run_id, int ok, const char *result,
                              const char *error);
-/* Puts a claimed run back (shutdown before it finished). */
+/* Puts a claimed run back (shutdown before it started) and wakes the workers. */
 int tvsim_serve_store_unclaim(tvsim_serve_store *st, long long run_id);
 
 typedef struct tvsim_serve_batch_status {
-    char state[16]; /* queued, running, done, cancelled */
+    char state[16]; /* queued, running, done, cancelling, cancelled */
     long total, queued, running, done, failed, cancelled;
     double created_s; /* Unix time */
 } tvsim_serve_batch_status;
@@ -73,10 +112,40 @@ typedef void (*tvsim_serve_store_row_fn)(void *ctx, long idx, const char *state,
 int tvsim_serve_store_results(tvsim_serve_store *st, const char *id, int only_failed,
                               tvsim_serve_store_row_fn fn, void *ctx);
 
-/* Cancels the queued runs of a batch. 0 ok, 1 no such batch, 2 already finished. */
+/* Cancels the queued runs of a batch (claimed ones are cancelled by run_check).
+ * 0 ok, 1 no such batch, 2 already finished, < 0 on error. */
 int tvsim_serve_store_cancel(tvsim_serve_store *st, const char *id);
 
-/* Runs waiting to be claimed, server-wide. */
+/* Runs waiting to be claimed, store-wide; < 0 on error. */
 long tvsim_serve_store_queued(tvsim_serve_store *st);
+
+typedef struct tvsim_serve_beat {
+    const char *host;
+    long pid;
+    int threads;
+    long long runs_done; /* since the process started */
+    double runs_per_s;   /* over the last heartbeat interval */
+} tvsim_serve_beat;
+
+/* Extends this process's leases, records it in the worker list, and puts runs whose
+ * lease expired back in the queue (returns how many, or < 0). */
+long tvsim_serve_store_heartbeat(tvsim_serve_store *st, const tvsim_serve_beat *b);
+/* Removes this process from the worker list (clean exit). */
+int tvsim_serve_store_goodbye(tvsim_serve_store *st);
+
+typedef void (*tvsim_serve_worker_fn)(void *ctx, const char *id, const char *host, const char *kind,
+                                      int threads, long long runs_done, double runs_per_s,
+                                      double age_s);
+/* The processes seen within max_age_s (age_s: since their last heartbeat). */
+int tvsim_serve_store_workers(tvsim_serve_store *st, double max_age_s, tvsim_serve_worker_fn fn,
+                              void *ctx);
+
+/* Waits up to timeout_ms for new work (a batch created, a run put back: LISTEN/NOTIFY
+ * on PostgreSQL; the embedded store has one process, which is told directly).
+ * 1 when woken, 0 on timeout, < 0 when the store is unreachable. */
+int tvsim_serve_store_wait(tvsim_serve_store *st, int timeout_ms);
+
+/* 0 when the store answers, < 0 otherwise. */
+int tvsim_serve_store_ping(tvsim_serve_store *st);
 
 #endif /* TVSIM_SERVE_STORE_H */

@@ -1,0 +1,397 @@
+/* The store agent and `tvsim worker`.
+ *
+ * The agent is one thread per process (serve or worker). It keeps this process's
+ * leases alive with a heartbeat (every lease/3, at most 1 s apart), which also puts
+ * the runs of dead workers back in the queue; it waits on the store's wake-ups
+ * (LISTEN/NOTIFY on PostgreSQL) and kicks the batch workers; and it keeps a cached
+ * view of the store (reachable, queue depth, workers seen) so that /api/v1/health and
+ * /metrics never wait on the store.
+ *
+ * `tvsim worker --store URI [--workers N]` is the same pool and agent with no
+ * listener: it runs batch runs from a shared store on any machine. SIGTERM: the run
+ * in progress on each thread finishes and is stored, claimed runs not yet started go
+ * back to the queue, then it exits 0. */
+#include "serve_internal.h"
+
+#include <errno.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#define TVSIM__AGENT_WAIT_MS 250  /* longest wait between looks at the stop flag */
+#define TVSIM__WORKER_SEEN_S 60.0 /* the worker list shows processes seen this recently */
+#define TVSIM__WORKERS_SHOWN 64
+
+typedef struct tvsim__seen {
+    char id[96], host[64], kind[16];
+    int threads;
+    long long runs_done;
+    double runs_per_s, age_s;
+} tvsim__seen;
+
+struct tvsim__serve_agent {
+    tvsim__serve_server *srv;
+    pthread_t thread;
+    atomic_int stop;
+    char host[64];
+    /* Cache (mu). */
+    pthread_mutex_t mu;
+    int reachable;
+    long queued;
+    tvsim__seen seen[TVSIM__WORKERS_SHOWN];
+    int nseen;
+    double last_beat_wall_s;
+    /* Agent thread only. */
+    uint64_t last_runs;
+    int64_t last_ns;
+};
+
+static void tvsim__collect_seen(void *ctx, const char *id, const char *host, const char *kind,
+                                int threads, long long runs_done, double runs_per_s, double age_s)
+{
+    tvsim__serve_agent *a = ctx;
+    if (a->nseen >= TVSIM__WORKERS_SHOWN) return;
+    tvsim__seen *w = &a->seen[a->nseen++];
+    snprintf(w->id, sizeof w->id, "%s", id ? id : "");
+    snprintf(w->host, sizeof w->host, "%s", host ? host : "");
+    snprintf(w->kind, sizeof w->kind, "%s", kind ? kind : "");
+    w->threads = threads;
+    w->runs_done = runs_done;
+    w->runs_per_s = runs_per_s;
+    w->age_s = age_s;
+}
+
+static void tvsim__beat(tvsim__serve_agent *a)
+{
+    tvsim__serve_server *srv = a->srv;
+    int64_t now = tvsim__serve_mono_ns();
+    uint64_t runs = atomic_load(&srv->metrics.batch_runs_done);
+    double rate = 0;
+    if (a->last_ns && now > a->last_ns)
+        rate = (double)(runs - a->last_runs) * 1e9 / (double)(now - a->last_ns);
+    a->last_runs = runs;
+    a->last_ns = now;
+    tvsim_serve_beat b = {a->host, (long)getpid(), srv->opt.batch_workers, (long long)runs, rate};
+    long requeued = tvsim_serve_store_heartbeat(srv->store, &b);
+    long queued = tvsim_serve_store_queued(srv->store);
+    if (queued >= 0) atomic_store(&srv->batch_queued, queued);
+    pthread_mutex_lock(&a->mu);
+    a->reachable = requeued >= 0 && queued >= 0;
+    a->queued = queued;
+    if (a->reachable) a->last_beat_wall_s = tvsim__serve_wall_s();
+    pthread_mutex_unlock(&a->mu);
+    /* The list is built outside the lock, then swapped in. */
+    tvsim__serve_agent tmp;
+    tmp.nseen = 0;
+    if (a->reachable && tvsim_serve_store_workers(srv->store, TVSIM__WORKER_SEEN_S,
+                                                  tvsim__collect_seen, &tmp) == 0) {
+        pthread_mutex_lock(&a->mu);
+        memcpy(a->seen, tmp.seen, sizeof(tvsim__seen) * (size_t)tmp.nseen);
+        a->nseen = tmp.nseen;
+        pthread_mutex_unlock(&a->mu);
+    }
+    if (srv->pool && (requeued > 0 || queued > 0)) tvsim__serve_pool_batch_kick(srv->pool);
+}
+
+static void *tvsim__agent_main(void *arg)
+{
+    tvsim__serve_agent *a = arg;
+    tvsim__serve_server *srv = a->srv;
+    double lease = srv->opt.lease_s > 0 ? srv->opt.lease_s : 30.0;
+    int64_t beat_ns = (int64_t)(fmin(1.0, lease / 3.0) * 1e9);
+    int64_t next_beat = 0;
+    while (!atomic_load(&a->stop)) {
+        int64_t now = tvsim__serve_mono_ns();
+        if (now >= next_beat) {
+            tvsim__beat(a);
+            next_beat = now + beat_ns;
+        }
+        int64_t left_ms = (next_beat - tvsim__serve_mono_ns()) / 1000000;
+        int wait_ms = left_ms < TVSIM__AGENT_WAIT_MS ? (int)(left_ms > 1 ? left_ms : 1)
+                                                     : TVSIM__AGENT_WAIT_MS;
+        int w = tvsim_serve_store_wait(srv->store, wait_ms);
+        if (w > 0 && srv->pool && srv->opt.batch_workers != 0)
+            tvsim__serve_pool_batch_kick(srv->pool);
+    }
+    return NULL;
+}
+
+int tvsim__serve_agent_start(tvsim__serve_server *srv)
+{
+    tvsim__serve_agent *a = calloc(1, sizeof *a);
+    if (!a) return -1;
+    a->srv = srv;
+    pthread_mutex_init(&a->mu, NULL);
+    if (gethostname(a->host, sizeof a->host - 1) != 0) snprintf(a->host, sizeof a->host, "?");
+    a->reachable = 1;
+    a->queued = atomic_load(&srv->batch_queued);
+    srv->agent = a;
+    tvsim__beat(a); /* listed at once, and the cache is filled before the first request */
+    if (pthread_create(&a->thread, NULL, tvsim__agent_main, a) != 0) {
+        srv->agent = NULL;
+        pthread_mutex_destroy(&a->mu);
+        free(a);
+        return -1;
+    }
+    return 0;
+}
+
+void tvsim__serve_agent_stop(tvsim__serve_server *srv)
+{
+    tvsim__serve_agent *a = srv->agent;
+    if (!a) return;
+    atomic_store(&a->stop, 1);
+    pthread_join(a->thread, NULL);
+    tvsim_serve_store_goodbye(srv->store);
+    srv->agent = NULL;
+    pthread_mutex_destroy(&a->mu);
+    free(a);
+}
+
+int tvsim__serve_agent_store_up(tvsim__serve_server *srv)
+{
+    tvsim__serve_agent *a = srv->agent;
+    if (!a) return 1;
+    pthread_mutex_lock(&a->mu);
+    int up = a->reachable;
+    pthread_mutex_unlock(&a->mu);
+    return up;
+}
+
+void tvsim__serve_agent_health(tvsim__serve_server *srv, tvsim__serve_buf *b)
+{
+    tvsim__serve_agent *a = srv->agent;
+    char uri[512];
+    tvsim_serve_store_describe(srv->store, uri, sizeof uri);
+    tvsim__serve_buf_str(b, ",\"node\":");
+    tvsim__serve_buf_json_str(b, srv->opt.node_id);
+    tvsim__serve_buf_str(b, ",\"store\":{\"backend\":");
+    tvsim__serve_buf_json_str(b, tvsim_serve_store_backend(srv->store));
+    tvsim__serve_buf_str(b, ",\"uri\":");
+    tvsim__serve_buf_json_str(b, uri);
+    if (!a) {
+        tvsim__serve_buf_str(b, "}");
+        return;
+    }
+    pthread_mutex_lock(&a->mu);
+    tvsim__serve_buf_printf(b, ",\"reachable\":%s,\"queue_depth\":%ld,\"schema_version\":%d}",
+                            a->reachable ? "true" : "false", a->queued,
+                            TVSIM_SERVE_STORE_SCHEMA_VERSION);
+    tvsim__serve_buf_str(b, ",\"worker_processes\":[");
+    for (int i = 0; i < a->nseen; i++) {
+        const tvsim__seen *w = &a->seen[i];
+        tvsim__serve_buf_str(b, i ? ",{\"id\":" : "{\"id\":");
+        tvsim__serve_buf_json_str(b, w->id);
+        tvsim__serve_buf_str(b, ",\"host\":");
+        tvsim__serve_buf_json_str(b, w->host);
+        tvsim__serve_buf_str(b, ",\"kind\":");
+        tvsim__serve_buf_json_str(b, w->kind);
+        tvsim__serve_buf_printf(b, ",\"threads\":%d,\"runs_done\":%lld,\"runs_per_s\":", w->threads,
+                                w->runs_done);
+        tvsim__serve_buf_double(b, w->runs_per_s);
+        tvsim__serve_buf_str(b, ",\"last_heartbeat_s\":");
+        tvsim__serve_buf_double(b, w->age_s);
+        tvsim__serve_buf_str(b, "}");
+    }
+    tvsim__serve_buf_str(b, "]");
+    pthread_mutex_unlock(&a->mu);
+}
+
+/* Prometheus label values: backslash, quote and newline escaped. */
+static void tvsim__label(tvsim__serve_buf *b, const char *s)
+{
+    for (; *s; s++) {
+        if (*s == '\\' || *s == '"')
+            tvsim__serve_buf_add(b, "\\", 1);
+        else if (*s == '\n') {
+            tvsim__serve_buf_str(b, "\\n");
+            continue;
+        }
+        tvsim__serve_buf_add(b, s, 1);
+    }
+}
+
+void tvsim__serve_agent_metrics(tvsim__serve_server *srv, tvsim__serve_buf *b)
+{
+    tvsim__serve_agent *a = srv->agent;
+    if (!a) return;
+    pthread_mutex_lock(&a->mu);
+    tvsim__serve_buf_printf(
+        b,
+        "# HELP tvsim_store_up 1 when the job store answered the last "
+        "heartbeat.\n# TYPE tvsim_store_up gauge\ntvsim_store_up{backend=\"%s\"} "
+        "%d\n",
+        tvsim_serve_store_backend(srv->store), a->reachable);
+    tvsim__serve_buf_printf(b,
+                            "# HELP tvsim_store_queue_runs Runs waiting in the job store, all "
+                            "nodes.\n# TYPE tvsim_store_queue_runs gauge\ntvsim_store_queue_runs "
+                            "%ld\n",
+                            a->queued > 0 ? a->queued : 0);
+    tvsim__serve_buf_printf(b,
+                            "# HELP tvsim_worker_processes Processes that sent a heartbeat "
+                            "in the last minute.\n# TYPE tvsim_worker_processes gauge\n"
+                            "tvsim_worker_processes %d\n",
+                            a->nseen);
+    tvsim__serve_buf_str(b, "# HELP tvsim_worker_runs_per_second Batch runs stored per second, "
+                            "per process.\n# TYPE tvsim_worker_runs_per_second gauge\n");
+    for (int i = 0; i < a->nseen; i++) {
+        tvsim__serve_buf_str(b, "tvsim_worker_runs_per_second{id=\"");
+        tvsim__label(b, a->seen[i].id);
+        tvsim__serve_buf_str(b, "\",host=\"");
+        tvsim__label(b, a->seen[i].host);
+        tvsim__serve_buf_str(b, "\"} ");
+        tvsim__serve_buf_double(b, a->seen[i].runs_per_s);
+        tvsim__serve_buf_str(b, "\n");
+    }
+    tvsim__serve_buf_str(b, "# HELP tvsim_worker_heartbeat_age_seconds Seconds since a "
+                            "process's last heartbeat.\n# TYPE tvsim_worker_heartbeat_age_seconds "
+                            "gauge\n");
+    for (int i = 0; i < a->nseen; i++) {
+        tvsim__serve_buf_str(b, "tvsim_worker_heartbeat_age_seconds{id=\"");
+        tvsim__label(b, a->seen[i].id);
+        tvsim__serve_buf_str(b, "\",host=\"");
+        tvsim__label(b, a->seen[i].host);
+        tvsim__serve_buf_str(b, "\"} ");
+        tvsim__serve_buf_double(b, a->seen[i].age_s);
+        tvsim__serve_buf_str(b, "\n");
+    }
+    pthread_mutex_unlock(&a->mu);
+}
+
+/* ------------------------------------------------------------ tvsim worker */
+
+static void tvsim__worker_usage(FILE *f)
+{
+    fprintf(f, "usage: tvsim worker --store URI [--workers N] [--lease S] [--id ID] [--quiet]\n\n"
+               "Runs batch runs from a shared job store (docs/deploy.md).\n"
+               "  --store URI    postgresql://user@host:port/db or sqlite:PATH "
+               "(environment TVSIM_STORE)\n"
+               "  --workers N    worker threads (default: the number of cores; TVSIM_WORKERS)\n"
+               "  --lease S      seconds a claimed run is held without a heartbeat (default "
+               "30; TVSIM_LEASE)\n"
+               "  --id ID        this worker's id in the store (default HOST:PID)\n"
+               "  --quiet        log errors only\n"
+               "SIGTERM finishes the runs in progress, puts the others back, and exits 0.\n");
+}
+
+static int tvsim__worker_number(const char *name, const char *v, double lo, double hi, double *out)
+{
+    char *end = NULL;
+    errno = 0;
+    double x = strtod(v, &end);
+    if (!*v || *end || errno || !isfinite(x) || x < lo || x > hi) {
+        fprintf(stderr, "tvsim worker: %s must be a number in [%g, %g], got \"%s\"\n", name, lo, hi,
+                v);
+        return -1;
+    }
+    *out = x;
+    return 0;
+}
+
+int tvsim_worker_main(int argc, char **argv)
+{
+    char store[1024] = "", id[96] = "";
+    long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+    double workers = ncpu > 0 ? (double)ncpu : 1, lease = 30;
+    int quiet = 0;
+    const char *e;
+    if ((e = getenv("TVSIM_STORE")) != NULL) snprintf(store, sizeof store, "%s", e);
+    if ((e = getenv("TVSIM_WORKERS")) != NULL &&
+        tvsim__worker_number("TVSIM_WORKERS", e, 1, 256, &workers))
+        return 2;
+    if ((e = getenv("TVSIM_LEASE")) != NULL &&
+        tvsim__worker_number("TVSIM_LEASE", e, 1, 86400, &lease))
+        return 2;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            tvsim__worker_usage(stdout);
+            return 0;
+        }
+        if (!strcmp(a, "--quiet")) {
+            quiet = 1;
+            continue;
+        }
+        if (i + 1 >= argc || strncmp(a, "--", 2)) {
+            fprintf(stderr, "tvsim worker: unexpected argument \"%s\" (see --help)\n", a);
+            return 2;
+        }
+        const char *v = argv[++i];
+        if (!strcmp(a, "--store")) {
+            snprintf(store, sizeof store, "%s", v);
+        } else if (!strcmp(a, "--id")) {
+            snprintf(id, sizeof id, "%s", v);
+        } else if (!strcmp(a, "--workers")) {
+            if (tvsim__worker_number("--workers", v, 1, 256, &workers) || workers != floor(workers))
+                return 2;
+        } else if (!strcmp(a, "--lease")) {
+            if (tvsim__worker_number("--lease", v, 1, 86400, &lease)) return 2;
+        } else {
+            fprintf(stderr, "tvsim worker: unknown option \"%s\" (see --help)\n", a);
+            return 2;
+        }
+    }
+    if (!store[0]) {
+        fprintf(stderr, "tvsim worker: --store URI is required (or TVSIM_STORE), e.g. "
+                        "postgresql://tvsim@db:5432/tvsim\n");
+        return 2;
+    }
+    tvsim__serve_server *srv = calloc(1, sizeof *srv);
+    if (!srv) return 1;
+    srv->opt.workers = (int)workers;
+    srv->opt.batch_workers = (int)workers;
+    srv->opt.lease_s = lease;
+    srv->opt.max_pending_runs = 1;
+    srv->opt.quiet = quiet;
+    snprintf(srv->opt.store, sizeof srv->opt.store, "%s", store);
+    pthread_mutex_init(&srv->mail_mu, NULL);
+    int status = 1;
+    char err[600];
+    tvsim_serve_store_config cfg = {store,    NULL,  id[0] ? id : NULL,
+                                    "worker", lease, (int)workers + 2};
+    if (tvsim_serve_store_open_config(&cfg, &srv->store, err, sizeof err)) {
+        fprintf(stderr, "tvsim worker: %s\n", err);
+        goto out;
+    }
+    sigset_t set, old;
+    sigemptyset(&set);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &set, &old);
+    signal(SIGPIPE, SIG_IGN);
+    if (tvsim__serve_pool_start(srv, srv->opt.workers, &srv->pool) ||
+        tvsim__serve_agent_start(srv)) {
+        fprintf(stderr, "tvsim worker: cannot start %d workers\n", srv->opt.workers);
+        if (srv->pool) {
+            tvsim__serve_pool_stop(srv->pool);
+            tvsim__serve_pool_free(srv->pool);
+            srv->pool = NULL;
+        }
+        goto out;
+    }
+    char shown[512];
+    tvsim_serve_store_describe(srv->store, shown, sizeof shown);
+    printf("tvsim worker: %d workers on %s, id %s\n", srv->opt.workers, shown,
+           tvsim_serve_store_worker_id(srv->store));
+    fflush(stdout);
+    int sig = 0;
+    while (sigwait(&set, &sig) != 0) {
+    }
+    if (!quiet) fprintf(stderr, "tvsim worker: signal %d, finishing the runs in progress\n", sig);
+    tvsim__serve_pool_stop(srv->pool); /* in-flight runs stored, unstarted claims put back */
+    tvsim__serve_agent_stop(srv);
+    tvsim__serve_pool_free(srv->pool);
+    srv->pool = NULL;
+    if (!quiet)
+        fprintf(stderr, "tvsim worker: stopped after %llu batch runs\n",
+                (unsigned long long)atomic_load(&srv->metrics.batch_runs_done));
+    status = 0;
+out:
+    tvsim_serve_store_close(srv->store);
+    pthread_mutex_destroy(&srv->mail_mu);
+    free(srv);
+    return status;
+}
