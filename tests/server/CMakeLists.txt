@@ -2,6 +2,10 @@
 # port with a real WebSocket client (Debian's python3-websockets, run by
 # /usr/bin/python3). In a -DTVSIM_SANITIZE=ON build the same tests check that the
 # server exits clean under ASan/UBSan (the harness fails on any sanitizer report).
+#
+# server.pg.*: the same tests with the PostgreSQL job store (a private cluster per
+# test, pgcluster.py), and the fault tests of a shared store (test_pg_*). They skip
+# (exit 77) when the build has no PostgreSQL store (no libpq at configure time).
 set(TVSIM_SERVE_PYTHON /usr/bin/python3 CACHE FILEPATH "Python with python3-websockets")
 # ThreadSanitizer runs the server several times slower (tests/run-all.sh scales
 # the harness's wait bounds by TVSIM_TEST_TIME_SCALE in that stage).
@@ -23,10 +27,36 @@ set(_tvsim_serve_tests
   test_results_formats
   test_schema
   test_designs)
+# The tests whose server uses the job store run against both backends.
+set(_tvsim_serve_pg_tests
+  test_sessions
+  test_bad_input
+  test_batches
+  test_options
+  test_results_formats
+  test_designs)
 foreach(t ${_tvsim_serve_tests})
   add_test(NAME server.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
                    --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(server.${t} PROPERTIES LABELS "server" TIMEOUT ${_tvsim_serve_timeout})
+endforeach()
+foreach(t ${_tvsim_serve_pg_tests})
+  add_test(NAME server.pg.${t}
+           COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
+                   --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
+                   --store postgresql
+           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(server.pg.${t} PROPERTIES LABELS "server;pg" TIMEOUT 300
+                       SKIP_RETURN_CODE 77)
+endforeach()
+foreach(t test_pg_faults test_pg_nodes)
+  add_test(NAME server.pg.${t}
+           COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
+                   --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
+                   --store postgresql
+           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(server.pg.${t} PROPERTIES LABELS "server;pg" TIMEOUT 600
+                       SKIP_RETURN_CODE 77)
 endforeach()

@@ -43,11 +43,28 @@ def check(cond, what):
     return cond
 
 
+# The job store every Server uses unless told otherwise: "sqlite" (DATA_DIR/tvsim.db)
+# or "postgresql" (a private cluster, pgcluster.py, one database per data directory).
+STORE = "sqlite"
+PG = None
+
+
 def args():
     p = argparse.ArgumentParser()
     p.add_argument("--tvsim", required=True, help="path to the tvsim binary")
     p.add_argument("--source", required=True, help="the source tree (for scenarios/)")
+    p.add_argument("--store", choices=("sqlite", "postgresql"), default="sqlite",
+                   help="the job store backend the servers use")
     return p.parse_args()
+
+
+def pg_cluster():
+    """The test's PostgreSQL cluster, started on first use."""
+    global PG
+    if PG is None:
+        import pgcluster
+        PG = pgcluster.Cluster().init()
+    return PG
 
 
 def vehicle_scenario(duration=120.0, speed=16.7, **extra):
@@ -59,7 +76,7 @@ def vehicle_scenario(duration=120.0, speed=16.7, **extra):
 
 
 class Server:
-    def __init__(self, tvsim, source, *extra, data_dir=None, web_dir=None, env=None):
+    def __init__(self, tvsim, source, *extra, data_dir=None, web_dir=None, env=None, store=None):
         self.tvsim = tvsim
         self.source = source
         self.tmp = tempfile.mkdtemp(prefix="tvsim-serve-test-")
@@ -67,6 +84,12 @@ class Server:
         self.web_dir = web_dir or os.path.join(self.tmp, "web")
         os.makedirs(self.web_dir, exist_ok=True)
         self.extra = list(extra)
+        self.store = store or STORE
+        self.store_uri = None
+        if self.store == "postgresql":
+            pg = pg_cluster()
+            self.store_db = pg.database(self.data_dir)
+            self.store_uri = pg.uri(self.store_db)
         self.env = dict(os.environ)
         # A small quarantine keeps ASan's RSS close to the real one (memory-bound tests).
         self.env.setdefault("ASAN_OPTIONS", "detect_leaks=1:abort_on_error=0:"
@@ -85,6 +108,8 @@ class Server:
         cmd = wrapper + [self.tvsim, "serve", "--port", "0", "--data-dir", self.data_dir,
                "--web-dir", self.web_dir,
                "--scenarios-dir", os.path.join(self.source, "scenarios")] + self.extra
+        if self.store_uri:
+            cmd += ["--store", self.store_uri]
         self.stderr_file = open(self.stderr_path, "ab")
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.stderr_file,
                                      env=self.env)
@@ -152,6 +177,20 @@ class Server:
             self.proc.kill()
             self.proc.wait()
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def count_runs(self, batch_id, state):
+        """Runs of a batch in a state, read from the store itself (either backend)."""
+        if self.store == "postgresql":
+            out = PG.psql(self.store_db, "SELECT count(*) FROM runs WHERE batch_id='%s' AND "
+                          "state='%s'" % (batch_id, state))
+            return int(out.strip())
+        import sqlite3
+        db = sqlite3.connect(os.path.join(self.data_dir, "tvsim.db"))
+        try:
+            return db.execute("SELECT count(*) FROM runs WHERE batch_id=? AND state=?",
+                              (batch_id, state)).fetchone()[0]
+        finally:
+            db.close()
 
     # --- HTTP -----------------------------------------------------------------
 
@@ -305,12 +344,28 @@ def finish(name):
     sys.exit(0)
 
 
-def run(main, name):
+def skip_without_pg(a, name):
+    """Skips (ctest code 77) when this build has no PostgreSQL store."""
+    import pgcluster
+    if not pgcluster.tvsim_has_pg(a.tvsim):
+        print("%s: SKIP: this build has no PostgreSQL job store (libpq was not found when it "
+              "was configured)" % name)
+        sys.exit(pgcluster.SKIP)
+
+
+def run(main, name, timeout=280):
+    global STORE
     a = args()
+    STORE = a.store
+    if STORE == "postgresql":
+        skip_without_pg(a, name)
     try:
-        asyncio.get_event_loop().run_until_complete(asyncio.wait_for(main(a), 280))
+        asyncio.get_event_loop().run_until_complete(asyncio.wait_for(main(a), timeout))
     except Exception as e:  # a crash is a failure with its reason
         import traceback
         traceback.print_exc()
         FAILURES.append("exception: %r" % (e,))
+    finally:
+        if PG is not None:
+            PG.cleanup()
     finish(name)

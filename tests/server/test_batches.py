@@ -5,7 +5,6 @@ completes and every result is there exactly once."""
 import asyncio
 import csv
 import io
-import sqlite3
 import subprocess
 import time
 
@@ -222,14 +221,9 @@ async def main(a):
             time.sleep(0.01)
         srv.terminate()
         srv.stop(timeout=120)
-        db = sqlite3.connect(data_dir + "/tvsim.db")
-        n_done = db.execute("SELECT count(*) FROM runs WHERE batch_id=? AND state='done'",
-                            (bid,)).fetchone()[0]
-        n_left = db.execute("SELECT count(*) FROM runs WHERE batch_id=? AND state='queued'",
-                            (bid,)).fetchone()[0]
-        n_running = db.execute("SELECT count(*) FROM runs WHERE batch_id=? AND state='running'",
-                               (bid,)).fetchone()[0]
-        db.close()
+        n_done = srv.count_runs(bid, "done")
+        n_left = srv.count_runs(bid, "queued")
+        n_running = srv.count_runs(bid, "running")
         check(n_running == 0, "no run left 'running' after a clean shutdown: %d" % n_running)
         check(0 < n_done < total and n_left > 0,
               "stopped in the middle: %d done, %d queued" % (n_done, n_left))
