@@ -730,6 +730,8 @@ static void tvsim__store_outcomes(tvsim__serve_server *srv, const tvsim_serve_ou
         struct timespec ts = {0, 200000000L};
         nanosleep(&ts, NULL);
     }
+    for (int i = 0; i < n; i++)
+        tvsim_serve_store_release(srv->store, o[i].run_id);
     if (!srv->opt.quiet)
         fprintf(stderr, "tvsim: could not store %d batch results; their leases will expire\n", n);
 }

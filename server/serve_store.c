@@ -46,6 +46,51 @@ void tvsim__store_base_init(tvsim_serve_store *st, const tvsim__store_ops *ops,
         snprintf(st->worker_id, sizeof st->worker_id, "%.64s:%ld", host, (long)getpid());
     }
     snprintf(st->kind, sizeof st->kind, "%s", cfg->kind ? cfg->kind : "serve");
+    pthread_mutex_init(&st->held_mu, NULL);
+}
+
+char *tvsim__store_held_json(const long long *held, int n)
+{
+    size_t cap = 3 + (size_t)n * 21;
+    char *out = malloc(cap);
+    if (!out) return NULL;
+    size_t len = 0;
+    out[len++] = '[';
+    for (int i = 0; i < n; i++)
+        len += (size_t)snprintf(out + len, cap - len, "%s%lld", i ? "," : "", held[i]);
+    out[len++] = ']';
+    out[len] = '\0';
+    return out;
+}
+
+static void tvsim__held_add(tvsim_serve_store *st, const tvsim_serve_claim *c, int n)
+{
+    pthread_mutex_lock(&st->held_mu);
+    if (st->nheld + n > st->held_cap) {
+        int cap = st->held_cap ? st->held_cap : 64;
+        while (cap < st->nheld + n)
+            cap *= 2;
+        long long *h = realloc(st->held, (size_t)cap * sizeof *h);
+        if (h) {
+            st->held = h;
+            st->held_cap = cap;
+        }
+    }
+    /* Out of memory: the run is not held, so its lease expires and it runs again. */
+    for (int i = 0; i < n && st->nheld < st->held_cap; i++)
+        st->held[st->nheld++] = c[i].run_id;
+    pthread_mutex_unlock(&st->held_mu);
+}
+
+static void tvsim__held_remove(tvsim_serve_store *st, long long run_id)
+{
+    pthread_mutex_lock(&st->held_mu);
+    for (int i = 0; i < st->nheld; i++)
+        if (st->held[i] == run_id) {
+            st->held[i] = st->held[--st->nheld];
+            break;
+        }
+    pthread_mutex_unlock(&st->held_mu);
 }
 
 void tvsim__store_state(tvsim_serve_batch_status *s, int cancelled)
@@ -115,7 +160,11 @@ int tvsim_serve_store_open(const char *dir, tvsim_serve_store **out, char *err, 
 
 void tvsim_serve_store_close(tvsim_serve_store *st)
 {
-    if (st) st->ops->close(st);
+    if (!st) return;
+    free(st->held);
+    st->held = NULL;
+    pthread_mutex_destroy(&st->held_mu);
+    st->ops->close(st);
 }
 
 const char *tvsim_serve_store_backend(const tvsim_serve_store *st)
@@ -146,13 +195,15 @@ int tvsim_serve_store_batch_create(tvsim_serve_store *st, const char *id, const 
 
 int tvsim_serve_store_claim_many(tvsim_serve_store *st, tvsim_serve_claim *out, int max)
 {
-    return st->ops->claim_many(st, out, max);
+    int n = st->ops->claim_many(st, out, max);
+    if (n > 0) tvsim__held_add(st, out, n);
+    return n;
 }
 
 int tvsim_serve_store_claim(tvsim_serve_store *st, tvsim_serve_claim *out)
 {
     memset(out, 0, sizeof *out);
-    return st->ops->claim_many(st, out, 1);
+    return tvsim_serve_store_claim_many(st, out, 1);
 }
 
 void tvsim_serve_claim_free(tvsim_serve_claim *c)
@@ -164,24 +215,37 @@ void tvsim_serve_claim_free(tvsim_serve_claim *c)
 
 int tvsim_serve_store_run_check(tvsim_serve_store *st, const tvsim_serve_claim *c)
 {
-    return st->ops->run_check(st, c);
+    int rc = st->ops->run_check(st, c);
+    if (rc == 0) tvsim__held_remove(st, c->run_id);
+    return rc;
 }
 
 int tvsim_serve_store_finish_many(tvsim_serve_store *st, const tvsim_serve_outcome *o, int n)
 {
-    return n > 0 ? st->ops->finish_many(st, o, n) : 0;
+    int rc = n > 0 ? st->ops->finish_many(st, o, n) : 0;
+    /* Not stored: still held (the caller retries, and the lease is kept meanwhile). */
+    for (int i = 0; rc == 0 && i < n; i++)
+        tvsim__held_remove(st, o[i].run_id);
+    return rc;
 }
 
 int tvsim_serve_store_finish(tvsim_serve_store *st, long long run_id, int ok, const char *result,
                              const char *error)
 {
     tvsim_serve_outcome o = {run_id, ok, result, error};
-    return st->ops->finish_many(st, &o, 1);
+    return tvsim_serve_store_finish_many(st, &o, 1);
 }
 
 int tvsim_serve_store_unclaim(tvsim_serve_store *st, long long run_id)
 {
+    /* Let go even when the store is away: the lease then expires and it runs again. */
+    tvsim__held_remove(st, run_id);
     return st->ops->unclaim(st, run_id);
+}
+
+void tvsim_serve_store_release(tvsim_serve_store *st, long long run_id)
+{
+    tvsim__held_remove(st, run_id);
 }
 
 int tvsim_serve_store_status(tvsim_serve_store *st, const char *id, tvsim_serve_batch_status *out)
@@ -208,7 +272,16 @@ long tvsim_serve_store_queued(tvsim_serve_store *st)
 
 long tvsim_serve_store_heartbeat(tvsim_serve_store *st, const tvsim_serve_beat *b)
 {
-    return st->ops->heartbeat(st, b);
+    tvsim_serve_beat beat = *b;
+    pthread_mutex_lock(&st->held_mu);
+    long long *copy = st->nheld ? malloc((size_t)st->nheld * sizeof *copy) : NULL;
+    if (copy) memcpy(copy, st->held, (size_t)st->nheld * sizeof *copy);
+    beat.held = copy;
+    beat.nheld = copy ? st->nheld : 0;
+    pthread_mutex_unlock(&st->held_mu);
+    long rc = st->ops->heartbeat(st, &beat);
+    free(copy);
+    return rc;
 }
 
 int tvsim_serve_store_goodbye(tvsim_serve_store *st)

@@ -95,6 +95,8 @@ int tvsim_serve_store_finish(tvsim_serve_store *st, long long run_id, int ok, co
                              const char *error);
 /* Puts a claimed run back (shutdown before it started) and wakes the workers. */
 int tvsim_serve_store_unclaim(tvsim_serve_store *st, long long run_id);
+/* Stops holding a claimed run whose result could not be stored: its lease expires. */
+void tvsim_serve_store_release(tvsim_serve_store *st, long long run_id);
 
 typedef struct tvsim_serve_batch_status {
     char state[16]; /* queued, running, done, cancelling, cancelled */
@@ -125,6 +127,11 @@ typedef struct tvsim_serve_beat {
     int threads;
     long long runs_done; /* since the process started */
     double runs_per_s;   /* over the last heartbeat interval */
+    /* Filled in by the store: the runs this process holds (claimed, not yet finished
+     * or put back). Only their leases are extended: a claim whose answer was lost
+     * with the connection expires instead of being held forever. */
+    const long long *held;
+    int nheld;
 } tvsim_serve_beat;
 
 /* Extends this process's leases, records it in the worker list, and puts runs whose

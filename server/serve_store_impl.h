@@ -5,6 +5,8 @@
 
 #include "serve_store.h"
 
+#include <pthread.h>
+
 typedef struct tvsim__store_ops {
     const char *backend;
     void (*close)(tvsim_serve_store *st);
@@ -35,10 +37,17 @@ struct tvsim_serve_store {
     char shown_uri[512];
     double lease_s;
     int connections;
+    /* Runs claimed by this process and not yet finished or put back (held_mu). */
+    pthread_mutex_t held_mu;
+    long long *held;
+    int nheld, held_cap;
 };
 
 void tvsim__store_base_init(tvsim_serve_store *st, const tvsim__store_ops *ops,
                             const tvsim_serve_store_config *cfg);
+
+/* The held runs as a JSON array ("[1,2,3]"), malloc'd; NULL when out of memory. */
+char *tvsim__store_held_json(const long long *held, int n);
 
 /* Both backends' status state from the counts (docs/rest.md). */
 void tvsim__store_state(tvsim_serve_batch_status *s, int cancelled);

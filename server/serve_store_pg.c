@@ -708,12 +708,18 @@ static int tvsim__op_heartbeat(tvsim__pg_store *st, PGconn *c, void *ctx)
     snprintf(threads, sizeof threads, "%d", x->b->threads);
     snprintf(done, sizeof done, "%lld", x->b->runs_done);
     snprintf(rate, sizeof rate, "%.6g", x->b->runs_per_s);
-    const char *v1[] = {st->base.worker_id, lease};
-    if (tvsim__pg_cmd(c,
-                      "UPDATE runs SET lease_until=" TVSIM__PG_NOW " + $2::float8 "
-                      "WHERE state='running' AND worker_id=$1",
-                      2, v1))
-        return -1;
+    /* The held run ids as a PostgreSQL array literal, "{1,2,3}". */
+    char *held = tvsim__store_held_json(x->b->held, x->b->nheld);
+    if (!held) return -1;
+    held[0] = '{';
+    held[strlen(held) - 1] = '}';
+    const char *v1[] = {st->base.worker_id, lease, held};
+    int bad = tvsim__pg_cmd(c,
+                            "UPDATE runs SET lease_until=" TVSIM__PG_NOW " + $2::float8 "
+                            "WHERE state='running' AND worker_id=$1 AND run_id = ANY($3::bigint[])",
+                            3, v1);
+    free(held);
+    if (bad) return -1;
     const char *v2[] = {
         st->base.worker_id, x->b->host ? x->b->host : "", st->base.kind, pid, threads, done, rate};
     if (tvsim__pg_cmd(c,

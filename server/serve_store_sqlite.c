@@ -428,12 +428,19 @@ static long tvsim__sqlite_heartbeat(tvsim_serve_store *base, const tvsim_serve_b
     long requeued = -1;
     sqlite3_stmt *q = NULL;
     pthread_mutex_lock(&st->mu);
+    char *held = tvsim__store_held_json(b->held, b->nheld);
+    if (!held) goto out;
     if (sqlite3_prepare_v2(st->db,
-                           "UPDATE runs SET lease_until=?2 WHERE state='running' AND worker_id=?1",
-                           -1, &q, NULL) != SQLITE_OK)
+                           "UPDATE runs SET lease_until=?2 WHERE state='running' AND worker_id=?1 "
+                           "AND run_id IN (SELECT value FROM json_each(?3))",
+                           -1, &q, NULL) != SQLITE_OK) {
+        free(held);
         goto out;
+    }
     sqlite3_bind_text(q, 1, base->worker_id, -1, SQLITE_STATIC);
     sqlite3_bind_double(q, 2, now + base->lease_s);
+    sqlite3_bind_text(q, 3, held, -1, SQLITE_TRANSIENT);
+    free(held);
     if (sqlite3_step(q) != SQLITE_DONE) goto out;
     sqlite3_finalize(q);
     q = NULL;

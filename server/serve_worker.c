@@ -74,7 +74,8 @@ static void tvsim__beat(tvsim__serve_agent *a)
         rate = (double)(runs - a->last_runs) * 1e9 / (double)(now - a->last_ns);
     a->last_runs = runs;
     a->last_ns = now;
-    tvsim_serve_beat b = {a->host, (long)getpid(), srv->opt.batch_workers, (long long)runs, rate};
+    tvsim_serve_beat b = {
+        a->host, (long)getpid(), srv->opt.batch_workers, (long long)runs, rate, NULL, 0};
     long requeued = tvsim_serve_store_heartbeat(srv->store, &b);
     long queued = tvsim_serve_store_queued(srv->store);
     if (queued >= 0) atomic_store(&srv->batch_queued, queued);

@@ -232,11 +232,18 @@ async def store_restart(a):
               % sorted(set(seen)))
         pg.start()
 
+        last = {}
+
         def back():
             st, _, doc = srv.json("GET", "/api/v1/batches/" + bid)
             seen.append((st, ((doc or {}).get("error") or {}).get("code")))
+            last["doc"] = doc
             return doc if st == 200 and doc["state"] == "done" else None
         final = wait_until("the batch to finish after the store came back", back, 300)
+        if not final:
+            print("last status: %r; runs: %s" % (last.get("doc"), pg.psql(
+                srv.store_db, "SELECT state, worker_id, lease_until - extract(epoch from now()), "
+                "count(*) FROM runs GROUP BY 1, 2, 3 ORDER BY 4 DESC LIMIT 10")))
         check(not any(s[0] == 404 for s in seen), "never a 404: %r" % sorted(set(seen)))
         check(final and final["done"] == 1000 and final["failed"] == 0,
               "the batch completes after a store restart: %r" % final)
