@@ -739,7 +739,9 @@ static void tvsim__store_outcomes(tvsim__serve_server *srv, const tvsim_serve_ou
 int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
 {
     tvsim_serve_claim c[TVSIM__CLAIM_BLOCK];
+    int64_t t0 = tvsim__serve_mono_ns(), store_ns = 0;
     int n = tvsim_serve_store_claim_many(srv->store, c, TVSIM__CLAIM_BLOCK);
+    store_ns += tvsim__serve_mono_ns() - t0;
     if (n <= 0) {
         if (n == 0) atomic_store(&srv->batch_queued, 0);
         return 0;
@@ -754,7 +756,10 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
         /* Shutting down: the runs not started go back to the queue (checkpoint). */
         if (done > 0 && tvsim__serve_pool_stopping(srv->pool)) break;
         /* A cancel reaches claimed runs here; so does a lease lost to a long stall. */
-        if (tvsim_serve_store_run_check(srv->store, &c[done]) == 0) continue;
+        t0 = tvsim__serve_mono_ns();
+        int go = tvsim_serve_store_run_check(srv->store, &c[done]);
+        store_ns += tvsim__serve_mono_ns() - t0;
+        if (go == 0) continue;
         cJSON *o = c[done].options ? cJSON_Parse(c[done].options) : NULL;
         tvsim__serve_run_opts opts;
         tvsim__serve_run_opts_parse(o, &opts);
@@ -770,7 +775,10 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
         out[nout].error = errors[nout];
         nout++;
     }
+    t0 = tvsim__serve_mono_ns();
     if (nout > 0) tvsim__store_outcomes(srv, out, nout);
+    store_ns += tvsim__serve_mono_ns() - t0;
+    atomic_fetch_add(&srv->metrics.batch_store_ns, (uint64_t)store_ns);
     atomic_fetch_add(&srv->metrics.batch_runs_done, (uint64_t)nout);
     for (int i = done; i < n; i++) {
         tvsim_serve_store_unclaim(srv->store, c[i].run_id);

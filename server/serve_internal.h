@@ -128,6 +128,7 @@ typedef struct tvsim__serve_metrics {
     _Atomic uint64_t ticks, sim_us_live; /* simulated microseconds advanced by live sessions */
     _Atomic uint64_t sim_us_runs, run_cpu_ns;
     _Atomic uint64_t batch_runs_done; /* batch runs this process stored (runs/s) */
+    _Atomic uint64_t batch_store_ns;  /* wall time in claim, check and store calls */
     tvsim__serve_hist run_duration;   /* wall time of one REST or batch run */
     tvsim__serve_hist tick_lateness;  /* how late a live tick started after its due time */
     /* Service-thread-only snapshot for the real-time factor gauge. */

@@ -232,6 +232,12 @@ void tvsim__serve_agent_metrics(tvsim__serve_server *srv, tvsim__serve_buf *b)
                             "%ld\n",
                             a->queued > 0 ? a->queued : 0);
     tvsim__serve_buf_printf(b,
+                            "# HELP tvsim_batch_store_seconds_total Wall time this process spent "
+                            "in job store claims, checks and commits.\n# TYPE "
+                            "tvsim_batch_store_seconds_total counter\n"
+                            "tvsim_batch_store_seconds_total %.6f\n",
+                            (double)atomic_load(&srv->metrics.batch_store_ns) * 1e-9);
+    tvsim__serve_buf_printf(b,
                             "# HELP tvsim_worker_processes Processes that sent a heartbeat "
                             "in the last minute.\n# TYPE tvsim_worker_processes gauge\n"
                             "tvsim_worker_processes %d\n",
@@ -386,9 +392,11 @@ int tvsim_worker_main(int argc, char **argv)
     tvsim__serve_agent_stop(srv);
     tvsim__serve_pool_free(srv->pool);
     srv->pool = NULL;
-    if (!quiet)
-        fprintf(stderr, "tvsim worker: stopped after %llu batch runs\n",
-                (unsigned long long)atomic_load(&srv->metrics.batch_runs_done));
+    uint64_t runs = atomic_load(&srv->metrics.batch_runs_done);
+    double store_ms = (double)atomic_load(&srv->metrics.batch_store_ns) * 1e-6;
+    /* The benchmark (bench/load/store.py) reads this line. */
+    fprintf(stderr, "tvsim worker: stopped after %llu batch runs, %.3f ms of store calls per run\n",
+            (unsigned long long)runs, runs ? store_ms / (double)runs : 0.0);
     status = 0;
 out:
     tvsim_serve_store_close(srv->store);
