@@ -312,6 +312,17 @@ class Client:
             self.reader.cancel()
 
 
+async def wait_until(cond, timeout=60.0, poll=0.02):
+    """Waits until cond() is true (an event, not a fixed sleep), at most timeout
+    seconds (scaled by TIME_SCALE). Returns whether it became true."""
+    deadline = time.monotonic() + timeout * TIME_SCALE
+    while not cond():
+        if time.monotonic() > deadline:
+            return False
+        await asyncio.sleep(poll)
+    return True
+
+
 def gaps(frames, dt, tol=1e-6):
     """Checks frames of one session: sample times advance by exactly dt, k0 continues.
     Returns a list of problems (empty when continuous)."""

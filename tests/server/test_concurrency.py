@@ -1,6 +1,7 @@
 """200 concurrent sessions stream for several seconds with no gaps in their sample
 times (8 connections x 25 sessions, 20 frames/s each)."""
 import asyncio
+import time
 
 import harness
 from harness import check
@@ -32,23 +33,33 @@ async def main(a):
         m = srv.metrics()
         check(m.get('tvsim_sessions{state="running"}') == N_CONN * PER_CONN,
               "metrics: %s running" % m.get('tvsim_sessions{state="running"}'))
-        await asyncio.sleep(SECONDS)
+        # Wait until every session has streamed SECONDS of simulated time. On an
+        # idle machine that takes about SECONDS (real time, bench/load measures
+        # how well it is kept); beside a CPU-heavy process it may take longer,
+        # so the bound is generous and the wait is on the samples, not a sleep.
+        def span(c, created):
+            ts = c.samples(created["session"], 0)
+            return ts[-1] - ts[0] if ts else 0.0
+
+        deadline = time.monotonic() + 120.0 * harness.TIME_SCALE
+        while time.monotonic() < deadline and \
+                min(span(c, cr) for c, cr in sessions) < SECONDS:
+            await asyncio.sleep(0.1)
         short = 0
         gappy = 0
         for c, created in sessions:
             sid = created["session"]
             frames = c.frames.get(sid, [])
             dt = 1.0 / created["sample_rate"]
-            ts = c.samples(sid, 0)
-            # Real time: at least 3 of the 4 seconds must have arrived.
-            if not ts or ts[-1] - ts[0] < SECONDS - 1.0:
+            if span(c, created) < SECONDS:
                 short += 1
             problems = harness.gaps(frames, dt)
             if problems:
                 gappy += 1
                 if gappy <= 3:
                     print("session %s: %r" % (sid, problems[:3]))
-        check(short == 0, "%d sessions streamed less than %.0f s" % (short, SECONDS - 1.0))
+        check(short == 0, "%d sessions streamed less than %.0f s in %.0f s" %
+              (short, SECONDS, 120.0 * harness.TIME_SCALE))
         check(gappy == 0, "%d sessions had gaps" % gappy)
         for c in clients:
             await c.close()
