@@ -123,7 +123,7 @@ void tvsim_session_free(tvsim_session *session);
 int tvsim_session_reset(tvsim_session *session);
 
 /* Output channels: every sample is channel_count doubles, in this order. Names
- * and units follow ../shared/design.md ("yaw_rate", "rad/s"). Channel 0 is "t". */
+ * and units follow docs/design.md ("yaw_rate", "rad/s"). Channel 0 is "t". */
 size_t tvsim_session_channel_count(const tvsim_session *session);
 const char *tvsim_session_channel_name(const tvsim_session *session, size_t index);
 const char *tvsim_session_channel_unit(const tvsim_session *session, size_t index);
