@@ -3,3 +3,8 @@ target_link_libraries(tvsim_bench PRIVATE tvsim_core)
 if(TVSIM_WITH_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/load/CMakeLists.txt)
   add_subdirectory(load)
 endif()
+# The JSON of bench/run has the agreed shape (a very short run; no time asserted).
+add_test(NAME bench_json_shape
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_json.py
+                 $<TARGET_FILE:tvsim_bench> ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(bench_json_shape PROPERTIES LABELS "unit" TIMEOUT 120)
