@@ -4,12 +4,14 @@
 #include "serve_design.h"
 
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-#define TVSIM__RUN_SLICE_S 1.0 /* sim time between checks for due live sessions */
+/* Sim time between checks for due live sessions, cancellation and the budgets. */
+#define TVSIM__RUN_SLICE_S 0.25
 
 char *tvsim__serve_error_body(const char *code, const char *path, const char *message)
 {
@@ -151,6 +153,28 @@ static void tvsim__prefix_scenario(tvsim_error *e)
     snprintf(e->message, sizeof e->message, "%s", msg);
 }
 
+static int64_t tvsim__thread_cpu_ns(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts)) return 0;
+    return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+static void tvsim__budget_err(tvsim_error *e, const char *path, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+static void tvsim__budget_err(tvsim_error *e, const char *path, const char *fmt, ...)
+{
+    char m[400];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(m, sizeof m, fmt, ap);
+    va_end(ap);
+    e->code = TVSIM__SERVE_EBUDGET;
+    snprintf(e->path, sizeof e->path, "%s", path);
+    snprintf(e->message, sizeof e->message, "%s%s%s", path, path[0] ? ": " : "", m);
+}
+
 int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t len,
                               const tvsim__serve_run_opts *o, char **result, tvsim_error *err)
 {
@@ -207,9 +231,35 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
     }
     double duration = tvsim_scenario_duration(sc);
     double t = tvsim_session_time(sim);
-    for (int guard = 0; guard < 10000000; guard++) {
+    if (srv) {
+        /* Budgets before any work: a request that asks too much says which option. */
+        double rate = tvsim_session_sample_rate(sim);
+        double samples = (duration - t) * rate;
+        if (samples > srv->opt.max_run_samples) {
+            rc = TVSIM__SERVE_EBUDGET;
+            tvsim__budget_err(err, "/scenario/duration",
+                              "%g s at %g Hz is %.3g samples, over the limit of %.3g "
+                              "(--max-run-samples)",
+                              duration, rate, samples, srv->opt.max_run_samples);
+            goto out;
+        }
+        double bytes = samples * (double)ntr * 8.0;
+        if (tr && bytes > (double)srv->opt.max_trace_bytes) {
+            rc = TVSIM__SERVE_EBUDGET;
+            tvsim__budget_err(err, "/traces",
+                              "%zu channels x %.3g samples is %.3g bytes of traces, over the "
+                              "limit of %zu (--max-trace-bytes); ask for fewer channels or a "
+                              "lower sample_rate",
+                              ntr, samples, bytes, srv->opt.max_trace_bytes);
+            goto out;
+        }
+    }
+    int64_t cpu_ns = 0;
+    for (int guard = 0; guard < 100000000; guard++) {
         double slice = t + TVSIM__RUN_SLICE_S < duration ? t + TVSIM__RUN_SLICE_S : duration;
+        int64_t c0 = tvsim__thread_cpu_ns();
         rc = tvsim_session_advance(sim, slice);
+        cpu_ns += tvsim__thread_cpu_ns() - c0;
         size_t got;
         while ((got = tvsim_session_read(sim, buf, TVSIM_SAMPLE_BUFFER)) > 0) {
             tvsim_kpi_add(kpi, buf, got);
@@ -242,7 +292,34 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
         double tn = tvsim_session_time(sim);
         if (tn >= duration - 1e-12 || (tn <= t && tvsim_session_pending(sim) == 0)) break;
         t = tn;
-        if (srv && srv->pool) tvsim__serve_pool_service_due(srv->pool);
+        if (!srv) continue;
+        if ((o->cancel && atomic_load(o->cancel)) ||
+            (srv->pool && tvsim__serve_pool_stopping(srv->pool))) {
+            rc = TVSIM__SERVE_ECANCELLED;
+            tvsim__err(err, rc, "", "%s",
+                       o->cancel && atomic_load(o->cancel)
+                           ? "cancelled: the client went away"
+                           : "cancelled: the server is shutting down");
+            goto out;
+        }
+        double wall_s = (double)(tvsim__serve_mono_ns() - t_start) * 1e-9;
+        if (wall_s > srv->opt.max_run_wall_s) {
+            rc = TVSIM__SERVE_EBUDGET;
+            tvsim__budget_err(err, "",
+                              "the run took over %g s of wall time (--max-run-wall) "
+                              "and was stopped at t = %g s of %g s",
+                              srv->opt.max_run_wall_s, tn, duration);
+            goto out;
+        }
+        if ((double)cpu_ns * 1e-9 > srv->opt.max_run_cpu_s) {
+            rc = TVSIM__SERVE_EBUDGET;
+            tvsim__budget_err(err, "",
+                              "the run took over %g s of CPU time (--max-run-cpu) "
+                              "and was stopped at t = %g s of %g s",
+                              srv->opt.max_run_cpu_s, tn, duration);
+            goto out;
+        }
+        if (srv->pool) tvsim__serve_pool_service_due(srv->pool);
     }
     kjson = tvsim_kpi_json(kpi, sim);
     tvsim__serve_buf b;
@@ -293,7 +370,10 @@ out:
         int64_t dt = tvsim__serve_mono_ns() - t_start;
         tvsim__serve_hist_add(&srv->metrics.run_duration, dt);
         atomic_fetch_add(&srv->metrics.run_cpu_ns, (uint64_t)dt);
-        atomic_fetch_add(rc == 0 ? &srv->metrics.runs_ok : &srv->metrics.runs_failed, 1);
+        atomic_fetch_add(rc == 0                         ? &srv->metrics.runs_ok
+                         : rc == TVSIM__SERVE_ECANCELLED ? &srv->metrics.runs_cancelled
+                                                         : &srv->metrics.runs_failed,
+                         1);
     }
     free(kjson);
     for (size_t i = 0; tr && i < ntr; i++)
@@ -768,6 +848,7 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
         int r = tvsim__serve_run_scenario(srv, c[done].scenario, strlen(c[done].scenario), &opts,
                                           &results[nout], &err);
         tvsim__serve_run_opts_free(&opts);
+        if (r == TVSIM__SERVE_ECANCELLED) break; /* shutdown: back to the queue below */
         snprintf(errors[nout], sizeof errors[nout], "%s", r == 0 ? "" : err.message);
         out[nout].run_id = c[done].run_id;
         out[nout].ok = r == 0;

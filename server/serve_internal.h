@@ -59,6 +59,10 @@ typedef struct tvsim_serve_options {
     int max_pending_runs;     /* POST /runs waiting for a worker (429 beyond) */
     int max_trace_runs;       /* batches with traces may have at most this many runs */
     int max_out_messages;     /* replies queued per connection before it is cut off */
+    double max_run_samples;   /* samples one run may compute: duration x sample rate */
+    size_t max_trace_bytes;   /* trace data one request may ask for (8 bytes a value) */
+    double max_run_wall_s;    /* wall seconds one run may take */
+    double max_run_cpu_s;     /* CPU seconds one run may take */
     char cors_origin[256];    /* "" = CORS off; "*" or one origin */
     int quiet;
     char store[1024];     /* job store URI; "" = DATA_DIR/tvsim.db (docs/deploy.md) */
@@ -124,7 +128,7 @@ typedef struct tvsim__serve_metrics {
     _Atomic uint64_t ws_messages_in, ws_errors_out, ws_connections_total;
     _Atomic uint64_t ws_slow_disconnects, ws_oversize_closes;
     _Atomic uint64_t http_requests;
-    _Atomic uint64_t runs_ok, runs_failed, batches_accepted;
+    _Atomic uint64_t runs_ok, runs_failed, runs_cancelled, batches_accepted;
     _Atomic uint64_t ticks, sim_us_live; /* simulated microseconds advanced by live sessions */
     _Atomic uint64_t sim_us_runs, run_cpu_ns;
     _Atomic uint64_t batch_runs_done; /* batch runs this process stored (runs/s) */
@@ -291,8 +295,9 @@ typedef struct tvsim__serve_job {
     /* Results, written by the worker. */
     int http_status;
     char *body;
-    /* Service thread only: set when the HTTP connection went away. */
-    int abandoned;
+    /* Set by the service thread when the HTTP connection went away; the worker
+     * then stops the run at its next slice. */
+    atomic_int abandoned;
     struct lws *wsi;
 } tvsim__serve_job;
 
@@ -327,7 +332,12 @@ typedef struct tvsim__serve_run_opts {
     char **channels; /* traces of these channels; NULL = all */
     size_t nchannels;
     double sample_rate_hz; /* <= 0: scenario default */
+    atomic_int *cancel;    /* NULL, or set to non-zero to stop the run at its next slice */
 } tvsim__serve_run_opts;
+
+/* Server-side error codes of a run, beside the core's negative TVSIM_E* codes. */
+#define TVSIM__SERVE_EBUDGET    (-100) /* a budget option was exceeded (err names it) */
+#define TVSIM__SERVE_ECANCELLED (-101) /* the client went away or the server stops */
 
 /* Parses {"traces":..,"channels":..,"sample_rate":..} (already validated). */
 void tvsim__serve_run_opts_parse(const cJSON *o, tvsim__serve_run_opts *out);
@@ -420,6 +430,8 @@ typedef struct tvsim__serve_server {
 } tvsim__serve_server;
 
 /* serve_main.c */
+/* The run budgets' defaults (docs/security.md), for `tvsim serve` and `tvsim worker`. */
+void tvsim__serve_budget_defaults(tvsim_serve_options *o);
 void tvsim__serve_notify(tvsim__serve_server *srv); /* lws_cancel_service, coalesced */
 void tvsim__serve_mark_dirty(tvsim__serve_server *srv, tvsim__serve_session *s);
 void tvsim__serve_job_done(tvsim__serve_server *srv, tvsim__serve_job *job);

@@ -87,6 +87,14 @@ static const tvsim__opt tvsim__opts[] = {
      "runs in a batch that keeps traces (default 1000)"},
     {"max-out-messages", TVSIM__OPT_INT, TVSIM__O(max_out_messages), 0, 8, 1000000,
      "replies queued per connection before it is cut off (default 1024)"},
+    {"max-run-samples", TVSIM__OPT_DBL, TVSIM__O(max_run_samples), 0, 1, 1e12,
+     "samples (duration x sample rate) one run may compute (default 20000000)"},
+    {"max-trace-bytes", TVSIM__OPT_SIZE, TVSIM__O(max_trace_bytes), 0, 1024, 1e12,
+     "trace data one request may ask for, 8 bytes a value (default 268435456)"},
+    {"max-run-wall", TVSIM__OPT_DBL, TVSIM__O(max_run_wall_s), 0, 0.001, 1e7,
+     "wall seconds one run may take (default 600)"},
+    {"max-run-cpu", TVSIM__OPT_DBL, TVSIM__O(max_run_cpu_s), 0, 0.001, 1e7,
+     "CPU seconds one run may take (default 600)"},
     {"cors-origin", TVSIM__OPT_STR, TVSIM__O(cors_origin), TVSIM__S(cors_origin), 0, 0,
      "allow this origin (or *) cross-origin REST access (default: off)"},
     {"quiet", TVSIM__OPT_FLAG, TVSIM__O(quiet), 0, 0, 1, "log errors only"},
@@ -103,6 +111,14 @@ static const tvsim__opt tvsim__opts[] = {
 };
 
 #define TVSIM__NOPTS (sizeof tvsim__opts / sizeof tvsim__opts[0])
+
+void tvsim__serve_budget_defaults(tvsim_serve_options *o)
+{
+    o->max_run_samples = 2e7;
+    o->max_trace_bytes = (size_t)256 << 20;
+    o->max_run_wall_s = 600;
+    o->max_run_cpu_s = 600;
+}
 
 static void tvsim__defaults(tvsim_serve_options *o)
 {
@@ -137,6 +153,7 @@ static void tvsim__defaults(tvsim_serve_options *o)
     o->max_out_messages = 1024;
     o->batch_workers = -1;
     o->lease_s = 30;
+    tvsim__serve_budget_defaults(o);
 }
 
 static int tvsim__set_option(tvsim_serve_options *o, const char *name, const char *value,

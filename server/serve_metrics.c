@@ -123,9 +123,11 @@ char *tvsim__serve_metrics_text(tvsim__serve_server *srv)
                             "# HELP tvsim_runs_total Runs (REST and batch) by outcome.\n"
                             "# TYPE tvsim_runs_total counter\n"
                             "tvsim_runs_total{outcome=\"ok\"} %llu\n"
-                            "tvsim_runs_total{outcome=\"failed\"} %llu\n",
+                            "tvsim_runs_total{outcome=\"failed\"} %llu\n"
+                            "tvsim_runs_total{outcome=\"cancelled\"} %llu\n",
                             (unsigned long long)atomic_load(&m->runs_ok),
-                            (unsigned long long)atomic_load(&m->runs_failed));
+                            (unsigned long long)atomic_load(&m->runs_failed),
+                            (unsigned long long)atomic_load(&m->runs_cancelled));
     tvsim__hist(&b, "tvsim_run_duration_seconds", "Wall time of one run.", &m->run_duration);
     tvsim__hist(&b, "tvsim_tick_lateness_seconds",
                 "How late live ticks started after their due time.", &m->tick_lateness);

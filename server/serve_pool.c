@@ -134,6 +134,7 @@ static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
     tvsim__serve_run_opts opts;
     tvsim__serve_run_opts_parse(o, &opts);
     cJSON_Delete(o);
+    opts.cancel = &job->abandoned; /* the client hung up: stop at the next slice */
     char *result = NULL;
     tvsim_error err;
     int rc = tvsim__serve_run_scenario(p->srv, job->scenario_json, job->scenario_len, &opts,
@@ -145,6 +146,12 @@ static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
     } else if (rc == TVSIM_ESCENARIO || rc == TVSIM_ERANGE || rc == TVSIM_EINVAL) {
         job->http_status = 400;
         job->body = tvsim__serve_error_body("bad_scenario", err.path, err.message);
+    } else if (rc == TVSIM__SERVE_EBUDGET) {
+        job->http_status = 422;
+        job->body = tvsim__serve_error_body("budget_exceeded", err.path, err.message);
+    } else if (rc == TVSIM__SERVE_ECANCELLED) {
+        job->http_status = 503;
+        job->body = tvsim__serve_error_body("cancelled", "", err.message);
     } else {
         job->http_status = 422; /* the scenario is valid but the simulation failed */
         job->body = tvsim__serve_error_body("simulation_failed", "", err.message);

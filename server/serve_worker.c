@@ -352,6 +352,7 @@ int tvsim_worker_main(int argc, char **argv)
     srv->opt.batch_workers = (int)workers;
     srv->opt.lease_s = lease;
     srv->opt.max_pending_runs = 1;
+    tvsim__serve_budget_defaults(&srv->opt);
     srv->opt.quiet = quiet;
     snprintf(srv->opt.store, sizeof srv->opt.store, "%s", store);
     pthread_mutex_init(&srv->mail_mu, NULL);

@@ -26,7 +26,8 @@ set(_tvsim_serve_tests
   test_labels
   test_results_formats
   test_schema
-  test_designs)
+  test_designs
+  test_budgets)
 # The tests whose server uses the job store run against both backends.
 set(_tvsim_serve_pg_tests
   test_sessions
