@@ -40,6 +40,10 @@ int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **id
 void tvsim__format_double(char *buf, size_t size, double v);
 
 /* CSV: the header row of names and, with units_row, a second row of units. */
+/* 1 when a spreadsheet would read the cell as a formula: it begins with = + - @,
+ * a tab or a carriage return and is not a number (OWASP "CSV Injection"). Such a
+ * cell is written quoted with a leading apostrophe. */
+int tvsim__csv_formula(const char *s);
 void tvsim__csv_header(FILE *f, const tvsim__trace *tr, int units_row);
 void tvsim__csv_row(FILE *f, const double *row, size_t n);
 

@@ -122,13 +122,23 @@ void tvsim__format_double(char *buf, size_t size, double v)
     }
 }
 
+int tvsim__csv_formula(const char *s)
+{
+    if (!s[0] || !strchr("=+-@\t\r", s[0])) return 0;
+    char *end = NULL;
+    (void)strtod(s, &end);
+    return !(end && end != s && *end == '\0'); /* "-5" and "+1e3" are numbers, kept */
+}
+
 static void csv_cell(FILE *f, const char *s)
 {
-    if (!strpbrk(s, ",\"\n\r")) {
+    int formula = tvsim__csv_formula(s);
+    if (!formula && !strpbrk(s, ",\"\n\r")) {
         fputs(s, f);
         return;
     }
     fputc('"', f);
+    if (formula) fputc('\'', f);
     for (const char *p = s; *p; p++) {
         if (*p == '"') fputc('"', f);
         fputc(*p, f);

@@ -443,11 +443,12 @@ static void tvsim__rows_free(tvsim__rows *r)
 
 static void tvsim__csv_cell(tvsim__serve_buf *b, const char *s)
 {
-    if (!strpbrk(s, ",\"\n\r")) {
+    int formula = tvsim__csv_formula(s); /* out.h: OWASP's rule */
+    if (!formula && !strpbrk(s, ",\"\n\r")) {
         tvsim__serve_buf_str(b, s);
         return;
     }
-    tvsim__serve_buf_add(b, "\"", 1);
+    tvsim__serve_buf_str(b, formula ? "\"'" : "\"");
     for (const char *p = s; *p; p++) {
         if (*p == '"') tvsim__serve_buf_add(b, "\"", 1);
         tvsim__serve_buf_add(b, p, 1);

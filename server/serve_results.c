@@ -33,11 +33,12 @@ static void sadd(sbuf *b, const char *s)
 
 static void scell(sbuf *b, const char *s)
 {
-    if (!strpbrk(s, ",\"\n\r")) {
+    int formula = tvsim__csv_formula(s);
+    if (!formula && !strpbrk(s, ",\"\n\r")) {
         sadd(b, s);
         return;
     }
-    sadd(b, "\"");
+    sadd(b, formula ? "\"'" : "\"");
     for (const char *p = s; *p; p++)
         sadd(b, *p == '"' ? "\"\"" : (char[]){*p, 0});
     sadd(b, "\"");

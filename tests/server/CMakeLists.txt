@@ -26,8 +26,9 @@ set(_tvsim_serve_tests
   test_labels
   test_results_formats
   test_schema
-  test_designs
-  test_budgets)
+  test_designs)
+# Issue 11: budgets, strict protocols, cross-site checks, access control.
+list(APPEND _tvsim_serve_tests test_budgets test_csv)
 # The tests whose server uses the job store run against both backends.
 set(_tvsim_serve_pg_tests
   test_sessions
