@@ -457,6 +457,9 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     tvsim__expansion ex = {0};
     int status = 500;
     cJSON *root = NULL, *opts = NULL, *designed = NULL;
+    const cJSON *sweep_base = NULL;
+    const cJSON ***axis_items = NULL;
+    size_t naxis_items = 0;
     if (!tvsim__serve_utf8_valid((const unsigned char *)body, len))
         return tvsim__fail(err_body, 400, "bad_utf8", "", "the body is not valid UTF-8");
     root = cJSON_ParseWithLength(body, len);
@@ -567,6 +570,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         /* Each run is a set of (pointer, value) pairs; grid runs are the product. */
         size_t nkeys = 0, total = 1;
         const cJSON *axes[64];
+        size_t axis_n[64];
         if (grid) {
             if (!cJSON_IsObject(grid) || cJSON_GetArraySize(grid) == 0 ||
                 cJSON_GetArraySize(grid) > 64) {
@@ -600,6 +604,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                     goto out;
                 }
                 total *= k;
+                axis_n[nkeys] = k;
                 axes[nkeys++] = it;
             }
         } else {
@@ -616,7 +621,29 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                 goto out;
             }
         }
-        for (size_t r = 0; r < total; r++) {
+        /* The axes' values by index, so each run costs the same (no list walks). */
+        axis_items = calloc(nkeys ? nkeys : 1, sizeof *axis_items);
+        for (size_t k = 0; axis_items && k < nkeys; k++) {
+            axis_items[k] = calloc(axis_n[k], sizeof **axis_items);
+            if (!axis_items[k]) {
+                status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
+                goto out;
+            }
+            size_t j = 0;
+            for (const cJSON *v = axes[k]->child; v && j < axis_n[k]; v = v->next)
+                axis_items[k][j++] = v;
+        }
+        if (!axis_items) {
+            status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
+            goto out;
+        }
+        naxis_items = nkeys;
+        /* The base is stored once (in the options); each run keeps its pairs only. */
+        sweep_base = base;
+        const cJSON *pairs = grid ? NULL : plist->child;
+        for (size_t r = 0; r < total; r++, pairs = pairs ? pairs->next : NULL) {
+            /* Expansion runs on a worker; live sessions due meanwhile still tick. */
+            if (r % 256 == 255 && srv->pool) tvsim__serve_pool_service_due(srv->pool);
             cJSON *doc = cJSON_Duplicate(base, 1);
             cJSON *params = cJSON_CreateObject();
             if (!doc || !params) {
@@ -627,7 +654,6 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
             }
             size_t rem = r;
             char vpath[600] = "";
-            const cJSON *pairs = grid ? NULL : cJSON_GetArrayItem(plist, (int)r);
             if (!grid && !cJSON_IsObject(pairs)) {
                 snprintf(path, sizeof path, "%s/%zu",
                          designed ? "/sweep/design/runs" : "/sweep/list", r);
@@ -645,7 +671,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                 size_t stride = 1;
                 for (size_t k = nkeys; k-- > 0;) {
                     stride_div[k] = stride;
-                    stride *= (size_t)cJSON_GetArraySize(axes[k]);
+                    stride *= axis_n[k];
                 }
             }
             int bad = 0;
@@ -653,10 +679,9 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                 const char *key;
                 const cJSON *val;
                 if (grid) {
-                    size_t n = (size_t)cJSON_GetArraySize(axes[k]);
-                    size_t j = (rem / stride_div[k]) % n;
+                    size_t j = (rem / stride_div[k]) % axis_n[k];
                     key = axes[k]->string;
-                    val = cJSON_GetArrayItem(axes[k], (int)j);
+                    val = axis_items[k][j];
                     snprintf(vpath, sizeof vpath, "/sweep/grid");
                     tvsim__serve_path_push(vpath, sizeof vpath, key);
                     snprintf(vpath + strlen(vpath), sizeof vpath - strlen(vpath), "/%zu", j);
@@ -682,9 +707,11 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
             cJSON_Delete(doc);
             cJSON_Delete(params);
             if (bad) goto out;
-            if (!text || !ptext || tvsim__expansion_add(&ex, text, ptext)) {
+            char *pcopy = ptext ? strdup(ptext) : NULL;
+            if (!text || !ptext || !pcopy || tvsim__expansion_add(&ex, pcopy, ptext)) {
                 free(text);
                 free(ptext);
+                free(pcopy);
                 status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
                 goto out;
             }
@@ -722,9 +749,11 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                     }
                 }
                 cJSON_Delete(pj);
+                free(text);
                 status = tvsim__fail(err_body, 400, "bad_scenario", path, msg);
                 goto out;
             }
+            free(text);
         }
     }
     opts = cJSON_CreateObject();
@@ -743,6 +772,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     if (ch) cJSON_AddItemToObject(opts, "channels", cJSON_Duplicate(ch, 1));
     if (sr) cJSON_AddItemToObject(opts, "sample_rate", cJSON_Duplicate(sr, 1));
     if (name) cJSON_AddItemToObject(opts, "name", cJSON_Duplicate(name, 1));
+    if (sweep_base) cJSON_AddItemToObject(opts, "base", cJSON_Duplicate(sweep_base, 1));
     long queued = atomic_load(&srv->batch_queued);
     if ((long)ex.n > srv->opt.max_queued_runs) {
         snprintf(msg, sizeof msg, "%zu runs can never fit the batch queue of %ld runs", ex.n,
@@ -783,11 +813,33 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     tvsim__serve_pool_batch_kick(srv->pool);
     status = 202;
 out:
+    for (size_t k = 0; axis_items && k < naxis_items; k++)
+        free(axis_items[k]);
+    free(axis_items);
     tvsim__expansion_free(&ex);
     cJSON_Delete(designed);
     cJSON_Delete(opts);
     cJSON_Delete(root);
     return status;
+}
+
+char *tvsim__serve_batch_scenario(const cJSON *options, const char *stored)
+{
+    const cJSON *base = cJSON_GetObjectItemCaseSensitive(options, "base");
+    if (!cJSON_IsObject(base)) return strdup(stored);
+    cJSON *doc = cJSON_Duplicate(base, 1);
+    cJSON *pairs = cJSON_Parse(stored);
+    const cJSON *pv;
+    char why[400];
+    cJSON_ArrayForEach(pv, pairs)
+    {
+        /* Checked at submission; a failure here leaves the base value. */
+        (void)tvsim__serve_json_set_pointer(doc, pv->string, pv, why, sizeof why);
+    }
+    char *text = doc ? cJSON_PrintUnformatted(doc) : NULL;
+    cJSON_Delete(pairs);
+    cJSON_Delete(doc);
+    return text;
 }
 
 #define TVSIM__CLAIM_BLOCK 8 /* runs claimed (and stored) per store transaction */
@@ -843,10 +895,14 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
         cJSON *o = c[done].options ? cJSON_Parse(c[done].options) : NULL;
         tvsim__serve_run_opts opts;
         tvsim__serve_run_opts_parse(o, &opts);
+        char *text = tvsim__serve_batch_scenario(o, c[done].scenario);
         cJSON_Delete(o);
         tvsim_error err;
-        int r = tvsim__serve_run_scenario(srv, c[done].scenario, strlen(c[done].scenario), &opts,
-                                          &results[nout], &err);
+        int r =
+            text ? tvsim__serve_run_scenario(srv, text, strlen(text), &opts, &results[nout], &err)
+                 : TVSIM_ENOMEM;
+        if (!text) snprintf(err.message, sizeof err.message, "out of memory");
+        free(text);
         tvsim__serve_run_opts_free(&opts);
         if (r == TVSIM__SERVE_ECANCELLED) break; /* shutdown: back to the queue below */
         snprintf(errors[nout], sizeof errors[nout], "%s", r == 0 ? "" : err.message);

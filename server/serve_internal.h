@@ -289,6 +289,8 @@ int tvsim__serve_session_channel(const tvsim__serve_session *s, const char *name
 /* A synchronous run for POST /runs, finished on a worker and delivered back. */
 typedef struct tvsim__serve_job {
     struct tvsim__serve_job *next;
+    int submit_batch;   /* 1: scenario_json is a POST /batches body to validate and store */
+    char location[128]; /* the batch's URL, for the 202 */
     char *scenario_json;
     size_t scenario_len;
     char *options_json; /* {"traces":..,"sample_rate":..} */
@@ -514,6 +516,8 @@ int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason
                                void *in, size_t len);
 size_t tvsim__serve_http_pss_size(void);
 void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job *job);
+/* POST /batches on a worker: fills job's status, body and location. */
+void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job);
 
 /* serve_static.c: resolves a URL path under the web root. Returns 200 with the file
  * path in out, 403 for a traversal attempt, 404 when missing. */
@@ -539,6 +543,10 @@ char *tvsim__serve_error_body(const char *code, const char *path, const char *me
 /* Checks a run-options object ("traces","channels","sample_rate") at base path. */
 int tvsim__serve_check_run_opts(const cJSON *o, const char *base, char *path, size_t path_cap,
                                 char *msg, size_t msg_cap);
+/* A claimed run's scenario text: the stored one, or for a sweep (whose options hold
+ * the base once and whose run holds only its pointer: value pairs) the base with
+ * the pairs set. malloc'd; NULL when out of memory. */
+char *tvsim__serve_batch_scenario(const cJSON *options, const char *stored);
 /* Worker side: claims and runs one stored batch run. Returns 1 if one ran. */
 int tvsim__serve_batch_work_one(tvsim__serve_server *srv);
 

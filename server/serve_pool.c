@@ -130,6 +130,11 @@ void tvsim__serve_pool_service_due(tvsim__serve_pool *p)
 
 static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
 {
+    if (job->submit_batch) {
+        tvsim__serve_rest_batch_job(p->srv, job);
+        tvsim__serve_job_done(p->srv, job);
+        return;
+    }
     cJSON *o = job->options_json ? cJSON_Parse(job->options_json) : NULL;
     tvsim__serve_run_opts opts;
     tvsim__serve_run_opts_parse(o, &opts);

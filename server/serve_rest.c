@@ -317,6 +317,7 @@ void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job 
         tvsim__http *h = lws_wsi_user(job->wsi);
         if (h && h->job == job) {
             h->job = NULL;
+            snprintf(h->location, sizeof h->location, "%s", job->location);
             tvsim__respond(job->wsi, h, job->http_status, "application/json", job->body);
             job->body = NULL;
         }
@@ -718,14 +719,17 @@ static void tvsim__on_batch_delete(struct lws *wsi, tvsim__serve_server *srv, tv
     tvsim__on_batch_get(wsi, srv, h, id);
 }
 
-static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
+/* Worker side of POST /batches: validation, expansion and the store write can take
+ * seconds for a large sweep, so they never run on the service thread. */
+void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job)
 {
     char id[TVSIM__SERVE_ID_LEN];
     char *err = NULL;
-    int status = tvsim__serve_batch_submit(srv, h->body.data ? h->body.data : "", h->body.len, id,
-                                           sizeof id, &err);
+    int status = tvsim__serve_batch_submit(srv, job->scenario_json ? job->scenario_json : "",
+                                           job->scenario_len, id, sizeof id, &err);
+    job->http_status = status;
     if (status != 202) {
-        tvsim__respond(wsi, h, status, "application/json", err);
+        job->body = err;
         return;
     }
     tvsim_serve_batch_status st;
@@ -734,13 +738,37 @@ static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsi
         memset(&st, 0, sizeof st);
         snprintf(st.state, sizeof st.state, "queued");
     }
-    snprintf(h->location, sizeof h->location, "/api/v1/batches/%s", id);
+    snprintf(job->location, sizeof job->location, "/api/v1/batches/%s", id);
     tvsim__serve_buf b;
     tvsim__serve_buf_init(&b, 0);
     tvsim__serve_buf_str(&b, "{");
     tvsim__status_json(&b, id, &st);
-    tvsim__serve_buf_printf(&b, ",\"location\":\"%s\"}", h->location);
-    tvsim__respond(wsi, h, 202, "application/json", b.data);
+    tvsim__serve_buf_printf(&b, ",\"location\":\"%s\"}", job->location);
+    job->body = b.data;
+}
+
+static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
+{
+    tvsim__serve_job *job = calloc(1, sizeof *job);
+    if (!job) {
+        tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
+        return;
+    }
+    job->submit_batch = 1;
+    job->scenario_json = h->body.data; /* the body moves to the job */
+    job->scenario_len = h->body.len;
+    memset(&h->body, 0, sizeof h->body);
+    job->wsi = wsi;
+    if (tvsim__serve_pool_submit(srv->pool, job)) {
+        free(job->scenario_json);
+        free(job);
+        tvsim__respond_error(wsi, h, 429, "queue_full", "",
+                             "%d requests are already waiting for a worker; retry later",
+                             srv->opt.max_pending_runs);
+        return;
+    }
+    h->job = job;
+    lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0);
 }
 
 static int tvsim__cmp_str(const void *a, const void *b)
