@@ -462,8 +462,9 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     size_t naxis_items = 0;
     if (!tvsim__serve_utf8_valid((const unsigned char *)body, len))
         return tvsim__fail(err_body, 400, "bad_utf8", "", "the body is not valid UTF-8");
-    root = cJSON_ParseWithLength(body, len);
-    if (!root) return tvsim__fail(err_body, 400, "bad_json", "", "the body is not valid JSON");
+    root = tvsim__serve_parse_one(body, len);
+    if (!root)
+        return tvsim__fail(err_body, 400, "bad_json", "", "the body is not one valid JSON value");
     if (!cJSON_IsObject(root)) {
         status = tvsim__fail(err_body, 400, "bad_request", "", "the body must be a JSON object");
         goto out;

@@ -176,7 +176,11 @@ int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, 
     tvsim__serve_conn *c = pc ? *pc : NULL;
     switch (reason) {
     case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION:
-        return srv->stopping ? 1 : 0; /* refuse new sockets while shutting down */
+        if (srv->stopping) return 1; /* refuse new sockets while shutting down */
+        /* Another site's page may not drive sessions (issue 11, finding 5). */
+        if (!tvsim__serve_host_allowed(srv, wsi) || !tvsim__serve_origin_allowed(srv, wsi))
+            return 1;
+        return 0;
     case LWS_CALLBACK_ESTABLISHED:
         c = calloc(1, sizeof *c);
         if (!c) return -1;

@@ -45,25 +45,27 @@ typedef struct tvsim_serve_options {
     char data_dir[PATH_MAX];
     char web_dir[PATH_MAX];
     char scenarios_dir[PATH_MAX];
-    int max_sessions;         /* server-wide live sessions */
-    int max_conn_sessions;    /* live sessions owned by one connection */
-    double max_msg_rate_hz;   /* sustained client messages per second per connection */
-    double msg_burst;         /* token-bucket depth (messages) */
-    size_t max_message_bytes; /* WebSocket message cap; larger ones close with 1009 */
-    size_t max_body_bytes;    /* REST body cap; larger ones get 413 */
-    int ring_frames;          /* frames kept per session for subscribers */
-    int ring_samples;         /* samples kept per session (bounds memory) */
-    double grace_s;           /* a disconnected owner's sessions live this long */
-    int max_batch_runs;       /* runs in one batch */
-    long max_queued_runs;     /* batch runs waiting, server-wide (429 beyond) */
-    int max_pending_runs;     /* POST /runs waiting for a worker (429 beyond) */
-    int max_trace_runs;       /* batches with traces may have at most this many runs */
-    int max_out_messages;     /* replies queued per connection before it is cut off */
-    double max_run_samples;   /* samples one run may compute: duration x sample rate */
-    size_t max_trace_bytes;   /* trace data one request may ask for (8 bytes a value) */
-    double max_run_wall_s;    /* wall seconds one run may take */
-    double max_run_cpu_s;     /* CPU seconds one run may take */
-    char cors_origin[256];    /* "" = CORS off; "*" or one origin */
+    int max_sessions;           /* server-wide live sessions */
+    int max_conn_sessions;      /* live sessions owned by one connection */
+    double max_msg_rate_hz;     /* sustained client messages per second per connection */
+    double msg_burst;           /* token-bucket depth (messages) */
+    size_t max_message_bytes;   /* WebSocket message cap; larger ones close with 1009 */
+    size_t max_body_bytes;      /* REST body cap; larger ones get 413 */
+    int ring_frames;            /* frames kept per session for subscribers */
+    int ring_samples;           /* samples kept per session (bounds memory) */
+    double grace_s;             /* a disconnected owner's sessions live this long */
+    int max_batch_runs;         /* runs in one batch */
+    long max_queued_runs;       /* batch runs waiting, server-wide (429 beyond) */
+    int max_pending_runs;       /* POST /runs waiting for a worker (429 beyond) */
+    int max_trace_runs;         /* batches with traces may have at most this many runs */
+    int max_out_messages;       /* replies queued per connection before it is cut off */
+    double max_run_samples;     /* samples one run may compute: duration x sample rate */
+    size_t max_trace_bytes;     /* trace data one request may ask for (8 bytes a value) */
+    double max_run_wall_s;      /* wall seconds one run may take */
+    double max_run_cpu_s;       /* CPU seconds one run may take */
+    char cors_origin[256];      /* "" = CORS off; "*" or one origin */
+    char allowed_origins[1024]; /* WebSocket Origins beside the server's own (comma list) */
+    char allowed_hosts[1024];   /* Host names beside the bound name and loopback */
     int quiet;
     char store[1024];     /* job store URI; "" = DATA_DIR/tvsim.db (docs/deploy.md) */
     int batch_workers;    /* workers that run batch runs; -1 = all, 0 = none */
@@ -169,7 +171,7 @@ typedef struct tvsim__serve_cmd {
     struct tvsim__serve_cmd *next;
     tvsim__serve_cmd_kind kind;
     uint64_t conn_serial; /* who asked: the ack goes there */
-    char req_id[80];      /* the request id as JSON text, "" when none */
+    char req_id[400];     /* the request id as JSON text (64 characters escaped), "" = none */
     char req_type[16];
     int nset;
     char (*names)[64]; /* for SET: input names and values */
@@ -455,7 +457,7 @@ void tvsim__serve_ws_free_all(tvsim__serve_server *srv);
 /* The request context: where replies go and what they echo. */
 typedef struct tvsim__serve_req {
     tvsim__serve_conn *c;
-    char id[80]; /* JSON text of the request id, "" when absent */
+    char id[400]; /* JSON text of the request id (64 characters, escaped), "" when absent */
     const char *type;
 } tvsim__serve_req;
 
@@ -518,6 +520,13 @@ size_t tvsim__serve_http_pss_size(void);
 void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job *job);
 /* POST /batches on a worker: fills job's status, body and location. */
 void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job);
+
+/* Cross-site checks (serve_rest.c): the Host header names this server (DNS
+ * rebinding), and a browser's Origin is the server's own or an allowed one. */
+int tvsim__serve_host_allowed(const tvsim__serve_server *srv, struct lws *wsi);
+int tvsim__serve_origin_allowed(const tvsim__serve_server *srv, struct lws *wsi);
+/* Parses exactly one JSON value (whitespace around it only); NULL otherwise. */
+cJSON *tvsim__serve_parse_one(const char *data, size_t len);
 
 /* serve_static.c: resolves a URL path under the web root. Returns 200 with the file
  * path in out, 403 for a traversal attempt, 404 when missing. */

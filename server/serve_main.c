@@ -97,6 +97,11 @@ static const tvsim__opt tvsim__opts[] = {
      "CPU seconds one run may take (default 600)"},
     {"cors-origin", TVSIM__OPT_STR, TVSIM__O(cors_origin), TVSIM__S(cors_origin), 0, 0,
      "allow this origin (or *) cross-origin REST access (default: off)"},
+    {"allowed-origins", TVSIM__OPT_STR, TVSIM__O(allowed_origins), TVSIM__S(allowed_origins), 0, 0,
+     "WebSocket origins accepted beside the server's own, comma-separated (default: none)"},
+    {"allowed-hosts", TVSIM__OPT_STR, TVSIM__O(allowed_hosts), TVSIM__S(allowed_hosts), 0, 0,
+     "Host names answered beside the bound name and loopback, comma-separated, * = any "
+     "(default: none)"},
     {"quiet", TVSIM__OPT_FLAG, TVSIM__O(quiet), 0, 0, 1, "log errors only"},
     {"store", TVSIM__OPT_STR, TVSIM__O(store), TVSIM__S(store), 0, 0,
      "job store: sqlite:PATH or postgresql://user@host:port/db (default DATA_DIR/tvsim.db)"},
@@ -505,6 +510,8 @@ int tvsim_serve_main(int argc, char **argv)
     info.options = LWS_SERVER_OPTION_FAIL_UPON_UNABLE_TO_BIND;
     if (!strchr(srv->opt.host, ':')) info.options |= LWS_SERVER_OPTION_DISABLE_IPV6;
     info.timeout_secs = 30;
+    /* Room for requests past the 414/431 limits (serve_rest.c), so they get an answer. */
+    info.max_http_header_data = 49152;
     info.keepalive_timeout = 30;
     info.pt_serv_buf_size = 65536;
     srv->ctx = lws_create_context(&info);

@@ -837,9 +837,10 @@ void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size
         tvsim__serve_reply_error(&r, NULL, "bad_utf8", "", "the message is not valid UTF-8");
         return;
     }
-    cJSON *msg = cJSON_ParseWithLength(data, len);
+    cJSON *msg = tvsim__serve_parse_one(data, len);
     if (!msg) {
-        tvsim__serve_reply_error(&r, NULL, "bad_json", "", "the message is not valid JSON");
+        tvsim__serve_reply_error(&r, NULL, "bad_json", "",
+                                 "the message is not one valid JSON value");
         return;
     }
     if (!cJSON_IsObject(msg)) {

@@ -10,6 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #define TVSIM__HTTP_CHUNK 16384 /* body bytes per writeable callback */
 
@@ -38,8 +39,90 @@ typedef struct tvsim__http {
     int headers_sent;
     tvsim__serve_job *job; /* a POST /runs in the pool */
     int in_use;
-    int want_body; /* POST/PUT/PATCH: the request is routed once its body is in */
+    int want_body;   /* POST/PUT/PATCH: the request is routed once its body is in */
+    int close_after; /* the request was refused before its body: close once answered */
 } tvsim__http;
+
+#define TVSIM__MAX_URL_BYTES    8192  /* longer request targets get 414 */
+#define TVSIM__MAX_HEADER_BYTES 16384 /* more header bytes get 431 */
+
+/* RFC 9110 §15 reason phrases: lws writes none for most codes. */
+static const char *tvsim__reason(int status)
+{
+    switch (status) {
+    case 200:
+        return "OK";
+    case 201:
+        return "Created";
+    case 202:
+        return "Accepted";
+    case 204:
+        return "No Content";
+    case 206:
+        return "Partial Content";
+    case 304:
+        return "Not Modified";
+    case 400:
+        return "Bad Request";
+    case 401:
+        return "Unauthorized";
+    case 403:
+        return "Forbidden";
+    case 404:
+        return "Not Found";
+    case 405:
+        return "Method Not Allowed";
+    case 409:
+        return "Conflict";
+    case 411:
+        return "Length Required";
+    case 413:
+        return "Content Too Large";
+    case 414:
+        return "URI Too Long";
+    case 415:
+        return "Unsupported Media Type";
+    case 416:
+        return "Range Not Satisfiable";
+    case 421:
+        return "Misdirected Request";
+    case 422:
+        return "Unprocessable Content";
+    case 429:
+        return "Too Many Requests";
+    case 431:
+        return "Request Header Fields Too Large";
+    case 500:
+        return "Internal Server Error";
+    case 501:
+        return "Not Implemented";
+    case 503:
+        return "Service Unavailable";
+    default:
+        return status < 300 ? "OK" : status < 500 ? "Client Error" : "Server Error";
+    }
+}
+
+/* Replaces the HTTP/1.x status line lws wrote at start with one that has a reason
+ * phrase; *p moves by the difference. 0, or -1 when it does not fit. */
+static int tvsim__fix_status_line(unsigned char *start, unsigned char **p, unsigned char *end,
+                                  int status)
+{
+    size_t used = (size_t)(*p - start);
+    if (used < 12 || memcmp(start, "HTTP/1.", 7)) return 0; /* not HTTP/1 (h2): as is */
+    unsigned char *eol = memchr(start, '\n', used);
+    if (!eol) return 0;
+    char line[96];
+    int n = snprintf(line, sizeof line, "%.8s %d %s\r\n", (const char *)start, status,
+                     tvsim__reason(status));
+    size_t old_len = (size_t)(eol + 1 - start);
+    size_t rest = used - old_len;
+    if (n <= 0 || start + (size_t)n + rest >= end) return -1;
+    memmove(start + n, eol + 1, rest);
+    memcpy(start, line, (size_t)n);
+    *p = start + (size_t)n + rest;
+    return 0;
+}
 
 size_t tvsim__serve_http_pss_size(void)
 {
@@ -99,6 +182,7 @@ static int tvsim__write_headers(struct lws *wsi, tvsim__serve_server *srv, tvsim
     if (lws_add_http_common_headers(wsi, (unsigned int)h->status,
                                     h->ctype ? h->ctype : "text/plain", h->resp_len, &p, end))
         return -1;
+    if (tvsim__fix_status_line(start, &p, end, h->status)) return -1;
     if (h->location[0] && lws_add_http_header_by_name(wsi, (const unsigned char *)"location:",
                                                       (const unsigned char *)h->location,
                                                       (int)strlen(h->location), &p, end))
@@ -163,6 +247,7 @@ static int tvsim__http_writeable(struct lws *wsi, tvsim__serve_server *srv, tvsi
     free(h->resp);
     h->resp = NULL;
     h->status = 0;
+    if (h->close_after) return -1; /* the unread body must not be taken for a request */
     return lws_http_transaction_completed(wsi) ? -1 : 0;
 }
 
@@ -223,12 +308,12 @@ static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http
         tvsim__respond_error(wsi, h, 400, "bad_utf8", "", "the body is not valid UTF-8");
         return;
     }
-    cJSON *root = cJSON_ParseWithLength(body, h->body.len);
+    cJSON *root = tvsim__serve_parse_one(body, h->body.len);
     if (!cJSON_IsObject(root)) {
         cJSON_Delete(root);
         tvsim__respond_error(wsi, h, 400, root ? "bad_request" : "bad_json", "",
                              root ? "the body must be a JSON object"
-                                  : "the body is not valid JSON");
+                                  : "the body is not one valid JSON value");
         return;
     }
     static const char *const fields[] = {"scenario", "preset",      "overrides", "traces",
@@ -1007,6 +1092,116 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
     tvsim__respond_error(wsi, h, 404, "not_found", "", "no endpoint %.200s", p);
 }
 
+cJSON *tvsim__serve_parse_one(const char *data, size_t len)
+{
+    const char *end = NULL;
+    cJSON *v = cJSON_ParseWithLengthOpts(data, len, &end, 0);
+    if (!v) return NULL;
+    for (const char *q = end; q && q < data + len; q++) {
+        if (*q != ' ' && *q != '\t' && *q != '\n' && *q != '\r') {
+            cJSON_Delete(v); /* trailing bytes after the value */
+            return NULL;
+        }
+    }
+    return v;
+}
+
+/* Is name (len bytes) in the comma-separated list? "*" matches anything. */
+static int tvsim__in_list(const char *list, const char *name, size_t len)
+{
+    for (const char *p = list; *p;) {
+        p += strspn(p, " ,");
+        size_t n = strcspn(p, ",");
+        size_t m = n;
+        while (m && p[m - 1] == ' ')
+            m--;
+        if ((m == 1 && *p == '*') || (m == len && m && !strncasecmp(p, name, len))) return 1;
+        p += n;
+    }
+    return 0;
+}
+
+static int tvsim__is_loopback_name(const char *h, size_t n)
+{
+    return (n == 9 && !strncasecmp(h, "localhost", 9)) || (n == 9 && !strncmp(h, "127.0.0.1", 9)) ||
+           (n == 3 && !strncmp(h, "::1", 3)) ||
+           (n > 10 && !strncasecmp(h + n - 10, ".localhost", 10));
+}
+
+int tvsim__serve_host_allowed(const tvsim__serve_server *srv, struct lws *wsi)
+{
+    char host[300] = "";
+    if (lws_hdr_copy(wsi, host, sizeof host, WSI_TOKEN_HOST) <= 0) return 1; /* HTTP/1.0 */
+    /* The name without its port: "[::1]:8080" -> "::1", "a.b:80" -> "a.b". */
+    const char *h = host;
+    size_t n;
+    if (host[0] == '[') {
+        h = host + 1;
+        n = strcspn(h, "]");
+    } else {
+        n = strcspn(host, ":");
+    }
+    if (tvsim__is_loopback_name(h, n)) return 1;
+    if (tvsim__in_list(srv->opt.allowed_hosts, h, n)) return 1;
+    const char *b = srv->opt.host;
+    int wildcard = !b[0] || !strcmp(b, "0.0.0.0") || !strcmp(b, "::");
+    if (wildcard) return srv->opt.allowed_hosts[0] == '\0'; /* any name, unless listed */
+    return strlen(b) == n && !strncasecmp(b, h, n);
+}
+
+int tvsim__serve_origin_allowed(const tvsim__serve_server *srv, struct lws *wsi)
+{
+    char origin[300] = "", host[300] = "";
+    if (lws_hdr_copy(wsi, origin, sizeof origin, WSI_TOKEN_ORIGIN) <= 0)
+        return 1; /* not a browser: Origin is what browsers add */
+    if (tvsim__in_list(srv->opt.allowed_origins, origin, strlen(origin))) return 1;
+    if (lws_hdr_copy(wsi, host, sizeof host, WSI_TOKEN_HOST) <= 0) return 0;
+    /* The server's own origin: the page came from this Host. */
+    const char *rest = !strncasecmp(origin, "http://", 7)    ? origin + 7
+                       : !strncasecmp(origin, "https://", 8) ? origin + 8
+                                                             : NULL;
+    return rest && !strcasecmp(rest, host);
+}
+
+static int tvsim__is_json_type(struct lws *wsi)
+{
+    char ct[128] = "";
+    if (lws_hdr_copy(wsi, ct, sizeof ct, WSI_TOKEN_HTTP_CONTENT_TYPE) <= 0) return 0;
+    size_t n = strcspn(ct, "; \t");
+    return n == 16 && !strncasecmp(ct, "application/json", 16);
+}
+
+/* Refusals before routing: 414, 431, and a Host the server does not answer to. */
+static int tvsim__http_refuse(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
+                              size_t url_len)
+{
+    if (!tvsim__serve_host_allowed(srv, wsi)) {
+        h->close_after = h->body_too_big = 1;
+        tvsim__respond_error(wsi, h, 421, "bad_host", "",
+                             "this server does not answer to that Host name (see "
+                             "--allowed-hosts)");
+        return 1;
+    }
+    if (url_len > TVSIM__MAX_URL_BYTES) {
+        h->close_after = h->body_too_big = 1;
+        tvsim__respond_error(wsi, h, 414, "uri_too_long", "",
+                             "the request target has %zu bytes; the limit is %d", url_len,
+                             TVSIM__MAX_URL_BYTES);
+        return 1;
+    }
+    size_t hbytes = 0;
+    for (int t = 0; t < (int)WSI_TOKEN_COUNT; t++)
+        hbytes += (size_t)lws_hdr_total_length(wsi, (enum lws_token_indexes)t);
+    if (hbytes > TVSIM__MAX_HEADER_BYTES + url_len) {
+        h->close_after = h->body_too_big = 1;
+        tvsim__respond_error(wsi, h, 431, "headers_too_large", "",
+                             "the request headers have %zu bytes; the limit is %d", hbytes,
+                             TVSIM__MAX_HEADER_BYTES);
+        return 1;
+    }
+    return 0;
+}
+
 int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
                                void *in, size_t len)
 {
@@ -1022,13 +1217,31 @@ int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason
         tvsim__http_reset(h);
         h->in_use = 1;
         h->method = tvsim__method(wsi);
+        size_t url_len = (in ? strlen((const char *)in) : 0) +
+                         (size_t)lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_URI_ARGS);
         snprintf(h->path, sizeof h->path, "%s", in ? (const char *)in : "/");
         if (lws_hdr_copy(wsi, h->origin, sizeof h->origin, WSI_TOKEN_ORIGIN) < 0)
             h->origin[0] = '\0';
+        if (tvsim__http_refuse(wsi, srv, h, url_len)) return 0;
         if (h->method == TVSIM__M_POST || h->method == TVSIM__M_PUT ||
             h->method == TVSIM__M_PATCH) {
             char cl[32] = "";
             int has_len = lws_hdr_copy(wsi, cl, sizeof cl, WSI_TOKEN_HTTP_CONTENT_LENGTH) > 0;
+            if (lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_TRANSFER_ENCODING) > 0) {
+                /* A chunked body is not read: say so instead of waiting for it. */
+                h->close_after = h->body_too_big = 1;
+                tvsim__respond_error(wsi, h, 411, "length_required", "",
+                                     "send the body with a Content-Length, not chunked");
+                return 0;
+            }
+            if (has_len && (strspn(cl, "0123456789") != strlen(cl) || strlen(cl) > 15)) {
+                h->close_after = h->body_too_big = 1;
+                tvsim__respond_error(wsi, h, 400, "bad_request", "",
+                                     "Content-Length must be a whole number of bytes, got "
+                                     "\"%.20s\"",
+                                     cl);
+                return 0;
+            }
             if (!has_len || strtod(cl, NULL) <= 0) {
                 /* No body coming: lws will not send BODY_COMPLETION, route now. */
                 tvsim__route(wsi, srv, h);
@@ -1040,9 +1253,17 @@ int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason
                     tvsim__respond_error(wsi, h, 413, "body_too_large", "",
                                          "the body has %.0f bytes; the limit is %zu", n,
                                          srv->opt.max_body_bytes);
-                    h->body_too_big = 1;
+                    h->close_after = h->body_too_big = 1;
                     return 0;
                 }
+            }
+            if (!strncmp(h->path, "/api/", 5) && !tvsim__is_json_type(wsi)) {
+                /* A cross-site form or text/plain POST cannot send application/json. */
+                h->close_after = h->body_too_big = 1;
+                tvsim__respond_error(wsi, h, 415, "unsupported_media_type", "",
+                                     "request bodies must be sent as Content-Type: "
+                                     "application/json");
+                return 0;
             }
             tvsim__serve_buf_init(&h->body, 0);
             h->want_body = 1;

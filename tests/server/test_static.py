@@ -14,7 +14,7 @@ SECRET = "TOP-SECRET-OUTSIDE-WEB-ROOT"
 def raw_get(port, target):
     """Sends the request line exactly as given (no client-side normalisation)."""
     s = socket.create_connection(("127.0.0.1", port), timeout=10)
-    s.sendall(("GET %s HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n" % target).encode())
+    s.sendall(("GET %s HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n" % target).encode())
     data = b""
     try:
         while True:
