@@ -63,6 +63,7 @@ typedef struct tvsim_serve_options {
     size_t max_trace_bytes;     /* trace data one request may ask for (8 bytes a value) */
     double max_run_wall_s;      /* wall seconds one run may take */
     double max_run_cpu_s;       /* CPU seconds one run may take */
+    long max_tick_steps;        /* solver steps per output interval of a live session */
     char cors_origin[256];      /* "" = CORS off; "*" or one origin */
     char allowed_origins[1024]; /* WebSocket Origins beside the server's own (comma list) */
     char allowed_hosts[1024];   /* Host names beside the bound name and loopback */

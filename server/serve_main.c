@@ -95,6 +95,9 @@ static const tvsim__opt tvsim__opts[] = {
      "wall seconds one run may take (default 600)"},
     {"max-run-cpu", TVSIM__OPT_DBL, TVSIM__O(max_run_cpu_s), 0, 0.001, 1e7,
      "CPU seconds one run may take (default 600)"},
+    {"max-tick-steps", TVSIM__OPT_LONG, TVSIM__O(max_tick_steps), 0, 10, 1e8,
+     "solver steps a live session may take per output interval; a session that needs "
+     "more ends with an error event (default 5000)"},
     {"cors-origin", TVSIM__OPT_STR, TVSIM__O(cors_origin), TVSIM__S(cors_origin), 0, 0,
      "allow this origin (or *) cross-origin REST access (default: off)"},
     {"allowed-origins", TVSIM__OPT_STR, TVSIM__O(allowed_origins), TVSIM__S(allowed_origins), 0, 0,
@@ -123,6 +126,7 @@ void tvsim__serve_budget_defaults(tvsim_serve_options *o)
     o->max_trace_bytes = (size_t)256 << 20;
     o->max_run_wall_s = 600;
     o->max_run_cpu_s = 600;
+    o->max_tick_steps = 5000;
 }
 
 static void tvsim__defaults(tvsim_serve_options *o)

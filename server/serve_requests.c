@@ -287,6 +287,24 @@ static int tvsim__parse_pacing(tvsim__serve_req *r, const cJSON *msg, int *pacin
     return -1;
 }
 
+/* A live session shares the workers with every other: its solver may take at most
+ * max_steps internal steps per output interval (--max-tick-steps), so a scenario
+ * the integrator cannot get through (road mu 0 under an AYC axle) ends with an
+ * error event instead of holding a worker for seconds. A smaller value given by
+ * the scenario stays. */
+static void tvsim__cap_solver_steps(cJSON *doc, long cap)
+{
+    if (!cJSON_IsObject(doc)) return;
+    cJSON *solver = cJSON_GetObjectItemCaseSensitive(doc, "solver");
+    if (!solver) solver = cJSON_AddObjectToObject(doc, "solver");
+    if (!cJSON_IsObject(solver)) return; /* the parser reports it */
+    cJSON *ms = cJSON_GetObjectItemCaseSensitive(solver, "max_steps");
+    if (!ms)
+        cJSON_AddNumberToObject(solver, "max_steps", (double)cap);
+    else if (cJSON_IsNumber(ms) && ms->valuedouble > (double)cap)
+        cJSON_SetNumberValue(ms, (double)cap);
+}
+
 static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
 {
     tvsim__serve_server *srv = r->c->srv;
@@ -324,6 +342,7 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
     const char *base = "/scenario";
     cJSON *doc = tvsim__resolve_scenario(r, msg, &base);
     if (!doc) return 0;
+    tvsim__cap_solver_steps(doc, r->c->srv->opt.max_tick_steps);
     char *text = cJSON_PrintUnformatted(doc);
     cJSON_Delete(doc);
     if (!text) {

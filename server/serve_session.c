@@ -492,6 +492,13 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
         (rc == TVSIM_ESTATE && st != TVSIM__SESSION_ERROR)) {
         const char *why = tvsim_session_error(s->sim);
         snprintf(errtext, sizeof errtext, "%s", why ? why : tvsim_strerror(rc));
+        tvsim_solver_stats ss;
+        tvsim_session_stats(s->sim, &ss);
+        if (rc == TVSIM_ESOLVER && ss.steps >= srv->opt.max_tick_steps)
+            snprintf(errtext + strlen(errtext), sizeof errtext - strlen(errtext),
+                     " (a live session may take at most %ld solver steps per output "
+                     "interval: --max-tick-steps)",
+                     srv->opt.max_tick_steps);
         tvsim__event(&ob, s, t, "error", errtext);
         st = TVSIM__SESSION_ERROR;
         atomic_fetch_add(&srv->metrics.sessions_errored, 1);
