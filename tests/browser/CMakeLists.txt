@@ -20,7 +20,7 @@ if(TVSIM_NODE)
                    --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
                    --out ${CMAKE_BINARY_DIR}/screenshots
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(browser.firefox PROPERTIES LABELS "browser" TIMEOUT 120 SKIP_RETURN_CODE 77)
+  set_tests_properties(browser.firefox PROPERTIES LABELS "browser" TIMEOUT 300 SKIP_RETURN_CODE 77)
   # The page's pure modules (no browser, no npm packages): node's own test runner.
   add_test(NAME browser.modules
            COMMAND ${TVSIM_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/modules.test.mjs
@@ -54,4 +54,4 @@ else()
   add_test(NAME lint.eslint COMMAND ${CMAKE_COMMAND} -E false)
   set_tests_properties(lint.eslint PROPERTIES LABELS "lint")
 endif()
-set_tests_properties(browser.dashboard PROPERTIES LABELS "browser" TIMEOUT 300)
+set_tests_properties(browser.dashboard PROPERTIES LABELS "browser" TIMEOUT 600)

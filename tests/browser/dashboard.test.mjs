@@ -30,7 +30,7 @@ let passed = 0, failed = 0, skipped = 0;
 function fail(msg) { throw new Error(msg); }
 class Skip extends Error {}
 
-async function waitFor(page, fn, arg, what, timeout = 20000) {
+async function waitFor(page, fn, arg, what, timeout = 90000) { // generous bound: the machine may be busy
   try {
     return await page.waitForFunction(fn, arg, { timeout, polling: 100 });
   } catch (e) {

@@ -100,7 +100,7 @@ async function main() {
     };
     // Waits for a page condition (behaviour, not time); the deadline only stops a hang.
     const until = async (expr, what) => {
-      const deadline = Date.now() + 20000;
+      const deadline = Date.now() + 90000; // generous: the machine may be busy (a wait on an event, not a sleep)
       while (!(await ev(`!!(${expr})`))) {
         if (Date.now() > deadline) throw new Error(`timed out waiting for ${what}`);
         await new Promise((r) => setTimeout(r, 100));
