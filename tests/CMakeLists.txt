@@ -7,6 +7,7 @@
 add_subdirectory(unit)
 add_subdirectory(cli)
 add_subdirectory(tyre)
+add_subdirectory(golden)
 if(TVSIM_WITH_FMU)
   add_subdirectory(fmu)
 endif()
