@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cmd_report.h"
 #include "cmd_tire.h"
 #include "out.h"
 #include "tvsim/tir.h"
@@ -32,6 +33,7 @@ static void usage(FILE *f)
         "       tvsim presets\n"
         "       tvsim tire FILE.tir [--fz N,N,...] [--kappa A:STEP:B] [--alpha A:STEP:B]\n"
         "                           [--format csv|json]\n"
+        "       tvsim report --out DIR [--scenarios DIR]\n"
         "       tvsim schema\n"
         "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
         "       tvsim worker --store URI [--workers N]\n"
@@ -45,6 +47,8 @@ static void usage(FILE *f)
         "validate  check a scenario; prints \"ok\" or the error with its JSON path\n"
         "presets   the built-in vehicles, tyres and mechanisms as JSON\n"
         "tire      a Magic Formula tyre from a .tir file: fz,kappa,alpha,fx,fy (ISO-W signs)\n"
+        "report    run the seed-paper scenarios and write DIR/index.html, the validation report\n"
+        "          (exit 1 when a figure fails)\n"
         "schema    the JSON Schema of scenario documents (for editors and tools)\n"
         "serve     start the WebSocket/REST server and the dashboard\n"
         "worker    run batch runs from a shared job store (docs/deploy.md)\n"
@@ -407,6 +411,7 @@ int main(int argc, char **argv)
         return 0;
     }
     if (strcmp(cmd, "tire") == 0) return tvsim__cmd_tire(argc - 1, argv + 1);
+    if (strcmp(cmd, "report") == 0) return tvsim__cmd_report(argc - 1, argv + 1);
     if (strcmp(cmd, "serve") == 0) {
         if (!tvsim_serve_main) {
             fprintf(stderr, "tvsim: this build has no server\n");

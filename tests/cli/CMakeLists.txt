@@ -7,3 +7,10 @@ add_test(NAME cli_outputs
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_outputs.py
                  $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR} ${TVSIM_HAVE_MATIO})
 set_tests_properties(cli_outputs PROPERTIES LABELS "cli" SKIP_RETURN_CODE 77 TIMEOUT 300)
+# `tvsim report`: valid, self-contained HTML, one section per case with its
+# pass mark, figures equal to direct runs (docs/report.md).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME cli_report
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_report.py
+                 $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_report PROPERTIES LABELS "cli;physics" TIMEOUT 600)
