@@ -834,6 +834,12 @@ void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job
 
 static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
 {
+    /* While the store is known to be away, the workers are busy retrying their
+     * writes: answer at once rather than queue the batch behind them. */
+    if (!tvsim__serve_agent_store_up(srv)) {
+        tvsim__store_failed(wsi, h, TVSIM_SERVE_STORE_EUNAVAIL);
+        return;
+    }
     tvsim__serve_job *job = calloc(1, sizeof *job);
     if (!job) {
         tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
