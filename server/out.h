@@ -34,7 +34,7 @@ void tvsim__trace_free(tvsim__trace *tr);
 int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **idx, size_t *n,
                            char *err, size_t err_size);
 
-/* The shortest of %.15g, %.16g, %.17g that reads back as the same double, so a
+/* The shortest decimal that reads back with strtod as the same double, so a
  * CSV holds exactly what the simulation computed. Non-finite values are written
  * as 0, as the CLI always did. buf needs 32 bytes. */
 void tvsim__format_double(char *buf, size_t size, double v);
