@@ -2,7 +2,8 @@
 # tests in tests/unit, with the data-driven validation of tests/data), physics
 # (the unit tests that check the physics), cli (tests/cli), tyre (tests/tyre:
 # `tvsim tire` against an independent Magic Formula evaluation), server
-# (tests/server), browser (tests/browser), lint (tests/lint: formatting and the
+# (tests/server), client (tests/client: the Python client, clients/python),
+# browser (tests/browser), lint (tests/lint: formatting and the
 # physics references; tests/browser: ESLint over the dashboard).
 add_subdirectory(unit)
 add_subdirectory(cli)
@@ -15,6 +16,9 @@ add_subdirectory(schema)
 add_subdirectory(lint)
 if(TVSIM_WITH_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
   add_subdirectory(server)
+endif()
+if(TVSIM_WITH_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
+  add_subdirectory(client)
 endif()
 if(TVSIM_WITH_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/browser/CMakeLists.txt)
   add_subdirectory(browser)
