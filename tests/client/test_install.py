@@ -34,8 +34,9 @@ def main():
             failures.append("pip install failed (%d):\n%s\n%s" % (r.returncode, r.stdout,
                                                                   r.stderr))
         else:
-            code = ("import sys, tvsim; "
+            code = ("import sys, tvsim, tvsim.session; "
                     "assert tvsim.__file__.startswith(sys.argv[1]), tvsim.__file__; "
+                    "assert tvsim.Session is tvsim.session.Session; "
                     "e = tvsim.TvsimError('bad_value', '/x: bad', path='/x', status=400); "
                     "assert (e.code, e.path, e.status) == ('bad_value', '/x', 400); "
                     "print(tvsim.__version__, tvsim.Client('http://127.0.0.1:1').url)")
