@@ -2,7 +2,7 @@
 # real `tvsim serve` (started by tests/server/harness.py), its examples, and an
 # offline `pip install` of the package. Run by the same /usr/bin/python3 as the
 # server tests (python3-websockets; numpy from python3-scipy).
-set(_tvsim_client_tests test_rest test_session)
+set(_tvsim_client_tests test_rest test_session test_examples)
 foreach(t ${_tvsim_client_tests})
   add_test(NAME client.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
