@@ -233,7 +233,7 @@ async def check_key():
     finally:
         server.close()
         await server.wait_closed()
-    e = await expect_error(tvsim.Session.create("ws://127.0.0.1:%d/ws" % port, LONG),
+    await expect_error(tvsim.Session.create("ws://127.0.0.1:%d/ws" % port, LONG),
                            "unreachable", None, "nothing listening")
 
 
