@@ -195,8 +195,8 @@ class Session:
         except BaseException:
             await s._shutdown()
             raise
-        s._adopt(replies[0])
-        s.token = replies[0].get("token")
+        # The reader adopted created/subscribed as they came (before any frame or
+        # event after them), so the state here is already current.
         if sub is not None:
             s._sub_request = sub
             s.subscription = replies[1]
@@ -212,8 +212,7 @@ class Session:
         s.token = token
         await s._open()
         try:
-            s._adopt((await s._request({"type": "attach", "session": session_id,
-                                        "token": token}))[0])
+            await s._request({"type": "attach", "session": session_id, "token": token})
             if subscribe:
                 await s.subscribe(channels=channels, rate=rate, decimate=decimate, policy=policy)
         except BaseException:
@@ -364,9 +363,7 @@ class Session:
 
     async def _command(self, msg):
         msg = self._with_token(dict(msg, session=self.id))
-        reply = (await self._request(msg))[0]
-        self.state = reply.get("state", self.state)
-        return reply
+        return (await self._request(msg))[0]
 
     async def _open(self):
         self._ws = await self._connect(self.url)
@@ -448,6 +445,8 @@ class Session:
             # Adopted here, before any frame of the session is read after it.
             self._adopt(msg)
             self.token = msg.get("token", self.token)
+        elif t == "ack":
+            self.state = msg.get("state", self.state)
         elif t == "subscribed" and msg.get("session") == self.id:
             self.subscription = msg
         elif t == "closed":
