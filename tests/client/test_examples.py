@@ -66,4 +66,4 @@ async def main(a):
 
 
 if __name__ == "__main__":
-    harness.run(main, "client.examples", timeout=900)
+    harness.run(main, "client.examples", timeout=900 * harness.TIME_SCALE)

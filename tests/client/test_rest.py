@@ -284,4 +284,4 @@ async def main(a):
 
 
 if __name__ == "__main__":
-    harness.run(main, "client.rest")
+    harness.run(main, "client.rest", timeout=280 * harness.TIME_SCALE)

@@ -5,6 +5,7 @@ token after the socket is cut under it (no sample lost or repeated, a control
 in flight still applied); frames() ending at the scenario's duration; attach
 from a second client; the API key on the handshake."""
 import asyncio
+import functools
 import json
 
 import clienttest
@@ -18,6 +19,11 @@ from tvsim import TvsimError
 
 T = harness.TIME_SCALE
 LONG = base(duration=600, output={"rate": 50})
+# The client's own bounds, scaled like the harness's (TSan runs the server slower).
+OPTS = {"request_timeout": 30 * T, "open_timeout": 20 * T, "reconnect_timeout": 30 * T,
+        "finish_grace": 10 * T}
+create = functools.partial(tvsim.Session.create, **OPTS)
+attach = functools.partial(tvsim.Session.attach, **OPTS)
 
 
 async def expect_error(coro, code, path=None, what=""):
@@ -56,7 +62,7 @@ async def wait_for_frame(session, cond, timeout=60):
 
 
 async def check_basics(url):
-    s = await tvsim.Session.create(url, LONG, channels=["t", "yaw_rate", "steer"], rate=20,
+    s = await create(url, LONG, channels=["t", "yaw_rate", "steer"], rate=20,
                                    speed=4)
     try:
         check(s.id.startswith("s_") and len(s.token) >= 32, "created: %s %s" % (s.id, s.token))
@@ -129,16 +135,16 @@ async def check_basics(url):
     async for f in s.frames():
         frames.append(f)
     check(frames == [], "frames() after close ends at once")
-    await expect_error(tvsim.Session.create(url, base(duration=-1)), "bad_scenario",
+    await expect_error(create(url, base(duration=-1)), "bad_scenario",
                        "/scenario/duration", "create with a bad scenario")
-    await expect_error(tvsim.Session.create(url, LONG, channels=["t", "warp"]), "bad_value",
+    await expect_error(create(url, LONG, channels=["t", "warp"]), "bad_value",
                        "/subscribe/channels/1", "create with an unknown channel")
 
 
 async def check_finish(url):
     # pacing max: as fast as we read; frames() ends with the sample at t = duration.
     got_events = []
-    s = await tvsim.Session.create(url, base(duration=0.5, output={"rate": 20}),
+    s = await create(url, base(duration=0.5, output={"rate": 20}),
                                    channels=["t", "vx"], pacing="max", numpy=False,
                                    on_event=got_events.append)
     try:
@@ -164,7 +170,7 @@ async def check_finish(url):
 
 
 async def check_reconnect(url, srv):
-    s = await tvsim.Session.create(url, LONG, channels=["t", "steer"], rate=25, speed=2)
+    s = await create(url, LONG, channels=["t", "steer"], rate=25, speed=2)
     try:
         before = await take(s, 3)
         # Cut the socket under the session, with a control on its way.
@@ -183,7 +189,7 @@ async def check_reconnect(url, srv):
         check(ok, "one connection left on the server: %s" % srv.metrics().get("tvsim_connections"))
 
         # A second client attaches with the token and becomes the owner.
-        t = await tvsim.Session.attach(url, s.id, s.token, channels=["t"], rate=10)
+        t = await attach(url, s.id, s.token, channels=["t"], rate=10)
         try:
             check(t.id == s.id and t.info.get("t") is not None, "attach: %s" % t.info.get("t"))
             frames = await take(t, 2)
@@ -192,13 +198,13 @@ async def check_reconnect(url, srv):
             check(ack["state"] == "paused", "the attached owner pauses: %s" % ack)
         finally:
             await t._shutdown()
-        await expect_error(tvsim.Session.attach(url, s.id, "0" * 32), "forbidden", None,
+        await expect_error(attach(url, s.id, "0" * 32), "forbidden", None,
                            "attach with a wrong token")
     finally:
         await s.close()
 
     # Without reconnect, a drop ends frames() with connection_lost.
-    s = await tvsim.Session.create(url, LONG, channels=["t"], rate=25, reconnect=False)
+    s = await create(url, LONG, channels=["t"], rate=25, reconnect=False)
     try:
         await take(s, 1)
         s._ws.transport.abort()
@@ -252,4 +258,4 @@ async def main(a):
 
 
 if __name__ == "__main__":
-    harness.run(main, "client.session")
+    harness.run(main, "client.session", timeout=280 * T)

@@ -123,13 +123,14 @@ class Session:
 
     def __init__(self, url, key=None, reconnect=True, numpy=None, on_event=None,
                  reconnect_timeout=30.0, request_timeout=30.0, open_timeout=20.0,
-                 max_queued_frames=10000):
+                 max_queued_frames=10000, finish_grace=10.0):
         _, self.url = split_url(url)
         self.key = key
         self.reconnect = reconnect
         self.reconnect_timeout = reconnect_timeout
         self.request_timeout = request_timeout
         self.open_timeout = open_timeout
+        self.finish_grace = finish_grace
         self.numpy = want_numpy(numpy)
         self.on_event = on_event
         self.id = None
@@ -174,8 +175,13 @@ class Session:
             watchable: let other connections watch read-only.
             channels, rate (frames/s), decimate, policy: the subscription
                 (``subscribe=False`` for none; call :meth:`subscribe` later).
-            options: those of the constructor (``key``, ``reconnect``, ``numpy``,
-                ``on_event``, ``reconnect_timeout`` s, ``request_timeout`` s, ...).
+            options: those of the constructor: ``key`` (sent as ``Authorization:
+                Bearer KEY`` on the handshake), ``reconnect`` (default True),
+                ``numpy``, ``on_event`` (a callable for each event),
+                ``reconnect_timeout`` (s, default 30), ``request_timeout`` (s to wait
+                for a reply, 30), ``open_timeout`` (s, 20), ``max_queued_frames``
+                (10000), ``finish_grace`` (s that ``frames()`` waits for the last
+                frame after the ``finished`` event, 10).
 
         Raises TvsimError (``bad_scenario`` with ``path`` ``/scenario/...``, ...).
         """
@@ -337,9 +343,9 @@ class Session:
             self._wake.clear()
             if until_finished and self._finished:
                 # The finished event can come just before the frame with the last
-                # samples; a frame still missing after a while was dropped.
+                # samples; a frame still missing after finish_grace s was dropped.
                 try:
-                    await asyncio.wait_for(self._wake.wait(), 2.0)
+                    await asyncio.wait_for(self._wake.wait(), self.finish_grace)
                 except asyncio.TimeoutError:
                     return
             else:
