@@ -218,6 +218,35 @@ async def check_reconnect(url, srv):
         await s.close()
 
 
+async def check_watch(url):
+    owner = await create(url, LONG, channels=["t"], rate=20, watchable=True)
+    try:
+        w = await tvsim.Session.watch(url, owner.id, channels=["t", "vx"], rate=10, **OPTS)
+        try:
+            check(w.subscription["read_only"] is True and w.info["sample_rate"] == 50,
+                  "watch: %s %s" % (w.subscription, w.info))
+            frames = await take(w, 2)
+            check(frames[0].channels == ["t", "vx"] and abs(frames[-1].t[-1] -
+                                                             frames[-1]["t"][-1]) < 1e-9,
+                  "watcher frames: %r" % frames)
+            await expect_error(w.control(steer=0.01), "forbidden", None, "watcher control")
+            # A dropped watcher subscribes again and goes on, no sample repeated.
+            w._ws.transport.abort()
+            more = await take(w, 3)
+            k = ks(frames + more)
+            check(w.reconnects == 1 and k == sorted(set(k)), "watcher reconnect: %d, %s"
+                  % (w.reconnects, k))
+        finally:
+            await w.close()
+        ack = await owner.pause()
+        check(ack["state"] == "paused", "the owner is unaffected by its watcher")
+        await owner.share(False)
+        await expect_error(tvsim.Session.watch(url, owner.id, **OPTS), "forbidden", None,
+                           "watch of a session that is no longer watchable")
+    finally:
+        await owner.close()
+
+
 async def check_key():
     seen = []
 
@@ -252,6 +281,7 @@ async def main(a):
         await check_basics(url)
         await check_finish(url)
         await check_reconnect(url, srv)
+        await check_watch(url)
     finally:
         srv.stop()
         srv.cleanup()

@@ -155,6 +155,7 @@ class Session:
         self._finished = False
         self._last = None                 # (epoch, k of the last row delivered)
         self._restoring = {}              # id -> future, replies to attach/subscribe on reconnect
+        self._watcher = False             # subscribed read-only, not the owner
 
     # --- making one ------------------------------------------------------------------
 
@@ -221,6 +222,26 @@ class Session:
             await s._request({"type": "attach", "session": session_id, "token": token})
             if subscribe:
                 await s.subscribe(channels=channels, rate=rate, decimate=decimate, policy=policy)
+        except BaseException:
+            await s._shutdown()
+            raise
+        return s
+
+    @classmethod
+    async def watch(cls, url, session_id, token=None, *, channels=None, rate=None,
+                    decimate=None, policy=None, **options):
+        """Watches a session read-only: subscribes to it without becoming its
+        owner. The session must be watchable (``watchable=True`` at create, or
+        ``share()``), unless ``token`` is given. Control requests from a watcher
+        get ``forbidden``; ``close()`` only closes the watcher's connection. A
+        dropped connection is restored by subscribing again."""
+        s = cls(url, **options)
+        s.id = session_id
+        s.token = token
+        s._watcher = True
+        await s._open()
+        try:
+            await s.subscribe(channels=channels, rate=rate, decimate=decimate, policy=policy)
         except BaseException:
             await s._shutdown()
             raise
@@ -310,7 +331,7 @@ class Session:
             return self.closed_message
         try:
             if self._ws is not None and self.closed_message is None and self._lost is None \
-                    and self.id:
+                    and self.id and not self._watcher:
                 try:
                     reply = (await self._request(self._with_token({"type": "close",
                                                                    "session": self.id})))[0]
@@ -428,7 +449,7 @@ class Session:
             return
         if self._closing or self.closed_message is not None:
             return
-        if not self.reconnect or not self.token:
+        if not self.reconnect or not (self.token or self._watcher):
             self._fail(TvsimError("connection_lost", "the connection to %s dropped (close "
                                   "code %s)" % (self.url, ws.close_code)))
             return
@@ -455,6 +476,9 @@ class Session:
             self.state = msg.get("state", self.state)
         elif t == "subscribed" and msg.get("session") == self.id:
             self.subscription = msg
+            if not self.info.get("sample_rate") and msg.get("dt"):
+                # A watcher has no created message: the rate follows from the subscription.
+                self.info["sample_rate"] = (msg.get("decimate") or 1) / msg["dt"]
         elif t == "closed":
             self.closed_message = msg
             self.state = "closed"
@@ -584,8 +608,8 @@ class Session:
 
     def _restore_messages(self):
         base = 1 << 40  # ids of their own, apart from the user's requests
-        msgs = [{"type": "attach", "id": base + 2 * self.reconnects, "session": self.id,
-                 "token": self.token}]
+        msgs = [] if self._watcher else [{"type": "attach", "id": base + 2 * self.reconnects,
+                                          "session": self.id, "token": self.token}]
         if self._sub_request is not None:
             msgs.append(self._with_token(dict(self._sub_request, type="subscribe",
                                               id=base + 2 * self.reconnects + 1,
