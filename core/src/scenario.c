@@ -293,6 +293,20 @@ const struct tvsim_mf_tire *tvsim_scenario_mf_tire(const tvsim_scenario *sc, int
     return t->model == TVSIM_TIRE_MF_TIR ? &t->mf : NULL;
 }
 
+const struct tvsim_tire_params *tvsim_scenario_tire(const tvsim_scenario *sc, int axle)
+{
+    if (!sc || axle < 0 || axle > 1 || sc->mode != TVSIM__MODE_VEHICLE) return NULL;
+    return axle ? &sc->vehicle.tire_rear : &sc->vehicle.tire_front;
+}
+
+double tvsim_scenario_static_wheel_load(const tvsim_scenario *sc, int axle)
+{
+    if (!sc || axle < 0 || axle > 1 || sc->mode != TVSIM__MODE_VEHICLE) return 0.0;
+    const tvsim__vehicle_def *v = &sc->vehicle;
+    double share = axle ? 1.0 - v->front_weight_fraction : v->front_weight_fraction;
+    return 0.5 * v->mass * TVSIM__GRAVITY * share; /* body.c's loads at a_x = a_y = v = 0 */
+}
+
 int tvsim_scenario_set_sample_rate(tvsim_scenario *sc, double rate_hz)
 {
     if (!sc || !isfinite(rate_hz) || !(rate_hz > 0.0) || rate_hz > 1e5) return TVSIM_ERANGE;

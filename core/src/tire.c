@@ -97,6 +97,18 @@ tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha
     return f;
 }
 
+void tvsim_tire_curve(const tvsim_tire_params *params, double fz, double road_mu,
+                      const double *kappa, const double *alpha, size_t n, double *fx, double *fy)
+{
+    tvsim_tire tire;
+    tvsim_tire_init(&tire, params); /* the peak arguments once for the whole curve */
+    for (size_t i = 0; i < n; i++) {
+        tvsim_tire_force f = tvsim_tire_eval(&tire, kappa[i], alpha[i], fz, road_mu);
+        fx[i] = f.fx;
+        fy[i] = f.fy;
+    }
+}
+
 tvsim_wheel_force tvsim_tire_wheel(const tvsim_tire *t, double kappa, double alpha, double fz,
                                    double road_mu, double omega, double vx)
 {

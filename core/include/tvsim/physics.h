@@ -7,6 +7,8 @@
 #ifndef TVSIM_PHYSICS_H
 #define TVSIM_PHYSICS_H
 
+#include <stddef.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -163,6 +165,15 @@ typedef struct tvsim_tire {
 void tvsim_tire_init(tvsim_tire *tire, const tvsim_tire_params *params);
 tvsim_tire_force tvsim_tire_eval(const tvsim_tire *tire, double kappa, double alpha, double fz,
                                  double road_mu);
+
+/* A tyre's curve: the forces at n slip points (kappa[i], alpha[i]) at one load
+ * fz (N) and road friction road_mu, with tvsim_tire_eval(), the call the body
+ * makes: alpha is the body's slip angle (positive gives F_y > 0; a .tir tyre
+ * is evaluated at the ISO-W angle -alpha) and combined slip applies wherever
+ * both slips are non-zero. fx and fy (N) receive n values each. Pure: the
+ * result depends on the arguments only (docs/tyres.md "Curves"). */
+void tvsim_tire_curve(const tvsim_tire_params *tire, double fz, double road_mu, const double *kappa,
+                      const double *alpha, size_t n, double *fx, double *fy);
 
 /* What a tyre does to its wheel and the body, in one call: F_x, F_y in the
  * wheel frame (N; the body's slip angle alpha, positive gives F_y > 0 with the

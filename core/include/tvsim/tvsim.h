@@ -93,6 +93,17 @@ int tvsim_scenario_driveline_label(const tvsim_scenario *scenario, char *buf, si
 struct tvsim_mf_tire;
 const struct tvsim_mf_tire *tvsim_scenario_mf_tire(const tvsim_scenario *scenario, int axle);
 
+/* The tyre of one axle (0 front, 1 rear) exactly as the body evaluates it, any
+ * model (physics.h tvsim_tire_params; evaluate it with tvsim_tire_curve() or
+ * tvsim_tire_eval()), or NULL for a rig or a bad axle. */
+struct tvsim_tire_params;
+const struct tvsim_tire_params *tvsim_scenario_tire(const tvsim_scenario *scenario, int axle);
+
+/* The static load of one wheel of an axle (0 front, 1 rear), N: at rest on level
+ * ground, half the axle's share m g f_front or m g (1 - f_front) (physics.md §5
+ * eq. 15 with no acceleration or drag); 0 for a rig or a bad axle. */
+double tvsim_scenario_static_wheel_load(const tvsim_scenario *scenario, int axle);
+
 /* Set the output sample rate (Hz), as the CLI's --rate does. */
 int tvsim_scenario_set_sample_rate(tvsim_scenario *scenario, double rate_hz);
 
