@@ -550,6 +550,10 @@ cJSON *tvsim__serve_load_preset(const tvsim__serve_server *srv, const char *name
                                 size_t why_cap);
 /* Builds a JSON error body {"error":{"code","path","message"}}. */
 char *tvsim__serve_error_body(const char *code, const char *path, const char *message);
+
+/* POST /api/v1/tyres/curves (serve_tyres.c): the response body for a request
+ * body, JSON either way; *status gets the HTTP status. Bounded work. */
+char *tvsim__serve_tyre_curves(tvsim__serve_server *srv, const char *body, size_t len, int *status);
 /* Checks a run-options object ("traces","channels","sample_rate") at base path. */
 int tvsim__serve_check_run_opts(const cJSON *o, const char *base, char *path, size_t path_cap,
                                 char *msg, size_t msg_cap);

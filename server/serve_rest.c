@@ -1062,6 +1062,14 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
         if (m != TVSIM__M_POST) return tvsim__not_allowed(wsi, h, "POST");
         return tvsim__on_validate(wsi, srv, h);
     }
+    if (!strcmp(r, "/tyres/curves")) {
+        if (m != TVSIM__M_POST) return tvsim__not_allowed(wsi, h, "POST");
+        int status = 500;
+        char *out =
+            tvsim__serve_tyre_curves(srv, h->body.data ? h->body.data : "", h->body.len, &status);
+        tvsim__respond(wsi, h, status, "application/json", out);
+        return;
+    }
     if (!strcmp(r, "/runs")) {
         if (m != TVSIM__M_POST) return tvsim__not_allowed(wsi, h, "POST");
         return tvsim__on_run(wsi, srv, h);

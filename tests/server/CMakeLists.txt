@@ -29,6 +29,8 @@ set(_tvsim_serve_tests
   test_designs)
 # Issue 11: budgets, strict protocols, cross-site checks, access control.
 list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict test_step_budget)
+# Issue 9: a scenario's tyre curves (POST /api/v1/tyres/curves).
+list(APPEND _tvsim_serve_tests test_tyre_curves)
 # The tests whose server uses the job store run against both backends.
 set(_tvsim_serve_pg_tests
   test_sessions
