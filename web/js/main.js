@@ -20,6 +20,7 @@ import { initEditor } from './editor.js';
 import { initStart } from './start.js';
 import { initBatch } from './batch.js';
 import { initDownloads } from './downloads.js';
+import { initTyres } from './tyres.js';
 
 const PLOT_MS = 30; // plots redraw at most this often (data comes at 50 frames/s)
 
@@ -47,15 +48,17 @@ async function boot() {
   const events = initEventLog(app);
   const live = initLive(app);
   const compare = initCompare(app);
+  const tyres = initTyres(app);
   const tabs = initTabs(app, {
     onSelect: (name) => {
       if (name === 'live') live.rebuild(true);
       if (name === 'compare') compare.rebuild(true);
+      if (name === 'tyres') tyres.shown();
     },
   });
   const bar = initSessionBar(app, {
     log: events.log,
-    onFocus: () => { drive.build(); live.rebuild(true); events.render(); },
+    onFocus: () => { drive.build(); live.rebuild(true); events.render(); tyres.focusChanged(); },
     onRemoved: () => compare.rebuild(true),
   });
   const drive = initDrive(app, { log: events.log, renderBar: bar.render, closeSession: bar.close });
@@ -76,6 +79,7 @@ async function boot() {
     if (drawPlots) lastPlotT = now;
     if (app.activeTab === 'live') live.tick(now, drawPlots);
     else if (app.activeTab === 'compare') compare.tick(now, drawPlots);
+    else if (app.activeTab === 'tyres') tyres.tick(now);
   };
   requestAnimationFrame(frame);
   app.ready = true;
