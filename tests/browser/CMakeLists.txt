@@ -14,6 +14,14 @@ if(TVSIM_NODE)
                    --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
                    --out ${CMAKE_BINARY_DIR}/screenshots
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  # The Tyres view (web/js/tyres.js): curves from POST /api/v1/tyres/curves, live
+  # operating points; screenshots tyres-1280.png and tyres-1920.png.
+  add_test(NAME browser.tyres
+           COMMAND ${TVSIM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/tyres.test.mjs
+                   --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
+                   --out ${CMAKE_BINARY_DIR}/screenshots
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(browser.tyres PROPERTIES LABELS "browser" TIMEOUT 600)
   # Firefox (Debian's firefox-esr over WebDriver BiDi): skipped (77) when absent.
   add_test(NAME browser.firefox
            COMMAND ${TVSIM_NODE} --experimental-websocket ${CMAKE_CURRENT_SOURCE_DIR}/firefox.test.mjs
