@@ -202,8 +202,7 @@ char *tvsim_presets_json(void)
         "Magna twin-clutch: a clutched overdrive on each side (physics.md 2.2)",
         "ZF: a braked planetary multiplier on each side (physics.md 2.3)",
         "control-motor superposition TVD, one ratio G (physics.md 4.2)",
-        "electronically controlled limited-slip differential (clutch pack between the side "
-        "gears)"};
+        "electronically controlled limited-slip differential (clutch pack between the side gears)"};
     for (int k = 0; k < TVSIM__MECH_COUNT; k++) {
         tvsim__mechanism_params p;
         tvsim__mechanism_defaults((tvsim__mechanism)k, &p);
