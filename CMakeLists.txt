@@ -12,6 +12,7 @@ endif()
 option(TVSIM_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF)
 option(TVSIM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(TVSIM_TSAN "Build with ThreadSanitizer (the server and the thread test)" OFF)
+option(TVSIM_FUZZ "Build the libFuzzer harnesses (tests/fuzz; clang only, ASan and UBSan)" OFF)
 if(TVSIM_TSAN AND TVSIM_SANITIZE)
   # ASan and TSan cannot share one process: use two build trees.
   message(FATAL_ERROR "TVSIM_TSAN and TVSIM_SANITIZE exclude each other: configure separate builds")
@@ -25,6 +26,15 @@ endif()
 if(TVSIM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(TVSIM_FUZZ)
+  if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TVSIM_FUZZ needs clang (libFuzzer): configure with -DCMAKE_C_COMPILER=clang")
+  endif()
+  # Coverage for libFuzzer in every library; the harnesses add -fsanitize=fuzzer.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined
+                      -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(TVSIM_TSAN)

@@ -4,7 +4,11 @@
 # `tvsim tire` against an independent Magic Formula evaluation), server
 # (tests/server), client (tests/client: the Python client, clients/python),
 # browser (tests/browser), lint (tests/lint: formatting and the
-# physics references; tests/browser: ESLint over the dashboard).
+# physics references; tests/browser: ESLint over the dashboard), fuzz
+# (tests/fuzz: libFuzzer harnesses, only in a -DTVSIM_FUZZ=ON clang build).
+if(TVSIM_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 add_subdirectory(unit)
 add_subdirectory(cli)
 add_subdirectory(tyre)
