@@ -444,7 +444,8 @@ static int finish(parser *p, tvsim_mf_tire *t)
                            "%.120s: FITTYP: required keyword missing "
                            "(section [MODEL])",
                            p->name);
-    int fittyp = (int)p->fittyp;
+    /* Range first: casting a double outside int's range is undefined. */
+    int fittyp = p->fittyp >= 0.0 && p->fittyp <= 100.0 ? (int)p->fittyp : -1;
     if ((double)fittyp != p->fittyp ||
         !(fittyp == 6 || fittyp == 21 || fittyp == 61 || fittyp == 62)) {
         char text[160];
