@@ -2,8 +2,9 @@
 # The whole test suite on a fresh Debian 12 machine: install what is missing,
 # build with warnings as errors, run ctest (the lint label first: formatting and
 # the physics references, then everything else); then again under
-# AddressSanitizer and UndefinedBehaviorSanitizer; then the server tests and the
-# thread test under ThreadSanitizer. .ci/run runs exactly this.
+# AddressSanitizer and UndefinedBehaviorSanitizer; then the libFuzzer harnesses for
+# a short time each; then the server tests and the thread test under
+# ThreadSanitizer. .ci/run runs exactly this.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tests/install-deps.sh
@@ -17,6 +18,11 @@ cmake --build build-asan -j"$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:quarantine_size_mb=16:thread_local_quarantine_size_kb=256 \
     UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-asan --output-on-failure -j"$jobs"
+# libFuzzer (clang): each harness in tests/fuzz replays its regression inputs,
+# then fuzzes for TVSIM_FUZZ_SECONDS (20 s) from its seed corpora.
+cmake -S . -B build-fuzz -DCMAKE_C_COMPILER=clang -DTVSIM_WERROR=ON -DTVSIM_FUZZ=ON
+cmake --build build-fuzz -j"$jobs" --target tvsim_fuzzers
+ctest --test-dir build-fuzz --output-on-failure -j"$jobs" -L fuzz
 # ThreadSanitizer: only what runs threads (the server's workers and pool, and
 # sessions on two threads at once). TSan exits 66 on any report and the server
 # harness fails on a report in the server's stderr.
