@@ -21,3 +21,14 @@ endif()
 set(TVSIM_HAVE_LIBPQ ${TVSIM_HAVE_LIBPQ} PARENT_SCOPE)
 # Fallback locations for web/ and scenarios/ when the binary runs outside the tree.
 target_compile_definitions(tvsim PRIVATE TVSIM_SERVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The API documents (docs/api/, docs/rest.md "Machine-readable documents") are
+# compiled in and served at /api/v1/openapi.json and /api/v1/asyncapi.json.
+foreach(_doc openapi asyncapi)
+  set(_out ${CMAKE_CURRENT_BINARY_DIR}/api_${_doc}.c)
+  add_custom_command(OUTPUT ${_out}
+    COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/docs/api/${_doc}.json -DOUT=${_out}
+            -DNAME=tvsim__api_${_doc} -P ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    DEPENDS ${PROJECT_SOURCE_DIR}/docs/api/${_doc}.json ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    COMMENT "Embedding docs/api/${_doc}.json" VERBATIM)
+  target_sources(tvsim PRIVATE ${_out})
+endforeach()

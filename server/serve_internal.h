@@ -548,6 +548,12 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
  * document {"mode":"vehicle","vehicle":NAME}. NULL for a bad name or bad JSON. */
 cJSON *tvsim__serve_load_preset(const tvsim__serve_server *srv, const char *name, char *why,
                                 size_t why_cap);
+/* The API documents docs/api/openapi.json and asyncapi.json, compiled in by
+ * cmake/embed.cmake (NUL-terminated; _len excludes the NUL). */
+extern const unsigned char tvsim__api_openapi[];
+extern const size_t tvsim__api_openapi_len;
+extern const unsigned char tvsim__api_asyncapi[];
+extern const size_t tvsim__api_asyncapi_len;
 /* Builds a JSON error body {"error":{"code","path","message"}}. */
 char *tvsim__serve_error_body(const char *code, const char *path, const char *message);
 

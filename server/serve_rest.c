@@ -971,6 +971,35 @@ static void tvsim__not_allowed(struct lws *wsi, tvsim__http *h, const char *allo
                          "%s does not accept this method (allowed: %s)", h->path, allow);
 }
 
+/* GET of an API document (docs/api/): the compiled-in bytes, copied because a
+ * response body is freed when sent. */
+static void tvsim__on_api_doc(struct lws *wsi, tvsim__http *h, const unsigned char *doc, size_t len)
+{
+    char *body = malloc(len + 1);
+    if (!body) {
+        tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
+        return;
+    }
+    memcpy(body, doc, len + 1);
+    tvsim__respond(wsi, h, 200, "application/json", body);
+}
+
+/* /api/v1/openapi.json, /api/v1/asyncapi.json and their aliases at the root: 1 if
+ * p is one of them (and was answered). */
+static int tvsim__route_api_doc(struct lws *wsi, tvsim__http *h, const char *p, int m)
+{
+    const char *r = !strncmp(p, "/api/v1/", 8) ? p + 7 : p;
+    int open = !strcmp(r, "/openapi.json"), async = !strcmp(r, "/asyncapi.json");
+    if (!open && !async) return 0;
+    if (m != TVSIM__M_GET)
+        tvsim__not_allowed(wsi, h, "GET");
+    else if (open)
+        tvsim__on_api_doc(wsi, h, tvsim__api_openapi, tvsim__api_openapi_len);
+    else
+        tvsim__on_api_doc(wsi, h, tvsim__api_asyncapi, tvsim__api_asyncapi_len);
+    return 1;
+}
+
 static int tvsim__valid_batch_id(const char *id, size_t n)
 {
     if (n != 34 || id[0] != 'b' || id[1] != '_') return 0;
@@ -998,6 +1027,7 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
         tvsim__respond(wsi, h, 200, "text/plain; version=0.0.4", tvsim__serve_metrics_text(srv));
         return;
     }
+    if (tvsim__route_api_doc(wsi, h, p, m)) return;
     if (strncmp(p, "/api/", 5) && strcmp(p, "/api")) {
         /* Static files: GET only. */
         if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");

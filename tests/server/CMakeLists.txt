@@ -31,6 +31,8 @@ set(_tvsim_serve_tests
 list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict test_step_budget)
 # Issue 9: a scenario's tyre curves (POST /api/v1/tyres/curves).
 list(APPEND _tvsim_serve_tests test_tyre_curves)
+# Issue 12: the API documents are served.
+list(APPEND _tvsim_serve_tests test_api_docs)
 # The tests whose server uses the job store run against both backends.
 set(_tvsim_serve_pg_tests
   test_sessions
