@@ -4,8 +4,9 @@
 # `tvsim tire` against an independent Magic Formula evaluation), server
 # (tests/server), client (tests/client: the Python client, clients/python),
 # browser (tests/browser), lint (tests/lint: formatting and the
-# physics references; tests/browser: ESLint over the dashboard), fuzz
-# (tests/fuzz: libFuzzer harnesses, only in a -DTVSIM_FUZZ=ON clang build).
+# physics references; tests/browser: ESLint over the dashboard; tests/contracts:
+# the API documents), contracts (tests/contracts), fuzz (tests/fuzz: libFuzzer
+# harnesses, only in a -DTVSIM_FUZZ=ON clang build).
 if(TVSIM_FUZZ)
   add_subdirectory(fuzz)
 endif()
@@ -17,6 +18,8 @@ if(TVSIM_WITH_FMU)
   add_subdirectory(fmu)
 endif()
 add_subdirectory(schema)
+# The API documents docs/api/*.json: linted, and checked against the prose (contracts).
+add_subdirectory(contracts)
 add_subdirectory(lint)
 if(TVSIM_WITH_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
   add_subdirectory(server)

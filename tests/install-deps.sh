@@ -26,10 +26,11 @@ if [ ${#missing[@]} -gt 0 ]; then
     $sudo apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
-# The dashboard's plotting library and the browser tests' driver, from their
-# lock files (nothing third-party is committed).
+# The dashboard's plotting library, the browser tests' driver and the API
+# documents' linters (Redocly CLI, @asyncapi/parser), from their lock files
+# (nothing third-party is committed).
 cd "$(dirname "$0")/.."
-for dir in web tests/browser; do
+for dir in web tests/browser tests/contracts; do
     if [ -f "$dir/package-lock.json" ] && command -v npm >/dev/null; then
         npm ci --prefix "$dir" --no-audit --no-fund --loglevel=error
     fi

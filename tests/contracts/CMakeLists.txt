@@ -1,0 +1,34 @@
+# The machine-readable API documents (docs/api/openapi.json, docs/api/asyncapi.json):
+# linted with Redocly CLI and @asyncapi/parser, from tests/contracts/package-lock.json
+# (npm ci --prefix tests/contracts; tests/install-deps.sh does it; nothing is
+# fetched at test time). Each linter also refuses a fixture made to fail.
+find_program(TVSIM_CONTRACTS_NODE NAMES node nodejs)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+if(TVSIM_CONTRACTS_NODE)
+  add_test(NAME lint.openapi
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/lint_openapi.py
+                   --tvsim $<TARGET_FILE:tvsim> --node ${TVSIM_CONTRACTS_NODE}
+                   ${PROJECT_SOURCE_DIR}/docs/api/openapi.json)
+  add_test(NAME lint.openapi_selftest
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/lint_openapi.py
+                   --tvsim $<TARGET_FILE:tvsim> --node ${TVSIM_CONTRACTS_NODE}
+                   ${CMAKE_CURRENT_SOURCE_DIR}/fixtures/bad-openapi.json)
+  set_tests_properties(lint.openapi_selftest PROPERTIES
+    PASS_REGULAR_EXPRESSION "no-unresolved-refs.*redocly lint bad-openapi.json: exit 1")
+  add_test(NAME lint.asyncapi
+           COMMAND ${TVSIM_CONTRACTS_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/lint_asyncapi.mjs
+                   ${PROJECT_SOURCE_DIR}/docs/api/asyncapi.json)
+  add_test(NAME lint.asyncapi_selftest
+           COMMAND ${TVSIM_CONTRACTS_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/lint_asyncapi.mjs
+                   ${CMAKE_CURRENT_SOURCE_DIR}/fixtures/bad-asyncapi.json)
+  set_tests_properties(lint.asyncapi_selftest PROPERTIES
+    PASS_REGULAR_EXPRESSION "Did you mean \"object\".*'#/channels/session/messages/pong' does not exist.*[1-9][0-9]* errors")
+else()
+  message(WARNING "node not found: lint.openapi and lint.asyncapi will fail (install node >= 20)")
+  add_test(NAME lint.openapi COMMAND ${CMAKE_COMMAND} -E false)
+  add_test(NAME lint.openapi_selftest COMMAND ${CMAKE_COMMAND} -E false)
+  add_test(NAME lint.asyncapi COMMAND ${CMAKE_COMMAND} -E false)
+  add_test(NAME lint.asyncapi_selftest COMMAND ${CMAKE_COMMAND} -E false)
+endif()
+set_tests_properties(lint.openapi lint.openapi_selftest lint.asyncapi lint.asyncapi_selftest
+                     PROPERTIES LABELS "lint;contracts" TIMEOUT 300)
