@@ -73,6 +73,8 @@ typedef struct tvsim_serve_options {
     double lease_s;       /* a claimed batch run is held this long without a heartbeat */
     char node_id[33];     /* this node's id (several nodes behind a proxy), "" = none */
     char public_url[512]; /* the WebSocket URL clients reach this node by, "" = ours */
+    char tls_cert[1024];  /* PEM certificate chain: https:// and wss:// (docs/security.md) */
+    char tls_key[1024];   /* PEM private key of tls_cert */
 } tvsim_serve_options;
 
 /* ------------------------------------------------------------ small utils */

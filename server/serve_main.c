@@ -116,6 +116,10 @@ static const tvsim__opt tvsim__opts[] = {
      "this node's id behind a proxy: in session ids and reconnect URLs (default none)"},
     {"public-url", TVSIM__OPT_STR, TVSIM__O(public_url), TVSIM__S(public_url), 0, 0,
      "WebSocket URL clients reach the nodes by, e.g. ws://lb:8000/ws (default this node's)"},
+    {"tls-cert", TVSIM__OPT_STR, TVSIM__O(tls_cert), TVSIM__S(tls_cert), 0, 0,
+     "PEM certificate (chain) file: serve https:// and wss:// on the port (with --tls-key)"},
+    {"tls-key", TVSIM__OPT_STR, TVSIM__O(tls_key), TVSIM__S(tls_key), 0, 0,
+     "PEM private key file of --tls-cert"},
 };
 
 #define TVSIM__NOPTS (sizeof tvsim__opts / sizeof tvsim__opts[0])
@@ -277,6 +281,29 @@ static void tvsim__usage(FILE *f)
 }
 
 /* Returns 0 to run, 1 when help was printed, -1 on a bad option. */
+/* TLS needs both files, readable, before the port opens: a typo is a startup
+ * error that names the file, not a server that silently speaks plain HTTP. */
+static int tvsim__check_tls(const tvsim_serve_options *o)
+{
+    if (!o->tls_cert[0] && !o->tls_key[0]) return 0;
+    if (!o->tls_cert[0] || !o->tls_key[0]) {
+        fprintf(stderr, "tvsim serve: --tls-cert and --tls-key go together (got only --%s)\n",
+                o->tls_cert[0] ? "tls-cert" : "tls-key");
+        return -1;
+    }
+    const char *files[2][2] = {{"tls-cert", o->tls_cert}, {"tls-key", o->tls_key}};
+    for (int i = 0; i < 2; i++) {
+        FILE *f = fopen(files[i][1], "rb");
+        if (!f) {
+            fprintf(stderr, "tvsim serve: --%s: cannot read \"%s\": %s\n", files[i][0], files[i][1],
+                    strerror(errno));
+            return -1;
+        }
+        fclose(f);
+    }
+    return 0;
+}
+
 static int tvsim__parse_options(tvsim_serve_options *o, int argc, char **argv)
 {
     tvsim__defaults(o);
@@ -337,7 +364,7 @@ static int tvsim__parse_options(tvsim_serve_options *o, int argc, char **argv)
                 o->node_id);
         return -1;
     }
-    return 0;
+    return tvsim__check_tls(o);
 }
 
 /* ---------------------------------------------------------------- mailbox */
@@ -518,9 +545,20 @@ int tvsim_serve_main(int argc, char **argv)
     info.max_http_header_data = 49152;
     info.keepalive_timeout = 30;
     info.pt_serv_buf_size = 65536;
+    int tls = srv->opt.tls_cert[0] != '\0';
+    if (tls) {
+        /* One port, TLS only (lws with Debian's OpenSSL): https://, wss://. */
+        info.options |= LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT;
+        info.ssl_cert_filepath = srv->opt.tls_cert;
+        info.ssl_private_key_filepath = srv->opt.tls_key;
+        /* HTTP/1.1 only: the status lines (reason phrases) and the WebSocket upgrade
+         * are HTTP/1.1's; Debian's lws would otherwise offer h2 by ALPN. */
+        info.alpn = "http/1.1";
+    }
     srv->ctx = lws_create_context(&info);
     if (!srv->ctx) {
-        fprintf(stderr, "tvsim serve: cannot listen on %s:%d\n", srv->opt.host, srv->opt.port);
+        fprintf(stderr, "tvsim serve: cannot listen on %s:%d%s\n", srv->opt.host, srv->opt.port,
+                tls ? " (or the TLS certificate and key do not load or do not match)" : "");
         pthread_sigmask(SIG_SETMASK, &old, NULL);
         goto out;
     }
@@ -551,12 +589,13 @@ int tvsim_serve_main(int argc, char **argv)
     char shown_store[512];
     tvsim_serve_store_describe(srv->store, shown_store, sizeof shown_store);
     if (!srv->opt.public_url[0])
-        snprintf(srv->opt.public_url, sizeof srv->opt.public_url, "ws://%s:%d/ws", shown,
-                 srv->port);
-    printf("tvsim serve: dashboard at http://%s:%d/\n", shown, srv->port);
-    printf("tvsim serve: WebSocket ws://%s:%d/ws (protocol %s), REST http://%s:%d/api/v1, "
+        snprintf(srv->opt.public_url, sizeof srv->opt.public_url, "%s://%s:%d/ws",
+                 tls ? "wss" : "ws", shown, srv->port);
+    const char *http = tls ? "https" : "http", *ws = tls ? "wss" : "ws";
+    printf("tvsim serve: dashboard at %s://%s:%d/\n", http, shown, srv->port);
+    printf("tvsim serve: WebSocket %s://%s:%d/ws (protocol %s), REST %s://%s:%d/api/v1, "
            "%d workers, store %s",
-           shown, srv->port, TVSIM__SERVE_PROTOCOL, shown, srv->port, srv->opt.workers,
+           ws, shown, srv->port, TVSIM__SERVE_PROTOCOL, http, shown, srv->port, srv->opt.workers,
            shown_store);
     if (srv->opt.node_id[0]) printf(", node %s", srv->opt.node_id);
     if (requeued > 0) printf(", %ld unfinished batch runs resumed", requeued);
