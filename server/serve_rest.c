@@ -175,6 +175,30 @@ static int tvsim__method(struct lws *wsi)
     return TVSIM__M_OTHER;
 }
 
+/* The dashboard's response headers (docs/security.md "Security headers"): its own
+ * scripts only, no plugins, framed only by itself, no MIME sniffing, no referrer. */
+static const char *const tvsim__dashboard_headers[][2] = {
+    {"content-security-policy:",
+     "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
+     "img-src 'self' data: blob:; connect-src 'self'; frame-src 'self'; object-src 'none'; "
+     "base-uri 'self'; form-action 'self'; frame-ancestors 'self'"},
+    {"x-content-type-options:", "nosniff"},
+    {"x-frame-options:", "SAMEORIGIN"},
+    {"referrer-policy:", "no-referrer"},
+};
+
+static int tvsim__security_headers(struct lws *wsi, unsigned char **p, unsigned char *end)
+{
+    for (size_t i = 0; i < sizeof tvsim__dashboard_headers / sizeof tvsim__dashboard_headers[0];
+         i++) {
+        const char *v = tvsim__dashboard_headers[i][1];
+        if (lws_add_http_header_by_name(wsi, (const unsigned char *)tvsim__dashboard_headers[i][0],
+                                        (const unsigned char *)v, (int)strlen(v), p, end))
+            return -1;
+    }
+    return 0;
+}
+
 static int tvsim__write_headers(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
 {
     unsigned char buf[LWS_PRE + 4096];
@@ -192,7 +216,9 @@ static int tvsim__write_headers(struct lws *wsi, tvsim__serve_server *srv, tvsim
                            (int)strlen(h->allow), &p, end))
         return -1;
     if (lws_add_http_header_by_name(wsi, (const unsigned char *)"cache-control:",
-                                    (const unsigned char *)"no-store", 8, &p, end))
+                                    (const unsigned char *)"no-store", 8, &p, end) ||
+        lws_add_http_header_by_name(wsi, (const unsigned char *)"x-content-type-options:",
+                                    (const unsigned char *)"nosniff", 7, &p, end))
         return -1;
     /* CORS only when configured, and only for the configured origin (or any). */
     const char *co = srv->opt.cors_origin;
@@ -1041,7 +1067,13 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
             tvsim__respond_error(wsi, h, 404, "not_found", "", "no file %.200s", p);
             return;
         }
-        int n = lws_serve_http_file(wsi, file, tvsim__serve_static_mime(file), NULL, 0);
+        unsigned char hdr[1024], *hp = hdr;
+        if (tvsim__security_headers(wsi, &hp, hdr + sizeof hdr)) {
+            tvsim__respond_error(wsi, h, 500, "internal", "", "response headers too long");
+            return;
+        }
+        int n = lws_serve_http_file(wsi, file, tvsim__serve_static_mime(file), (const char *)hdr,
+                                    (int)(hp - hdr));
         if (n < 0) {
             /* lws already answered (and will close); nothing more to send from here. */
             h->status = 0;
