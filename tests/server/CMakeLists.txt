@@ -28,7 +28,8 @@ set(_tvsim_serve_tests
   test_schema
   test_designs)
 # Issue 11: budgets, strict protocols, cross-site checks, access control.
-list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict test_step_budget)
+list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict test_step_budget
+     test_tls)
 # Issue 9: a scenario's tyre curves (POST /api/v1/tyres/curves).
 list(APPEND _tvsim_serve_tests test_tyre_curves)
 # Issue 12: the API documents are served.

@@ -99,6 +99,9 @@ class Server:
             self.env.update(env)
         self.proc = None
         self.port = None
+        # An ssl.SSLContext for a server started with --tls-cert/--tls-key: http() and
+        # connect() then speak https:// and wss:// (test_tls.py).
+        self.ssl_context = None
         self.stderr_path = os.path.join(self.tmp, "stderr.txt")
 
     def start(self, timeout=60.0):
@@ -119,7 +122,7 @@ class Server:
             line = self.proc.stdout.readline()
             if not line:
                 break
-            m = re.search(rb"http://[^:/]+:(\d+)/", line)
+            m = re.search(rb"https?://[^:/]+:(\d+)/", line)
             if m:
                 self.port = int(m.group(1))
                 break
@@ -136,7 +139,8 @@ class Server:
             return ""
 
     def url(self, path="/"):
-        return "ws://127.0.0.1:%d%s" % (self.port, path)
+        scheme = "wss" if self.ssl_context else "ws"
+        return "%s://127.0.0.1:%d%s" % (scheme, self.port, path)
 
     def terminate(self):
         """Sends SIGTERM once (stop() then only waits)."""
@@ -195,7 +199,12 @@ class Server:
     # --- HTTP -----------------------------------------------------------------
 
     def http(self, method, path, body=None, headers=None, raw_body=None, timeout=60):
-        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=timeout * TIME_SCALE)
+        if self.ssl_context:
+            conn = http.client.HTTPSConnection("127.0.0.1", self.port, timeout=timeout * TIME_SCALE,
+                                               context=self.ssl_context)
+        else:
+            conn = http.client.HTTPConnection("127.0.0.1", self.port,
+                                              timeout=timeout * TIME_SCALE)
         data = raw_body if raw_body is not None else (
             json.dumps(body).encode() if body is not None else None)
         h = {"Content-Type": "application/json"} if data is not None else {}
@@ -233,6 +242,8 @@ class Server:
 async def connect(server, **kw):
     kw.setdefault("max_size", 64 * 1024 * 1024)
     kw.setdefault("open_timeout", 20 * TIME_SCALE)
+    if server.ssl_context:
+        kw.setdefault("ssl", server.ssl_context)
     return await websockets.connect(server.url("/ws"), subprotocols=[PROTOCOL], **kw)
 
 
