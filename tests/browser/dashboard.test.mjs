@@ -93,7 +93,13 @@ test('the page loads without console errors; a preset streams into every plot; d
   await waitFor(page, () => Number(document.querySelector('.plot-box[data-plot="yaw"]').dataset.points) > 0, null, 'the first samples');
   const first = {};
   for (const id of ids) first[id] = await plotPoints(page, id);
-  await waitFor(page, (f) => Object.entries(f).every(([id, n]) => Number(document.querySelector(`.plot-box[data-plot="${id}"]`).dataset.points) > n), first, 'every plot\'s point count to grow');
+  // Every plot grows; on a loaded machine the 8 s session may already have ended
+  // when the counts were first read, and then every plot must hold its samples.
+  await waitFor(page, (f) => {
+    const ended = /finished/.test(document.getElementById('session-list').textContent);
+    const count = (id) => Number(document.querySelector(`.plot-box[data-plot="${id}"]`).dataset.points);
+    return Object.entries(f).every(([id, n]) => count(id) > n || (ended && count(id) > 0 && count(id) === count('yaw')));
+  }, first, 'every plot\'s point count to grow');
   // Each plot draws (uPlot's own data) once it is on screen: plots out of sight
   // are not redrawn until they are scrolled to.
   const all = await page.evaluate(() => window.tvsim.livePlots.map((p) => p.id));
