@@ -26,7 +26,7 @@ typedef struct run {
     char err[2048];
 } run;
 
-static int load_run(const char *dir, const char *name, run *r)
+static int load_run(const char *dir, const char *name, run *r, const tvsim__report_hooks *hooks)
 {
     memset(r, 0, sizeof *r);
     snprintf(r->name, sizeof r->name, "%s", name);
@@ -51,6 +51,11 @@ static int load_run(const char *dir, const char *name, run *r)
     double t_end = tvsim_scenario_duration(sc);
     int rc = buf && kpi ? 0 : -1;
     while (!rc) {
+        if (hooks && hooks->cancelled && hooks->cancelled(hooks->ctx)) {
+            snprintf(r->err, sizeof r->err, "%s: cancelled", name);
+            rc = -1;
+            break;
+        }
         int a = tvsim_session_advance(s, t_end);
         size_t n = tvsim_session_read(s, buf, TVSIM_SAMPLE_BUFFER);
         tvsim_kpi_add(kpi, buf, n);
@@ -171,6 +176,7 @@ typedef struct page {
     FILE *f;
     int case_pass, n_pass, n_fail, n_cases;
     char toc[4096];
+    tvsim__report_result *out; /* the cases' verdicts go here */
 } page;
 
 static void esc(FILE *f, const char *s)
@@ -193,6 +199,11 @@ static void case_begin(page *p, const char *id, const char *title, const char *s
                        const char *text)
 {
     p->case_pass = 1;
+    if (p->out && p->out->n_cases < TVSIM__REPORT_MAX_CASES) {
+        tvsim__report_case *c = &p->out->cases[p->out->n_cases++];
+        snprintf(c->id, sizeof c->id, "%s", id);
+        snprintf(c->title, sizeof c->title, "%s", title);
+    }
     p->n_cases++;
     size_t n = strlen(p->toc);
     snprintf(p->toc + n, sizeof p->toc - n, "<li><a href=\"#%s\">%s</a></li>\n", id, title);
@@ -319,6 +330,7 @@ static void plot(page *p, const char *title, const char *ylabel, const series *s
 
 static void case_end(page *p)
 {
+    if (p->out && p->out->n_cases > 0) p->out->cases[p->out->n_cases - 1].pass = p->case_pass;
     fprintf(p->f, "</table>\n<p class=\"verdict %s\">%s</p>\n</section>\n",
             p->case_pass ? "pass" : "fail",
             p->case_pass ? "&#10003; PASS: every figure within its criterion"
@@ -651,36 +663,44 @@ static const char *CSS =
     "text-anchor:middle}.ty{font-size:11px;text-anchor:end}.lg{font-size:11px}.frame{fill:none;"
     "stroke:#888}.grid{stroke:#e4e4e4}";
 
-int tvsim__report_write(const char *scenario_dir, const char *out_dir, char *msg, size_t cap)
+int tvsim__report_build(const char *scenario_dir, const tvsim__report_hooks *hooks,
+                        tvsim__report_result *out, char *msg, size_t cap)
 {
-    if (mkdir(out_dir, 0777) != 0 && errno != EEXIST) {
-        snprintf(msg, cap, "cannot create %s: %s", out_dir, strerror(errno));
-        return -1;
-    }
+    memset(out, 0, sizeof *out);
+    out->n_runs = N_RUNS;
     run *r = calloc(N_RUNS, sizeof *r);
     if (!r) {
         snprintf(msg, cap, "out of memory");
         return -1;
     }
-    for (int k = 0; k < N_RUNS; k++)
-        if (load_run(scenario_dir, RUN_NAMES[k], &r[k]) != 0)
-            fprintf(stderr, "tvsim report: %s\n", r[k].err);
-    char path[1024], tmp[1100];
-    snprintf(path, sizeof path, "%s/index.html", out_dir);
-    snprintf(tmp, sizeof tmp, "%s.part", path);
-    page p = {0};
-    p.f = tmpfile();
+    int cancelled = 0;
+    for (int k = 0; k < N_RUNS && !cancelled; k++) {
+        if (load_run(scenario_dir, RUN_NAMES[k], &r[k], hooks) != 0) {
+            if (hooks && hooks->cancelled && hooks->cancelled(hooks->ctx))
+                cancelled = 1;
+            else if (!hooks || !hooks->quiet)
+                fprintf(stderr, "tvsim report: %s\n", r[k].err);
+        }
+        if (hooks && hooks->progress) hooks->progress(hooks->ctx, k + 1, N_RUNS);
+    }
     int rc = 0;
-    if (!p.f) {
-        snprintf(msg, cap, "cannot create a temporary file");
+    page p = {0};
+    p.out = out;
+    char *body = NULL, *html = NULL;
+    size_t body_len = 0, html_len = 0;
+    if (cancelled) {
+        snprintf(msg, cap, "cancelled");
+        rc = -2;
+    } else if (!(p.f = open_memstream(&body, &body_len))) {
+        snprintf(msg, cap, "out of memory");
         rc = -1;
     } else {
         ntu_cases(&p, r);
         car_cases(&p, r);
         iso_case(&p, r);
-        FILE *o = fopen(tmp, "w");
+        FILE *o = fclose(p.f) == 0 ? open_memstream(&html, &html_len) : NULL;
         if (!o) {
-            snprintf(msg, cap, "cannot write %s: %s", tmp, strerror(errno));
+            snprintf(msg, cap, "out of memory");
             rc = -1;
         } else {
             fprintf(o,
@@ -694,28 +714,74 @@ int tvsim__report_write(const char *scenario_dir, const char *out_dir, char *msg
                     p.n_cases, p.toc);
             for (int k = 0; k < N_RUNS; k++)
                 if (!r[k].ok) {
+                    out->n_not_run++;
                     fputs("<p class=\"verdict fail\">Not run: ", o);
                     esc(o, r[k].err);
                     fputs("</p>\n", o);
                 }
-            rewind(p.f);
-            char buf[8192];
-            size_t n;
-            while ((n = fread(buf, 1, sizeof buf, p.f)) > 0)
-                fwrite(buf, 1, n, o);
+            if (body_len) fwrite(body, 1, body_len, o);
             fputs("</body>\n</html>\n", o);
-            if (fclose(o) != 0 || rename(tmp, path) != 0) {
-                snprintf(msg, cap, "cannot write %s", path);
+            if (fclose(o) != 0) {
+                snprintf(msg, cap, "out of memory");
                 rc = -1;
             }
         }
-        fclose(p.f);
     }
-    if (!rc) snprintf(msg, cap, "%s: %d of %d figures pass", path, p.n_pass, p.n_pass + p.n_fail);
+    free(body);
+    if (!rc) {
+        out->html = html;
+        out->len = html_len;
+        out->n_pass = p.n_pass;
+        out->n_fail = p.n_fail;
+        snprintf(msg, cap, "%d of %d figures pass", p.n_pass, p.n_pass + p.n_fail);
+    } else {
+        free(html);
+    }
     for (int k = 0; k < N_RUNS; k++)
         free_run(&r[k]);
     free(r);
     return rc ? rc : p.n_fail ? 1 : 0;
+}
+
+void tvsim__report_result_free(tvsim__report_result *r)
+{
+    free(r->html);
+    r->html = NULL;
+    r->len = 0;
+}
+
+int tvsim__report_write(const char *scenario_dir, const char *out_dir, char *msg, size_t cap)
+{
+    if (mkdir(out_dir, 0777) != 0 && errno != EEXIST) {
+        snprintf(msg, cap, "cannot create %s: %s", out_dir, strerror(errno));
+        return -1;
+    }
+    tvsim__report_result res;
+    char why[512];
+    int rc = tvsim__report_build(scenario_dir, NULL, &res, why, sizeof why);
+    if (rc < 0) {
+        snprintf(msg, cap, "%s", why);
+        return rc;
+    }
+    char path[1024], tmp[1100];
+    snprintf(path, sizeof path, "%s/index.html", out_dir);
+    snprintf(tmp, sizeof tmp, "%s.part", path);
+    FILE *o = fopen(tmp, "w");
+    int wrc = 0;
+    if (!o) {
+        snprintf(msg, cap, "cannot write %s: %s", tmp, strerror(errno));
+        wrc = -1;
+    } else {
+        size_t n = fwrite(res.html, 1, res.len, o);
+        if (fclose(o) != 0 || n != res.len || rename(tmp, path) != 0) {
+            snprintf(msg, cap, "cannot write %s", path);
+            wrc = -1;
+        }
+    }
+    if (!wrc)
+        snprintf(msg, cap, "%s: %d of %d figures pass", path, res.n_pass, res.n_pass + res.n_fail);
+    tvsim__report_result_free(&res);
+    return wrc ? wrc : rc;
 }
 
 int tvsim__cmd_report(int argc, char **argv)
