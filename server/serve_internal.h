@@ -432,8 +432,9 @@ typedef struct tvsim__serve_server {
     int mail_signalled;
     int64_t mail_quiet_until_ns; /* after a drain, wake-ups wait for sul_mail instead */
     lws_sorted_usec_list_t sul_mail;
-    atomic_long batch_queued;         /* runs waiting in the store (approximate, for 429) */
-    struct tvsim__serve_agent *agent; /* heartbeats and wake-ups (serve_worker.c) */
+    atomic_long batch_queued;           /* runs waiting in the store (approximate, for 429) */
+    struct tvsim__serve_agent *agent;   /* heartbeats and wake-ups (serve_worker.c) */
+    struct tvsim__serve_report *report; /* the validation report (serve_report.c), lazily */
 } tvsim__serve_server;
 
 /* serve_main.c */
@@ -558,6 +559,14 @@ extern const unsigned char tvsim__api_asyncapi[];
 extern const size_t tvsim__api_asyncapi_len;
 /* Builds a JSON error body {"error":{"code","path","message"}}. */
 char *tvsim__serve_error_body(const char *code, const char *path, const char *message);
+
+/* The validation report (serve_report.c): what "status" (GET, or POST = start
+ * it unless done or running) or "html" (the page) answers; *status the HTTP
+ * status, *ctype the content type. Service thread; never waits for the
+ * generation. tvsim__serve_report_stop() cancels and joins it (shutdown). */
+char *tvsim__serve_report_request(tvsim__serve_server *srv, int post, const char *what, int *status,
+                                  const char **ctype);
+void tvsim__serve_report_stop(tvsim__serve_server *srv);
 
 /* POST /api/v1/tyres/curves (serve_tyres.c): the response body for a request
  * body, JSON either way; *status gets the HTTP status. Bounded work. */

@@ -610,6 +610,7 @@ int tvsim_serve_main(int argc, char **argv)
     srv->stopping = 1;
     tvsim__serve_pool_stop(srv->pool);
     tvsim__serve_agent_stop(srv);
+    tvsim__serve_report_stop(srv); /* cancels a generation under way at its next slice */
     tvsim__serve_ws_drain_mailbox(srv);
     tvsim__serve_ws_close_all(srv, LWS_CLOSE_STATUS_GOINGAWAY, "server shutting down");
     int64_t deadline = tvsim__serve_mono_ns() + 2000000000;

@@ -35,6 +35,7 @@ typedef struct tvsim__http {
     const char *ctype;
     char location[128];
     char allow[64];
+    const char *csp; /* a Content-Security-Policy for this answer (the report page), or NULL */
     char origin[256];
     int headers_sent;
     tvsim__serve_job *job; /* a POST /runs in the pool */
@@ -219,6 +220,10 @@ static int tvsim__write_headers(struct lws *wsi, tvsim__serve_server *srv, tvsim
                                     (const unsigned char *)"no-store", 8, &p, end) ||
         lws_add_http_header_by_name(wsi, (const unsigned char *)"x-content-type-options:",
                                     (const unsigned char *)"nosniff", 7, &p, end))
+        return -1;
+    if (h->csp &&
+        lws_add_http_header_by_name(wsi, (const unsigned char *)"content-security-policy:",
+                                    (const unsigned char *)h->csp, (int)strlen(h->csp), &p, end))
         return -1;
     /* CORS only when configured, and only for the configured origin (or any). */
     const char *co = srv->opt.cors_origin;
@@ -1123,6 +1128,20 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
     if (!strcmp(r, "/validate")) {
         if (m != TVSIM__M_POST) return tvsim__not_allowed(wsi, h, "POST");
         return tvsim__on_validate(wsi, srv, h);
+    }
+    if (!strcmp(r, "/report") || !strcmp(r, "/report/index.html")) {
+        int page = r[7] != '\0';
+        if (page ? m != TVSIM__M_GET : m != TVSIM__M_GET && m != TVSIM__M_POST)
+            return tvsim__not_allowed(wsi, h, page ? "GET" : "GET, POST");
+        int status = 500;
+        const char *ctype = "application/json";
+        char *out = tvsim__serve_report_request(srv, m == TVSIM__M_POST, page ? "html" : "status",
+                                                &status, &ctype);
+        /* The page is self-contained: nothing may load or run from it. */
+        if (page && status == 200)
+            h->csp = "default-src 'none'; style-src 'unsafe-inline'; img-src data:; sandbox";
+        tvsim__respond(wsi, h, status, ctype, out);
+        return;
     }
     if (!strcmp(r, "/tyres/curves")) {
         if (m != TVSIM__M_POST) return tvsim__not_allowed(wsi, h, "POST");
