@@ -30,8 +30,9 @@ set(_tvsim_serve_tests
 # Issue 11: budgets, strict protocols, cross-site checks, access control.
 list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict test_step_budget
      test_tls)
-# Issue 9: a scenario's tyre curves (POST /api/v1/tyres/curves).
-list(APPEND _tvsim_serve_tests test_tyre_curves)
+# Issue 9: a scenario's tyre curves (POST /api/v1/tyres/curves), the validation
+# report served (POST/GET /api/v1/report).
+list(APPEND _tvsim_serve_tests test_tyre_curves test_report)
 # Issue 12: the API documents are served.
 list(APPEND _tvsim_serve_tests test_api_docs)
 # The tests whose server uses the job store run against both backends.
