@@ -21,6 +21,7 @@ import { initStart } from './start.js';
 import { initBatch } from './batch.js';
 import { initDownloads } from './downloads.js';
 import { initTyres } from './tyres.js';
+import { initValidation } from './validation.js';
 
 const PLOT_MS = 30; // plots redraw at most this often (data comes at 50 frames/s)
 
@@ -49,11 +50,13 @@ async function boot() {
   const live = initLive(app);
   const compare = initCompare(app);
   const tyres = initTyres(app);
+  const validation = initValidation(app);
   const tabs = initTabs(app, {
     onSelect: (name) => {
       if (name === 'live') live.rebuild(true);
       if (name === 'compare') compare.rebuild(true);
       if (name === 'tyres') tyres.shown();
+      if (name === 'validation') validation.shown();
     },
   });
   const bar = initSessionBar(app, {
