@@ -1,5 +1,6 @@
 #!/usr/bin/env node
-// Browser tests of the dashboard's Tyres view (web/js/tyres.js): playwright-core
+// Browser tests of the dashboard's Tyres and Validation views (web/js/tyres.js,
+// web/js/validation.js): playwright-core
 // drives Debian's chromium, headless, against the real `tvsim serve`.
 //
 //   node tyres.test.mjs --tvsim build/server/tvsim --source . --out build/screenshots
@@ -11,7 +12,9 @@
 // - a scenario from the builder (linear tyre) shows that model's curves;
 // - a bundled scenario's tyres without a session; a rig's tyres: the server's
 //   error, said on the page.
-// Screenshots of the view with a live session at 1280 and 1920 px wide.
+// - Validation: the report generated on the server while a session streams, its
+//   summary per section, and the page itself in a sandboxed iframe.
+// Screenshots of both views (Tyres with a live session) at 1280 and 1920 px wide.
 // Waits are on behaviour with generous bounds, never on time. Prints
 // "N passed, M failed" last and exits 1 on any failure.
 
@@ -176,6 +179,45 @@ test('a bundled scenario\'s tyres without a session; a rig has none, and the pag
   await page.selectOption('#tyre-source', 'chen_ntu_tb0');
   await waitFor(page, () => /rig scenario has no tyres/.test(document.getElementById('tyre-status').textContent), null, 'the rig\'s error');
   if ((await page.$$('#tyre-plots figure')).length !== 0) fail('plots for a rig');
+  await page.close();
+});
+
+test('the Validation tab generates the report on the server while a session streams, then shows it sandboxed', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await startBundled(page, 'toyota_step_steer', 600);
+  await page.click('#tab-validation');
+  await waitFor(page, () => window.tvsim.validation.status && window.tvsim.validation.status.state === 'idle', null, 'the report\'s status (idle)');
+  await page.click('#val-generate');
+  await waitFor(page, () => window.tvsim.validation.status.state !== 'idle', null, 'the generation to start');
+  // While the server generates it, the live session keeps streaming.
+  const s0 = await page.evaluate(() => ({ state: window.tvsim.validation.status.state, n: window.tvsim.focus.store.total }));
+  if (s0.state === 'running') {
+    if (!(await page.isVisible('#val-progress'))) fail('no progress bar while the report runs');
+    await waitFor(page, (n) => window.tvsim.focus.store.total > n + 20, s0.n, 'the session to stream while the report is generated');
+  }
+  await waitFor(page, () => ['done', 'failed'].includes(window.tvsim.validation.status.state), null, 'the report to finish', 900000);
+  const st = await page.evaluate(() => window.tvsim.validation.status);
+  if (st.state !== 'done') fail(`the report: ${JSON.stringify(st)}`);
+  const sum = await page.textContent('#val-summary');
+  const total = st.figures_pass + st.figures_fail;
+  if (!sum.includes(`${st.figures_pass} of ${total} figures`) || !sum.startsWith(st.pass ? '✓ PASS' : '✗ FAIL')) fail(`summary "${sum}" against ${JSON.stringify(st)}`);
+  const items = await page.$$eval('#val-cases li', (l) => l.map((x) => [x.dataset.case, x.className]));
+  if (items.length !== st.cases.length || items.length < 5) fail(`sections listed: ${JSON.stringify(items)}`);
+  items.forEach(([id, cls], i) => { if (id !== st.cases[i].id || cls !== (st.cases[i].pass ? 'pass' : 'fail')) fail(`section ${i}: ${id} ${cls}`); });
+  const fr = await page.$eval('#val-frame', (f) => ({ src: f.getAttribute('src'), sandbox: f.getAttribute('sandbox'), hidden: f.hidden }));
+  if (fr.src !== '/api/v1/report/index.html' || fr.sandbox !== '' || fr.hidden) fail(`the iframe: ${JSON.stringify(fr)}`);
+  const frame = page.frames().find((f) => f.url().endsWith('/api/v1/report/index.html'));
+  if (!frame) fail('no frame with the report');
+  await frame.waitForSelector('#summary', { timeout: 60000 * SCALE });
+  const inner = await frame.textContent('#summary');
+  if (inner !== `${st.figures_pass} of ${total} figures pass`) fail(`the page's own summary "${inner}"`);
+  for (const w of [1280, 1920]) {
+    await page.setViewportSize({ width: w, height: 1000 });
+    const sw = await page.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
+    if (sw > 0) fail(`horizontal scrolling at ${w} px: ${sw} px`);
+    await page.screenshot({ path: path.join(OUT, `validation-${w}.png`) });
+  }
+  await page.setViewportSize({ width: 1600, height: 1000 });
   await page.close();
 });
 
