@@ -799,6 +799,12 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         otext ? tvsim_serve_store_batch_create(srv->store, id, otext, ex.n, ex.scenarios, ex.params)
               : -1;
     free(otext);
+    if (src == TVSIM_SERVE_STORE_EUNAVAIL && tvsim_serve_store_broken(srv->store)) {
+        char why[420];
+        snprintf(why, sizeof why, "the job store %.380s", tvsim_serve_store_broken(srv->store));
+        status = tvsim__fail(err_body, 503, "store_unavailable", "", why);
+        goto out;
+    }
     if (src == TVSIM_SERVE_STORE_EUNAVAIL) {
         status = tvsim__fail(err_body, 503, "store_unavailable", "",
                              "the job store cannot be reached; nothing was stored, retry later");

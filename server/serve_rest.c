@@ -445,9 +445,12 @@ void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job 
 }
 
 /* A store failure: 503 while the store cannot be reached (never a wrong 404), else 500. */
-static void tvsim__store_failed(struct lws *wsi, tvsim__http *h, int rc)
+static void tvsim__store_failed(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h, int rc)
 {
-    if (rc == TVSIM_SERVE_STORE_EUNAVAIL)
+    const char *broken = tvsim_serve_store_broken(srv->store);
+    if (broken)
+        tvsim__respond_error(wsi, h, 503, "store_unavailable", "", "the job store %.380s", broken);
+    else if (rc == TVSIM_SERVE_STORE_EUNAVAIL)
         tvsim__respond_error(wsi, h, 503, "store_unavailable", "",
                              "the job store cannot be reached; retry later");
     else
@@ -494,7 +497,7 @@ static void tvsim__on_batch_get(struct lws *wsi, tvsim__serve_server *srv, tvsim
         return;
     }
     if (rc < 0) {
-        tvsim__store_failed(wsi, h, rc);
+        tvsim__store_failed(wsi, srv, h, rc);
         return;
     }
     tvsim__serve_buf b;
@@ -506,7 +509,7 @@ static void tvsim__on_batch_get(struct lws *wsi, tvsim__serve_server *srv, tvsim
     rc = tvsim_serve_store_results(srv->store, id, 1, tvsim__err_row, &e);
     if (rc < 0) {
         tvsim__serve_buf_free(&b);
-        tvsim__store_failed(wsi, h, rc);
+        tvsim__store_failed(wsi, srv, h, rc);
         return;
     }
     tvsim__serve_buf_printf(&b, "],\"results\":\"/api/v1/batches/%s/results\"}", id);
@@ -736,7 +739,7 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
         goto out;
     }
     if (rc < 0 || rows.oom) {
-        tvsim__store_failed(wsi, h, rc < 0 ? rc : TVSIM_SERVE_STORE_EFAIL);
+        tvsim__store_failed(wsi, srv, h, rc < 0 ? rc : TVSIM_SERVE_STORE_EFAIL);
         goto out;
     }
     if (!strcmp(f, "csv") && long_traces) { /* server/serve_results.c */
@@ -827,7 +830,7 @@ static void tvsim__on_batch_delete(struct lws *wsi, tvsim__serve_server *srv, tv
         return;
     }
     if (rc < 0) {
-        tvsim__store_failed(wsi, h, rc);
+        tvsim__store_failed(wsi, srv, h, rc);
         return;
     }
     long queued = tvsim_serve_store_queued(srv->store);
@@ -868,7 +871,7 @@ static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsi
     /* While the store is known to be away, the workers are busy retrying their
      * writes: answer at once rather than queue the batch behind them. */
     if (!tvsim__serve_agent_store_up(srv)) {
-        tvsim__store_failed(wsi, h, TVSIM_SERVE_STORE_EUNAVAIL);
+        tvsim__store_failed(wsi, srv, h, TVSIM_SERVE_STORE_EUNAVAIL);
         return;
     }
     tvsim__serve_job *job = calloc(1, sizeof *job);

@@ -184,17 +184,20 @@ void tvsim_serve_store_describe(const tvsim_serve_store *st, char *out, size_t c
 
 long tvsim_serve_store_recover(tvsim_serve_store *st)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->recover(st);
 }
 
 int tvsim_serve_store_batch_create(tvsim_serve_store *st, const char *id, const char *options,
                                    size_t n, char *const *scenarios, char *const *params)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->batch_create(st, id, options, n, scenarios, params);
 }
 
 int tvsim_serve_store_claim_many(tvsim_serve_store *st, tvsim_serve_claim *out, int max)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     int n = st->ops->claim_many(st, out, max);
     if (n > 0) tvsim__held_add(st, out, n);
     return n;
@@ -215,6 +218,7 @@ void tvsim_serve_claim_free(tvsim_serve_claim *c)
 
 int tvsim_serve_store_run_check(tvsim_serve_store *st, const tvsim_serve_claim *c)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     int rc = st->ops->run_check(st, c);
     if (rc == 0) tvsim__held_remove(st, c->run_id);
     return rc;
@@ -222,6 +226,7 @@ int tvsim_serve_store_run_check(tvsim_serve_store *st, const tvsim_serve_claim *
 
 int tvsim_serve_store_finish_many(tvsim_serve_store *st, const tvsim_serve_outcome *o, int n)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     int rc = n > 0 ? st->ops->finish_many(st, o, n) : 0;
     /* Not stored: still held (the caller retries, and the lease is kept meanwhile). */
     for (int i = 0; rc == 0 && i < n; i++)
@@ -251,27 +256,32 @@ void tvsim_serve_store_release(tvsim_serve_store *st, long long run_id)
 int tvsim_serve_store_status(tvsim_serve_store *st, const char *id, tvsim_serve_batch_status *out)
 {
     memset(out, 0, sizeof *out);
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->status(st, id, out);
 }
 
 int tvsim_serve_store_results(tvsim_serve_store *st, const char *id, int only_failed,
                               tvsim_serve_store_row_fn fn, void *ctx)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->results(st, id, only_failed, fn, ctx);
 }
 
 int tvsim_serve_store_cancel(tvsim_serve_store *st, const char *id)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->cancel(st, id);
 }
 
 long tvsim_serve_store_queued(tvsim_serve_store *st)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->queued(st);
 }
 
 long tvsim_serve_store_heartbeat(tvsim_serve_store *st, const tvsim_serve_beat *b)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     tvsim_serve_beat beat = *b;
     pthread_mutex_lock(&st->held_mu);
     long long *copy = st->nheld ? malloc((size_t)st->nheld * sizeof *copy) : NULL;
@@ -286,21 +296,37 @@ long tvsim_serve_store_heartbeat(tvsim_serve_store *st, const tvsim_serve_beat *
 
 int tvsim_serve_store_goodbye(tvsim_serve_store *st)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->goodbye(st);
 }
 
 int tvsim_serve_store_workers(tvsim_serve_store *st, double max_age_s, tvsim_serve_worker_fn fn,
                               void *ctx)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->workers(st, max_age_s, fn, ctx);
 }
 
 int tvsim_serve_store_wait(tvsim_serve_store *st, int timeout_ms)
 {
+    if (st->broken[0]) {
+        /* Nothing will come: wait out the time instead of spinning the caller. */
+        if (timeout_ms > 0) {
+            struct timespec ts = {timeout_ms / 1000, (long)(timeout_ms % 1000) * 1000000L};
+            nanosleep(&ts, NULL);
+        }
+        return 0;
+    }
     return st->ops->wait(st, timeout_ms);
+}
+
+const char *tvsim_serve_store_broken(const tvsim_serve_store *st)
+{
+    return st->broken[0] ? st->broken : NULL;
 }
 
 int tvsim_serve_store_ping(tvsim_serve_store *st)
 {
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->ping(st);
 }

@@ -152,6 +152,13 @@ int tvsim_serve_store_workers(tvsim_serve_store *st, double max_age_s, tvsim_ser
  * 1 when woken, 0 on timeout, < 0 when the store is unreachable. */
 int tvsim_serve_store_wait(tvsim_serve_store *st, int timeout_ms);
 
+/* Why the store cannot be used at all, or NULL when it can: a file whose integrity
+ * check (SQLite's PRAGMA quick_check) failed at open. The server still starts (live
+ * sessions need no store); every store operation then answers
+ * TVSIM_SERVE_STORE_EUNAVAIL, REST answers 503 with this reason, and
+ * /api/v1/health reports it. */
+const char *tvsim_serve_store_broken(const tvsim_serve_store *st);
+
 /* 0 when the store answers, < 0 otherwise. */
 int tvsim_serve_store_ping(tvsim_serve_store *st);
 

@@ -41,6 +41,9 @@ struct tvsim_serve_store {
     pthread_mutex_t held_mu;
     long long *held;
     int nheld, held_cap;
+    /* Why the store cannot be used at all ("" = usable): set once at open when its
+     * integrity check fails. Every operation then answers EUNAVAIL (REST: 503). */
+    char broken[400];
 };
 
 void tvsim__store_base_init(tvsim_serve_store *st, const tvsim__store_ops *ops,

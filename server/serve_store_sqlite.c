@@ -550,6 +550,36 @@ static const tvsim__store_ops tvsim__sqlite_ops = {
     tvsim__sqlite_ping,
 };
 
+/* PRAGMA quick_check (SQLite's O(N) check of pages, records and indexes, without
+ * the index-to-table cross-check of integrity_check). A file that fails it is not
+ * trusted for anything: a damaged page can make a stored batch look absent, so the
+ * store reports itself broken instead of answering 404 (issue 11, finding 7).
+ * Returns 1 and fills base.broken when the file is damaged or not a database. */
+static int tvsim__sqlite_integrity(tvsim__sqlite_store *st, const char *path)
+{
+    sqlite3_stmt *q = NULL;
+    char first[200] = "";
+    int rows = 0, rc = sqlite3_prepare_v2(st->db, "PRAGMA quick_check(5)", -1, &q, NULL);
+    if (rc == SQLITE_OK) {
+        while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+            const char *line = (const char *)sqlite3_column_text(q, 0);
+            if (rows++ == 0) snprintf(first, sizeof first, "%s", line ? line : "?");
+        }
+        if (rc == SQLITE_DONE) rc = SQLITE_OK;
+    }
+    const char *why = rc != SQLITE_OK ? sqlite3_errmsg(st->db) : NULL;
+    if (rc == SQLITE_OK && rows == 1 && !strcmp(first, "ok")) {
+        sqlite3_finalize(q);
+        return 0;
+    }
+    snprintf(st->base.broken, sizeof st->base.broken,
+             "%.160s failed its integrity check (%.120s); restore it from a backup "
+             "(docs/deploy.md) or move it away to start a new one",
+             path, why ? why : first);
+    sqlite3_finalize(q);
+    return 1;
+}
+
 int tvsim__store_sqlite_open(const char *path, const tvsim_serve_store_config *cfg,
                              tvsim_serve_store **out, char *err, size_t err_cap)
 {
@@ -576,6 +606,12 @@ int tvsim__store_sqlite_open(const char *path, const tvsim_serve_store_config *c
         return -1;
     }
     sqlite3_busy_timeout(st->db, 5000);
+    if (tvsim__sqlite_integrity(st, path)) {
+        /* Opened but unusable: the server runs its live sessions and answers 503. */
+        fprintf(stderr, "tvsim: job store %s\n", st->base.broken);
+        *out = &st->base;
+        return 0;
+    }
     char *msg = NULL;
     if (sqlite3_exec(st->db, "PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL;", NULL, NULL,
                      &msg) != SQLITE_OK) {

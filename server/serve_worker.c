@@ -178,9 +178,14 @@ void tvsim__serve_agent_health(tvsim__serve_server *srv, tvsim__serve_buf *b)
         return;
     }
     pthread_mutex_lock(&a->mu);
-    tvsim__serve_buf_printf(b, ",\"reachable\":%s,\"queue_depth\":%ld,\"schema_version\":%d}",
+    tvsim__serve_buf_printf(b, ",\"reachable\":%s,\"queue_depth\":%ld,\"schema_version\":%d",
                             a->reachable ? "true" : "false", a->queued,
                             TVSIM_SERVE_STORE_SCHEMA_VERSION);
+    /* The integrity check's verdict: "ok", or why the store is not used. */
+    const char *broken = tvsim_serve_store_broken(srv->store);
+    tvsim__serve_buf_str(b, ",\"integrity\":");
+    tvsim__serve_buf_json_str(b, broken ? broken : "ok");
+    tvsim__serve_buf_str(b, "}");
     tvsim__serve_buf_str(b, ",\"worker_processes\":[");
     for (int i = 0; i < a->nseen; i++) {
         const tvsim__seen *w = &a->seen[i];
