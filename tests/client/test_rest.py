@@ -140,6 +140,8 @@ def check_batches(c):
     check(doc["id"] == b.id and len(doc["results"]) == 3 and
           doc["results"][0]["kpis"]["final_speed"]["unit"] == "m/s", "json results: %s"
           % str(doc)[:300])
+    mat = c.results(b.id, format="mat")
+    check(isinstance(mat, bytes) and mat[:10] == b"MATLAB 5.0", "mat results: %r" % mat[:20])
     try:
         c.results(b.id, format="xlsx")
         check(False, "results format xlsx did not raise")
