@@ -268,6 +268,37 @@ def check_key_and_transport():
           % (c.url, c.ws_url))
 
 
+def check_retry(a):
+    # No worker takes batch runs and the queue holds 4: a second batch is 429
+    # until the first is cancelled, which the retry hook does on the first retry.
+    srv = harness.Server(a.tvsim, a.source, "--batch-workers", "0", "--max-queued-runs", "4")
+    srv.start()
+    try:
+        c = tvsim.Client(clienttest.http_url(srv), timeout=60 * harness.TIME_SCALE)
+        first = c.batch([base(), base(), base()], wait=False)
+        expect_error(lambda: c.batch([base(), base()], wait=False), "queue_full", status=429,
+                     what="a batch past the queue without retry")
+        tries = []
+
+        def cancel_first(err, attempt):
+            tries.append((err.code, attempt))
+            if attempt == 1:
+                c.cancel(first.id)
+        r = tvsim.Client(c.url, retry=120 * harness.TIME_SCALE, on_retry=cancel_first)
+        second = r.batch([base(), base()], wait=False)
+        check(second.id.startswith("b_") and tries and tries[0] == ("queue_full", 1),
+              "retried past queue_full: %s %s" % (second.status, tries))
+        r.cancel(second.id)
+        # Other errors are never retried.
+        before = len(tries)
+        expect_error(lambda: r.validate(base(duration=-1)), "bad_scenario", status=400,
+                     what="no retry of a 400")
+        check(len(tries) == before, "a 400 was retried: %s" % tries)
+    finally:
+        srv.stop()
+        srv.cleanup()
+
+
 async def main(a):
     check_key_and_transport()
     srv = harness.Server(a.tvsim, a.source)
@@ -283,6 +314,7 @@ async def main(a):
     finally:
         srv.stop()
         srv.cleanup()
+    check_retry(a)
 
 
 if __name__ == "__main__":

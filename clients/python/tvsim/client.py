@@ -16,6 +16,10 @@ from .errors import TvsimError
 
 FINAL_STATES = ("done", "cancelled")
 
+# Answers that change nothing on the server and say "later": safe to send again,
+# even a POST (docs/rest.md, Errors).
+RETRYABLE = {(429, "queue_full"), (503, "store_unavailable")}
+
 
 class RunResult:
     """The result of :meth:`Client.run`.
@@ -103,22 +107,47 @@ class Client:
             simulation, so give long scenarios a long timeout).
         numpy: traces as numpy float arrays (True), lists (False), or arrays when
             numpy can be imported (None, the default).
+        retry: seconds during which a request answered 429 ``queue_full`` or 503
+            ``store_unavailable`` is sent again (those change nothing on the
+            server), with pauses growing from 0.1 s to 5 s; 0 (the default)
+            raises at once.
+        on_retry: called as ``on_retry(error, attempt)`` before each retry.
 
     Every error the server answers becomes a :class:`tvsim.TvsimError` with the
     server's ``code``, ``path``, ``message`` and the HTTP ``status``.
     """
 
-    def __init__(self, url="http://127.0.0.1:8080", key=None, timeout=300.0, numpy=None):
+    def __init__(self, url="http://127.0.0.1:8080", key=None, timeout=300.0, numpy=None,
+                 retry=0.0, on_retry=None):
         self.url, self.ws_url = split_url(url)
         self.key = key
         self.timeout = timeout
         self.numpy = want_numpy(numpy)
+        self.retry = retry
+        self.on_retry = on_retry
 
     # --- transport -------------------------------------------------------------
 
     def request(self, method, path, body=None, query=None, raw=False):
         """One HTTP request to ``/api/v1`` + path. Returns the decoded JSON answer
-        (or the bytes with ``raw=True``); raises TvsimError for an error status."""
+        (or the bytes with ``raw=True``); raises TvsimError for an error status
+        (after retrying a queue_full or store_unavailable for ``retry`` s)."""
+        deadline = time.monotonic() + self.retry
+        pause = 0.1
+        attempt = 0
+        while True:
+            try:
+                return self._request_once(method, path, body, query, raw)
+            except TvsimError as e:
+                if (e.status, e.code) not in RETRYABLE or time.monotonic() + pause > deadline:
+                    raise
+                attempt += 1
+                if self.on_retry:
+                    self.on_retry(e, attempt)
+                time.sleep(pause)
+                pause = min(pause * 2, 5.0)
+
+    def _request_once(self, method, path, body, query, raw):
         url = self.url + "/api/v1" + path
         if query:
             url += "?" + urllib.parse.urlencode(query)
