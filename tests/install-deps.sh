@@ -9,13 +9,13 @@ set -euo pipefail
 # clang and libclang-rt-14-dev build the libFuzzer harnesses (tests/fuzz).
 # libpq-dev builds the PostgreSQL job store; postgresql and haproxy run its tests
 # (tests/server/test_pg_*: a private cluster and proxy on loopback, not the services).
-# python3-pip, -setuptools and -wheel install the Python client offline
+# python3-pip, -setuptools, -wheel and -venv install the Python client offline
 # (tests/client/test_install.py, clients/python/README.md).
 packages=(build-essential cmake pkg-config python3 python3-websockets python3-jsonschema clang-format
           libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev
           libmatio-dev python3-scipy python3-h5py chromium firefox-esr
           libpq-dev postgresql haproxy python3-pip python3-setuptools python3-wheel
-          clang libclang-rt-14-dev)
+          python3-venv clang libclang-rt-14-dev)
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

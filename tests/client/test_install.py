@@ -1,6 +1,7 @@
 """`pip install` of clients/python works offline with Debian's own python3,
-setuptools and wheel (no index, no build isolation), and the installed package
-imports and works without the source tree on sys.path.
+setuptools and wheel (no index, no build isolation), both ways the README
+gives (--target, and a venv with --system-site-packages), and the installed
+package imports and works without the source tree on sys.path.
 
 Installs from a copy of the package, so the build leaves nothing in the tree."""
 import argparse
@@ -51,6 +52,23 @@ def main():
                     and d.endswith(".dist-info")]
             if not meta:
                 failures.append("no tvsim-*.dist-info in the target: %s" % os.listdir(target))
+        # The other documented way: a venv that sees the system's packages.
+        venv = os.path.join(tmp, "venv")
+        r = subprocess.run([a.python, "-m", "venv", "--system-site-packages", venv],
+                           capture_output=True, text=True, timeout=300)
+        if r.returncode != 0:
+            failures.append("venv failed: %s" % r.stderr)
+        else:
+            r = subprocess.run([os.path.join(venv, "bin", "pip"), "install", "--no-build-isolation",
+                                "--no-deps", "--no-index", src], env=env, capture_output=True,
+                               text=True, timeout=300)
+            if r.returncode != 0:
+                failures.append("pip install into the venv failed: %s %s" % (r.stdout, r.stderr))
+            r = subprocess.run([os.path.join(venv, "bin", "python"), "-c",
+                                "import tvsim, tvsim.session; print(tvsim.__file__)"], cwd=tmp,
+                               capture_output=True, text=True, timeout=60)
+            if r.returncode != 0 or not r.stdout.startswith(venv):
+                failures.append("the venv's tvsim: %s %s" % (r.stdout, r.stderr))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     for f in failures:
