@@ -325,8 +325,9 @@ class Session:
         return (await self._request({"type": "ping"}))[0]
 
     async def close(self):
-        """Frees the session on the server and closes the connection. Safe to
-        call twice; after a lost connection it only closes locally."""
+        """Frees the session on the server and closes the connection; frames not
+        yet read are dropped, and ``frames()`` ends. Safe to call twice; after a
+        lost connection it only closes locally."""
         if self._closing:
             return self.closed_message
         try:
@@ -649,6 +650,7 @@ class Session:
 
     async def _shutdown(self):
         self._closing = True
+        self._frames.clear()  # closed by this client: frames not yet read are not wanted
         self._wake.set()
         if self._ws is not None:
             await self._ws.close()
