@@ -19,5 +19,17 @@ add_test(NAME docs.references_selftest
                  ${CMAKE_CURRENT_SOURCE_DIR}/fixtures/bad_refs)
 set_tests_properties(docs.references_selftest PROPERTIES
   PASS_REGULAR_EXPRESSION "physics.md §3.2: no such section.*physics.md §2: no such section.*fixture_missing\\(\\) is not defined.*4 problem")
-set_tests_properties(lint.clang_format docs.references docs.references_selftest
-                     PROPERTIES LABELS "lint" TIMEOUT 120)
+# The Dockerfile against the binary it would hold (no Docker engine runs here to
+# build it): unprivileged user, volume, health check, options, linked libraries.
+add_test(NAME lint.dockerfile
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_dockerfile.py
+                 $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR}/Dockerfile
+                 ${PROJECT_SOURCE_DIR}/tests/install-deps.sh)
+add_test(NAME lint.dockerfile_selftest
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_dockerfile.py
+                 $<TARGET_FILE:tvsim> ${CMAKE_CURRENT_SOURCE_DIR}/fixtures/bad_docker/Dockerfile
+                 ${PROJECT_SOURCE_DIR}/tests/install-deps.sh)
+set_tests_properties(lint.dockerfile_selftest PROPERTIES
+  PASS_REGULAR_EXPRESSION "USER root is root.*no VOLUME.*no HEALTHCHECK.*TVSIM_NO_SUCH_OPTION is not.*")
+set_tests_properties(lint.clang_format docs.references docs.references_selftest lint.dockerfile
+                     lint.dockerfile_selftest PROPERTIES LABELS "lint" TIMEOUT 120)
