@@ -1192,6 +1192,13 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
 
 cJSON *tvsim__serve_parse_one(const char *data, size_t len)
 {
+    /* RFC 8259: a raw control character is JSON nowhere (whitespace is only space,
+     * tab, LF and CR; strings escape the rest), but cJSON skips any of them as
+     * whitespace: refuse them here (found by the contract checks, docs/api.md). */
+    for (size_t i = 0; i < len; i++) {
+        unsigned char ch = (unsigned char)data[i];
+        if (ch < 0x20 && ch != '\t' && ch != '\n' && ch != '\r') return NULL;
+    }
     const char *end = NULL;
     cJSON *v = cJSON_ParseWithLengthOpts(data, len, &end, 0);
     if (!v) return NULL;

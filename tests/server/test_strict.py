@@ -9,6 +9,7 @@ import socket
 import websockets
 
 from harness import PROTOCOL, Client, Server, check, run
+from harness import wait_until as harness_wait
 
 
 def raw(srv, data, timeout=30.0):
@@ -118,7 +119,18 @@ async def main(a):
         check(any(e.get("code") == "bad_json" for e in c.errors),
               "trailing bytes after the message: %r" % c.errors)
         check("t1" not in c.replies, "the message with trailing bytes was not run")
+        # A raw control character is no JSON whitespace (RFC 8259): cJSON would skip it.
+        n_errors = len(c.errors)
+        await c.ws.send('{"type":"ping",\x11"id":"t2"}')
+        await harness_wait(lambda: len(c.errors) > n_errors or "t2" in c.replies)
+        check("t2" not in c.replies and any(e.get("code") == "bad_json"
+                                            for e in c.errors[n_errors:]),
+              "a control character between tokens is bad_json: %r" % c.errors[n_errors:])
         await c.close()
+        body = json.dumps({"scenarios": [{"duration": 1}]}).replace(":", ":\x11", 1).encode()
+        st, _, doc = srv.json("POST", "/api/v1/batches", None, raw_body=body)
+        check(st == 400 and (doc or {}).get("error", {}).get("code") == "bad_json",
+              "a control character in a batch body is 400 bad_json: %d %r" % (st, doc))
         srv.stop()
     finally:
         srv.cleanup()
