@@ -23,6 +23,8 @@ import time
 
 import websockets
 
+import contracts
+
 PROTOCOL = "tvsim.v1"
 SANITIZER_MARKS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:",
                    "WARNING: ThreadSanitizer", "SUMMARY: UndefinedBehaviorSanitizer")
@@ -33,6 +35,12 @@ SANITIZER_MARKS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime e
 TIME_SCALE = float(os.environ.get("TVSIM_TEST_TIME_SCALE") or 1)
 
 FAILURES = []
+
+# The source tree whose docs/api documents every exchange is checked against
+# (contracts.py); run() sets it from --source unless a test turned CHECK_CONTRACTS
+# off (test_concurrency: a load test, whose 200 sessions the checks would slow).
+CONTRACTS_SOURCE = None
+CHECK_CONTRACTS = True
 
 
 def check(cond, what):
@@ -215,6 +223,11 @@ class Server:
         payload = r.read()
         hdrs = {k.lower(): v for k, v in r.getheaders()}
         conn.close()
+        # Every response is checked against docs/api/openapi.json (contracts.py).
+        if CHECK_CONTRACTS:
+            for problem in contracts.get(self.source).check_http(method, path, r.status, hdrs,
+                                                                 payload, data):
+                check(False, "contract: " + problem)
         return r.status, hdrs, payload
 
     def json(self, method, path, body=None, **kw):
@@ -259,6 +272,7 @@ class Client:
         self.closed = []
         self.errors = []
         self.waiters = {}
+        self.refusal_due = set()  # ids of sent requests asyncapi.json refuses
         self.reader = asyncio.ensure_future(self._read())
 
     @classmethod
@@ -269,6 +283,10 @@ class Client:
         try:
             async for raw in self.ws:
                 msg = json.loads(raw)
+                try:
+                    self._check_contract(msg)
+                except Exception as e:  # a broken check must not stop the reader
+                    check(False, "contract: checking %s raised %r" % (raw[:200], e))
                 t = msg.get("type")
                 if t == "frame":
                     self.frames.setdefault(msg["session"], []).append(msg)
@@ -287,11 +305,30 @@ class Client:
         except websockets.ConnectionClosed:
             pass
 
+    def _check_contract(self, msg):
+        """Every received message against docs/api/asyncapi.json (contracts.py)."""
+        if CONTRACTS_SOURCE is None:
+            return
+        problems = contracts.get(CONTRACTS_SOURCE).ws_errors(contracts.frame_sample(msg),
+                                                             "server")
+        for p in problems + contracts.frame_rows(msg):
+            check(False, "contract: server message %s: %s" % (json.dumps(msg)[:200], p))
+        rid = msg.get("id") if isinstance(msg, dict) else None
+        if rid in self.refusal_due:
+            self.refusal_due.discard(rid)
+            check(msg.get("type") == "error",
+                  "contract: request %r, which asyncapi.json refuses, was answered %s"
+                  % (rid, json.dumps(msg)[:200]))
+
     async def request(self, msg, timeout=20.0):
         rid = self.next_id
         self.next_id += 1
         msg = dict(msg)
         msg["id"] = rid
+        # A request the contract refuses must be refused by the server too.
+        if CONTRACTS_SOURCE is not None and contracts.get(CONTRACTS_SOURCE).ws_errors(msg,
+                                                                                      "client"):
+            self.refusal_due.add(rid)
         fut = asyncio.get_event_loop().create_future()
         self.waiters[rid] = fut
         await self.ws.send(json.dumps(msg))
@@ -376,9 +413,10 @@ def skip_without_pg(a, name):
 
 
 def run(main, name, timeout=280):
-    global STORE
+    global STORE, CONTRACTS_SOURCE
     a = args()
     STORE = a.store
+    CONTRACTS_SOURCE = a.source if CHECK_CONTRACTS else None
     if STORE == "postgresql":
         skip_without_pg(a, name)
     try:

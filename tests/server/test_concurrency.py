@@ -6,6 +6,10 @@ import time
 import harness
 from harness import check
 
+# A load test: the contract checks (harness.py, contracts.py) cost the client
+# more than 200 real-time sessions leave it; every other test has them.
+harness.CHECK_CONTRACTS = False
+
 N_CONN = 8
 # Under ThreadSanitizer (TVSIM_TEST_TIME_SCALE > 1) the server runs several
 # times slower: fewer sessions per connection still share the pool and the
