@@ -32,3 +32,18 @@ else()
 endif()
 set_tests_properties(lint.openapi lint.openapi_selftest lint.asyncapi lint.asyncapi_selftest
                      PROPERTIES LABELS "lint;contracts" TIMEOUT 300)
+# The prose (docs/rest.md, docs/protocol.md) and the dashboard (web/js) against the
+# documents and `tvsim presets`, and every example in the documents against its
+# schema (python3-jsonschema, Debian); the self-test runs it on pages and a module
+# made to drift, and wants each kind of drift reported.
+add_test(NAME contracts.docs
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_docs.py
+                 --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR})
+set(_drift ${CMAKE_CURRENT_SOURCE_DIR}/fixtures/drift)
+add_test(NAME contracts.docs_selftest
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_docs.py
+                 --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
+                 --rest ${_drift}/rest.md --protocol ${_drift}/protocol.md --web ${_drift}/js)
+set_tests_properties(contracts.docs_selftest PROPERTIES PASS_REGULAR_EXPRESSION
+  "GET /api/v1/nothing is not in openapi.json.*error 404 gone is not.*/uptime.*`tracez` is not in openapi.json.*'rate' was unexpected.*`teleport`.*field `rtae`.*'epoch' is a required property.*`bad_mood`.*'warp' is not a client message.*'frames' is not a server message.*/api/v1/batch is not in openapi.json.*presets.controller.modes is not in")
+set_tests_properties(contracts.docs contracts.docs_selftest PROPERTIES LABELS "contracts" TIMEOUT 300)
