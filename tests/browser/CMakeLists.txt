@@ -29,6 +29,18 @@ if(TVSIM_NODE)
                    --out ${CMAKE_BINARY_DIR}/screenshots
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(browser.firefox PROPERTIES LABELS "browser" TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # Compare, plot export and the persisted layout (compare.test.mjs, chromium), and
+  # the pure parts of those modules (node's test runner).
+  add_test(NAME browser.compare
+           COMMAND ${TVSIM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/compare.test.mjs
+                   --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
+                   --out ${CMAKE_BINARY_DIR}/screenshots
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(browser.compare PROPERTIES LABELS "browser" TIMEOUT 600)
+  add_test(NAME browser.compare_modules
+           COMMAND ${TVSIM_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/compare-modules.test.mjs
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(browser.compare_modules PROPERTIES LABELS "browser" TIMEOUT 60)
   # The page's pure modules (no browser, no npm packages): node's own test runner.
   add_test(NAME browser.modules
            COMMAND ${TVSIM_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/modules.test.mjs

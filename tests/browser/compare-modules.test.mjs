@@ -1,0 +1,61 @@
+// Unit tests of the pure parts of the dashboard's Compare view (web/js/compare.js),
+// with node's test runner:
+//   node --test tests/browser/compare-modules.test.mjs
+import test from 'node:test';
+import assert from 'node:assert/strict';
+
+const web = new URL('../../web/js/', import.meta.url);
+const { differenceOnA, kpiRows, kpiValue, kpiUnit } = await import(new URL('compare.js', web));
+
+test('B − A on A\'s times: B interpolated linearly, gaps outside B, never extrapolated', () => {
+  // B = 10 t on its own times; A = 1 everywhere on others.
+  const bx = [0.1, 0.3, 0.6, 1.0], by = bx.map((t) => 10 * t);
+  const ax = [0, 0.1, 0.2, 0.45, 0.6, 0.99, 1.0, 1.2];
+  const d = differenceOnA(ax, ax.map(() => 1), bx, by);
+  const want = [null, 0, 1, 3.5, 5, 8.9, 9, null];
+  assert.equal(d.length, want.length);
+  d.forEach((v, i) => (want[i] === null ? assert.equal(v, null) : assert.ok(Math.abs(v - want[i]) < 1e-12, `at ${ax[i]}: ${v}, want ${want[i]}`)));
+  // A NaN on either side is a gap; identical runs differ by exactly 0.
+  assert.deepEqual(differenceOnA([0, 1], [NaN, 2], [0, 1], [3, 2]), [null, 0]);
+  assert.deepEqual(differenceOnA([0, 0.5], [1, 1], [], []), [null, null]);
+  assert.deepEqual(differenceOnA([0.5], [1], [0.5], [4]), [3]);
+});
+
+test('KPIs: numbers, booleans, null and not evaluated, as the core writes them', () => {
+  assert.deepEqual(kpiValue({ value: 2, unit: 's' }), { kind: 'num', value: 2, unit: 's' });
+  assert.deepEqual(kpiValue(true), { kind: 'bool', value: true });
+  assert.equal(kpiValue(null).kind, 'none');
+  assert.deepEqual(kpiValue({ value: null, unit: '1', not_evaluated: 'the run ended before the completion of steer' }), { kind: 'none', why: 'the run ended before the completion of steer', unit: '1' });
+  assert.equal(kpiValue({ value: NaN }).kind, 'none');
+  assert.deepEqual(kpiUnit('max_yaw_rate', 'rad/s'), { unit: 'deg/s', k: 180 / Math.PI });
+  assert.deepEqual(kpiUnit('max_wheel_speed_difference', 'rad/s'), { unit: 'rad/s', k: 1 });
+  assert.deepEqual(kpiUnit('final_speed', 'm/s'), { unit: 'km/h', k: 3.6 });
+});
+
+test('KPI rows: the change in percent of |A|, the absolute change, and what was not evaluated', () => {
+  const a = { max_sideslip: { value: 0.01, unit: 'rad' }, energy: { value: -2000, unit: 'J' }, zero: { value: 0, unit: 'N*m' },
+    swd_pass: false, ratio: null, skipped: { value: null, not_evaluated: 'needs sine_with_dwell' } };
+  const b = { max_sideslip: { value: 0.015, unit: 'rad' }, energy: { value: -1000, unit: 'J' }, zero: { value: 3, unit: 'N*m' },
+    swd_pass: true, ratio: { value: 0.2, unit: '1' }, skipped: { value: null, not_evaluated: 'needs sine_with_dwell' }, only_b: { value: 1, unit: 's' } };
+  const rows = Object.fromEntries(kpiRows(a, b).map((r) => [r.name, r]));
+  assert.deepEqual(Object.keys(rows), ['max_sideslip', 'energy', 'zero', 'swd_pass', 'ratio', 'skipped', 'only_b']);
+  assert.equal(rows.max_sideslip.unit, 'deg');
+  assert.ok(Math.abs(rows.max_sideslip.percentValue - 50) < 1e-9);
+  assert.ok(Math.abs(rows.max_sideslip.deltaValue - 0.005 * 180 / Math.PI) < 1e-12);
+  assert.equal(rows.max_sideslip.percent, '+50.00 %');
+  // Percent of |A|: a negative A that rises is a positive change.
+  assert.equal(rows.energy.unit, 'kJ');
+  assert.ok(Math.abs(rows.energy.percentValue - 50) < 1e-9);
+  assert.equal(rows.energy.delta, '+1');
+  assert.equal(rows.zero.percent, 'A is 0');
+  assert.equal(rows.zero.percentValue, null);
+  assert.equal(rows.zero.delta, '+3');
+  assert.equal(rows.swd_pass.a, 'no');
+  assert.equal(rows.swd_pass.b, 'yes');
+  assert.equal(rows.swd_pass.delta, 'changed');
+  assert.equal(rows.ratio.a, 'not evaluated');
+  assert.equal(rows.ratio.b, '0.200');
+  assert.equal(rows.ratio.percent, '–');
+  assert.deepEqual(rows.skipped.notEvaluated, ['A: needs sine_with_dwell', 'B: needs sine_with_dwell']);
+  assert.equal(rows.only_b.a, 'not evaluated');
+});

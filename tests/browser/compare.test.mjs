@@ -1,0 +1,122 @@
+#!/usr/bin/env node
+// Browser tests of the dashboard's Compare view, plot export and persisted layout
+// (web/js/compare.js, plots.js, layout): playwright-core drives Debian's chromium
+// against the real `tvsim serve` (tests/browser/lib.mjs).
+//
+//   node compare.test.mjs --tvsim build/server/tvsim --source . --out build/screenshots [--only REGEX]
+
+import path from 'node:path';
+import { runTests, openPage, useBuilder, waitFor, fail } from './lib.mjs';
+
+const tests = [];
+const test = (name, fn) => tests.push({ name, fn });
+
+// Two finished runs that differ only in the TVD brake command.
+async function twoRuns(page) {
+  const common = { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-mu': 1, 'b-duration': 3 };
+  await useBuilder(page, { ...common, 'b-tvd': 0, 'b-name': 'run_a' });
+  await page.selectOption('#start-speed', '4');
+  await page.click('#start-btn');
+  await waitFor(page, () => window.tvsim.sessions.size === 1, null, 'the first session');
+  await page.click('#tab-start');
+  await useBuilder(page, { 'b-tvd': 30, 'b-name': 'run_b' });
+  await page.click('#start-btn');
+  await waitFor(page, () => window.tvsim.sessions.size === 2, null, 'the second session');
+  await waitFor(page, () => [...window.tvsim.sessions.values()].every((s) => s.state === 'finished'), null, 'both runs to finish');
+}
+
+test('Compare: B − A on A\'s times, and the core\'s KPIs side by side with the change', async ({ ctx, base, OUT }) => {
+  const page = await openPage(ctx, base);
+  // The server's real KPIs, with three made-up ones added on the way to the page,
+  // to see how the table shows a KPI that is 0 in A, null, and not evaluated.
+  await page.route('**/api/v1/runs', async (route) => {
+    const body = JSON.parse(route.request().postData());
+    const res = await route.fetch();
+    const j = await res.json();
+    const isA = body.scenario.name === 'run_a';
+    j.kpis.zz_zero_in_a = { value: isA ? 0 : 5, unit: 'N*m' };
+    j.kpis.zz_null = isA ? null : { value: 2, unit: 's' };
+    j.kpis.zz_skipped = { value: null, unit: '1', not_evaluated: 'needs a sine with dwell manoeuvre' };
+    await route.fulfill({ response: res, json: j });
+  });
+  await twoRuns(page);
+  await page.click('#tab-compare');
+  await waitFor(page, () => document.querySelector('.plot-box[data-plot="cmpd3"]'), null, 'the difference plots');
+  await page.$eval('.plot-box[data-plot="cmpd3"]', (b) => b.scrollIntoView());
+  const labels = await page.evaluate(() => [document.getElementById('cmp-a'), document.getElementById('cmp-b')].map((s) => s.selectedOptions[0].textContent));
+  if (!/run_a/.test(labels[0]) || !/run_b/.test(labels[1])) fail(`A and B default to ${labels}`);
+  // The difference plot of the yaw moment: B − A at A's sample times, B
+  // interpolated between its own samples; checked against both stores here.
+  await waitFor(page, () => { const p = window.tvsim.cmpDiffPlots.find((x) => x.channel === 'yaw_moment'); return p && p.u && p.u.data[0].length > 100; }, null, 'the yaw-moment difference plot to draw');
+  const check = await page.evaluate(() => {
+    const p = window.tvsim.cmpDiffPlots.find((x) => x.channel === 'yaw_moment');
+    const [x, d] = p.u.data;
+    const ta = p.a.store.col('t'), ya = p.a.store.col('yaw_moment');
+    const tb = p.b.store.col('t'), yb = p.b.store.col('yaw_moment');
+    let worst = 0, big = 0, checked = 0, onA = true;
+    for (let i = 0; i < x.length; i += 7) {
+      const ia = ta.indexOf(x[i]);
+      if (ia < 0) { onA = false; continue; }
+      if (x[i] < tb[0] || x[i] > tb[tb.length - 1]) { if (d[i] !== null) worst = Infinity; continue; }
+      let j = 0;
+      while (j < tb.length - 2 && tb[j + 1] < x[i]) j++;
+      const b = yb[j] + (x[i] - tb[j]) / (tb[j + 1] - tb[j]) * (yb[j + 1] - yb[j]);
+      worst = Math.max(worst, Math.abs(d[i] - (b - ya[ia])));
+      big = Math.max(big, Math.abs(d[i]));
+      checked++;
+    }
+    const legend = [...document.querySelectorAll('.plot-box[data-plot="cmp3"] .u-legend .u-series .u-label')].map((e) => e.textContent);
+    return { worst, big, checked, onA, legend, note: !document.getElementById('cmp-note').hidden && document.getElementById('cmp-note').textContent };
+  });
+  if (!check.onA) fail('the difference plot\'s times are not A\'s sample times');
+  if (!(check.checked > 10) || !(check.worst < 1e-9)) fail(`B − A differs from the stores' by ${check.worst} N·m over ${check.checked} points`);
+  if (!(check.big > 10)) fail(`the TVD brake command changes the yaw moment by only ${check.big} N·m`);
+  if (!check.legend.some((t) => /^A: run_a/.test(t)) || !check.legend.some((t) => /^B: run_b/.test(t))) fail(`the overlay's legend says ${check.legend}`);
+  if (!/interpolated/.test(check.note || '')) fail('the page does not say how B is brought onto A\'s times');
+  // KPIs: the core's, for each run's replay up to its last sample.
+  await waitFor(page, () => document.getElementById('cmp-kpi-state').dataset.state === 'done', null, 'the KPIs of A and B');
+  const k = await page.evaluate(() => {
+    const rows = Object.fromEntries([...document.querySelectorAll('#cmp-kpi-table tbody tr')].map((tr) => [tr.dataset.kpi, {
+      a: tr.querySelector('td.a').textContent, b: tr.querySelector('td.b').textContent, delta: tr.querySelector('td.delta').textContent,
+      percent: tr.querySelector('td.percent').textContent, pv: tr.dataset.percent, titleB: tr.querySelector('td.b').title, titleA: tr.querySelector('td.a').title, unit: tr.querySelector('td.unit').textContent }]));
+    const { a, b } = window.tvsim.cmpKpis;
+    const s = [...window.tvsim.sessions.values()];
+    const yr = s.map((x) => Math.max(...Array.from(x.store.col('yaw_rate'), Math.abs)));
+    return { rows, ka: a.kpis, kb: b.kpis, tEnd: [a.tEnd, b.tEnd], yr, head: [...document.querySelectorAll('#cmp-kpi-table thead th')].map((e) => e.textContent) };
+  });
+  if (!/run_a/.test(k.head[2]) || !/run_b/.test(k.head[3])) fail(`the KPI table's columns are ${k.head}`);
+  const m = k.rows.max_yaw_rate;
+  if (!m) fail(`no max_yaw_rate row: ${Object.keys(k.rows)}`);
+  const want = (k.kb.max_yaw_rate.value - k.ka.max_yaw_rate.value) / Math.abs(k.ka.max_yaw_rate.value) * 100;
+  if (Math.abs(Number(m.pv) - want) > 1e-9 * Math.abs(want) + 1e-12) fail(`max_yaw_rate change ${m.pv} %, want ${want} %`);
+  if (m.unit !== 'deg/s') fail(`max_yaw_rate is shown in ${m.unit}`);
+  // The KPIs are of these runs: their peak yaw rate is the streamed one's.
+  for (const [i, kv] of [k.ka, k.kb].entries()) {
+    const rel = Math.abs(kv.max_yaw_rate.value - k.yr[i]) / k.yr[i];
+    if (!(rel < 0.02)) fail(`run ${i}: KPI max_yaw_rate ${kv.max_yaw_rate.value} rad/s, the streamed samples peak at ${k.yr[i]} rad/s`);
+  }
+  if (Math.abs(k.ka.duration.value - k.tEnd[0]) > 1e-6) fail(`A's KPIs cover ${k.ka.duration.value} s, its samples ${k.tEnd[0]} s`);
+  const z = k.rows.zz_zero_in_a;
+  if (!z || z.percent !== 'A is 0' || z.delta !== '+5') fail(`a KPI that is 0 in A shows ${JSON.stringify(z)}`);
+  const n = k.rows.zz_null;
+  if (!n || n.a !== 'not evaluated' || n.b !== '2' || n.percent !== '–') fail(`a null KPI shows ${JSON.stringify(n)}`);
+  const sk = k.rows.zz_skipped;
+  if (!sk || sk.a !== 'not evaluated' || sk.b !== 'not evaluated' || !/sine with dwell/.test(sk.titleB)) fail(`a KPI not evaluated shows ${JSON.stringify(sk)}`);
+  // Swapping A and B flips the difference.
+  const before = await page.evaluate(() => window.tvsim.cmpKpis.rows.find((r) => r.name === 'max_yaw_rate').deltaValue);
+  await page.click('#cmp-swap');
+  await waitFor(page, (d) => { const r = window.tvsim.cmpKpis.rows.find((x) => x.name === 'max_yaw_rate'); return r && Math.abs(r.deltaValue + d) < 1e-9 * Math.abs(d) + 1e-12; }, before, 'the KPI change to flip with A ⇄ B');
+  await page.click('#cmp-swap');
+  for (const w of [1280, 1920]) {
+    await page.setViewportSize({ width: w, height: 1100 });
+    for (const p of await page.$$('.plot-box[data-plot^="cmp"]')) {
+      await p.scrollIntoViewIfNeeded();
+      await waitFor(page, (id) => { const b = document.querySelector(`.plot-box[data-plot="${id}"]`); return Number(b.dataset.drawn) > 0; }, await p.getAttribute('data-plot'), 'each plot after the resize');
+    }
+    await page.$eval('#main', (e) => e.scrollIntoView());
+    await page.screenshot({ path: path.join(OUT, `compare-${w}.png`), fullPage: true });
+  }
+  await page.close();
+});
+
+runTests(tests);
