@@ -86,6 +86,7 @@ test('the page loads without console errors; a preset streams into every plot; d
   const opts = await page.$$eval('#bundled-select option', (o) => o.map((x) => x.value));
   if (!opts.includes('ntu_vehicle_brake')) fail(`the bundled list lacks ntu_vehicle_brake: ${opts}`);
   await page.selectOption('#bundled-select', 'ntu_vehicle_brake');
+  await page.fill('#start-duration', '600'); // not the preset's 8 s: a busy machine must not see it end first
   await page.click('#start-btn');
   await waitFor(page, () => document.getElementById('tab-live').getAttribute('aria-selected') === 'true', null, 'the Live view');
   const ids = ['yaw', 'slip', 'wspeed', 'wtorque', 'split', 'act', 'ymoment', 'power'];

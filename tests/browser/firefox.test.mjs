@@ -111,6 +111,9 @@ async function main() {
     await check('the page loads in Firefox, and a preset streams into the plots', async () => {
       await b.send('browsingContext.navigate', { context, url: `http://127.0.0.1:${srv.port}/`, wait: 'complete' });
       await until('document.body.dataset.ready === "1" && document.getElementById("conn-text").textContent === "connected"', 'the page and its WebSocket');
+      // 600 s instead of the preset's 8: on a busy machine the run must not end
+      // before the steering check below.
+      await ev('document.getElementById("start-duration").value = "600"');
       await ev('document.getElementById("start-btn").click()');
       await until('window.tvsim.focus && window.tvsim.livePlots.length > 5', 'the live plots');
       await until('Number(document.querySelector(\'.plot-box[data-plot="yaw"]\').dataset.points) > 0', 'data');
