@@ -320,7 +320,13 @@ test('two sessions side by side overlay in Compare with a legend', async ({ ctx,
   await page.click('#start-ab');
   await waitFor(page, () => window.tvsim.sessions.size === 2, null, 'two sessions');
   await page.click('#tab-compare');
-  await waitFor(page, () => window.tvsim.cmpPlots.length === 4 && window.tvsim.cmpPlots.every((p) => p.u && p.u.data.slice(1).every((y) => y.filter((v) => v !== null).length > 50)), null, 'both sessions in every compare plot');
+  await waitFor(page, () => window.tvsim.cmpPlots.length === 4, null, 'four compare plots');
+  // Plots draw once on screen (each channel's row has A and B, and B − A beside it).
+  for (const id of ['cmp1', 'cmp2', 'cmp3', 'cmp4']) {
+    await page.$eval(`.plot-box[data-plot="${id}"]`, (b) => b.scrollIntoView());
+    await waitFor(page, (i) => { const p = window.tvsim.cmpPlots.find((x) => x.id === i); return p && p.u && p.u.data.slice(1).every((y) => y.filter((v) => v !== null).length > 50); }, id, `both sessions in compare plot ${id}`);
+  }
+  await page.$eval('#main', (m) => m.scrollIntoView());
   const legend = await page.$$eval('.plot-box[data-plot="cmp1"] .u-legend .u-series .u-label', (l) => l.map((x) => x.textContent));
   if (!legend.some((t) => /TVD on/.test(t)) || !legend.some((t) => /TVD off/.test(t))) fail(`the legend says ${legend}`);
   await waitFor(page, () => { const p = window.tvsim.cmpPlots.find((x) => x.channel === 'yaw_moment'); const on = p.u.data[1].filter((v) => v !== null), off = p.u.data[2].filter((v) => v !== null); return on.length > 100 && Math.abs(on[on.length - 1] - off[off.length - 1]) > 20; }, null, 'the TVD-on and TVD-off yaw moments to differ');
