@@ -116,7 +116,7 @@ export function initCompare(app) {
 
   const runA = () => app.sessions.get($('cmp-a').value) || null;
   const runB = () => app.sessions.get($('cmp-b').value) || null;
-  const overlaid = () => ($('cmp-all').checked ? [...app.sessions.values()] : [runA(), runB()].filter(Boolean));
+  const overlaid = () => ($('cmp-all').checked ? [...app.sessions.values()] : [...new Set([runA(), runB()].filter(Boolean))]);
 
   // The channels both A and B stream (every session's, when only one run exists).
   function channels() {
@@ -179,7 +179,8 @@ export function initCompare(app) {
       const title = $('cmp-all').checked ? `${ch}: every session` : `${ch}: A and B`;
       const p = new Plot(box, { id: `cmp${i + 1}`, title, view: app.cmpView, syncKey: 'cmp', height: 230 });
       p.channel = ch;
-      p.ensure(sessions.map((s) => ({ label: s === a ? `A: ${s.label}` : s === b ? `B: ${s.label}` : s.label, color: s.color, unit, axis: 'y' })));
+      const role = (s) => (s === a && s === b ? 'A = B: ' : s === a ? 'A: ' : s === b ? 'B: ' : '');
+      p.ensure(sessions.map((s) => ({ label: `${role(s)}${s.label}`, color: s.color, unit, axis: 'y' })));
       p.sessions = sessions;
       app.cmpPlots.push(p);
       const d = new Plot(box, { id: `cmpd${i + 1}`, title: `${ch}: B − A`, view: app.cmpView, syncKey: 'cmp', height: 230, minSpan: { y: 1e-9 } });
@@ -203,6 +204,9 @@ export function initCompare(app) {
       tmin = Math.min(tmin, t[0]);
       tmax = Math.max(tmax, t[t.length - 1]);
     }
+    // Following, the window ends at the newest time both A and B have reached, so
+    // that a run started later still has its difference on screen.
+    if (a && b && a !== b && a.store && b.store && a.store.length && b.store.length) tmax = Math.min(a.store.last('t'), b.store.last('t'));
     const range = app.cmpView.range(tmin, tmax, Math.max(...shown.map((s) => s.duration || 0)));
     const key = shown.map((s) => `${s.id}:${s.store.version}`).join(',') + `|${app.cmpView.version}|${range}`;
     const t0 = performance.now();
