@@ -1,11 +1,12 @@
-// Unit tests of the pure parts of the dashboard's Compare view (web/js/compare.js),
-// with node's test runner:
+// Unit tests of the pure parts of the dashboard's Compare view (web/js/compare.js)
+// and plot export (web/js/plotexport.js), with node's test runner:
 //   node --test tests/browser/compare-modules.test.mjs
 import test from 'node:test';
 import assert from 'node:assert/strict';
 
 const web = new URL('../../web/js/', import.meta.url);
 const { differenceOnA, kpiRows, kpiValue, kpiUnit } = await import(new URL('compare.js', web));
+const { plotSVG, niceTicks } = await import(new URL('plotexport.js', web));
 
 test('B − A on A\'s times: B interpolated linearly, gaps outside B, never extrapolated', () => {
   // B = 10 t on its own times; A = 1 everywhere on others.
@@ -58,4 +59,31 @@ test('KPI rows: the change in percent of |A|, the absolute change, and what was 
   assert.equal(rows.ratio.percent, '–');
   assert.deepEqual(rows.skipped.notEvaluated, ['A: needs sine_with_dwell', 'B: needs sine_with_dwell']);
   assert.equal(rows.only_b.a, 'not evaluated');
+});
+
+test('plot SVG: axes, ticks, labels, legend and one path per series, with gaps', () => {
+  const svg = plotSVG({
+    title: 'Yaw rate & <its> reference', width: 500, height: 200,
+    x: { min: 0, max: 10, label: 't (s)' }, y: { min: -1, max: 1, label: 'deg/s' }, y2: { min: 0, max: 100, label: 'kJ' },
+    series: [
+      { label: 'yaw rate (deg/s)', color: '#1f5fbf', axis: 'y', x: [0, 5, 10], y: [-1, 0, 1], width: 1.5, points: 0 },
+      { label: 'energy (kJ)', color: '#d9480f', axis: 'y2', x: [0, 5, 10], y: [0, null, 100], width: 1.5, points: 0 },
+      { label: 'runs', color: '#2b8a3e', axis: 'y', x: [2, 4], y: [0.5, 0.25], width: 0, points: 6 },
+    ],
+    markers: [{ t: 5, color: '#b3261e' }, { t: 20, color: '#000' }],
+  });
+  assert.match(svg, /^<svg xmlns="http:\/\/www.w3.org\/2000\/svg" width="500" height="\d+"/);
+  assert.match(svg, /Yaw rate &amp; &lt;its&gt; reference/);
+  const paths = [...svg.matchAll(/<path class="series" data-series="(\d)" data-label="([^"]*)" d="([^"]*)"/g)];
+  assert.equal(paths.length, 2);
+  // Plot area: x 64 … 500 − 64, y 32 … 24 + 200 − 40.
+  assert.equal(paths[0][3], 'M64 184L250 108L436 32');
+  // A null splits the path: two moves, no line through the gap.
+  assert.equal(paths[1][3], 'M64 184M436 32');
+  assert.equal((svg.match(/<circle /g) || []).length, 2);
+  assert.equal((svg.match(/class="marker"/g) || []).length, 1); // the one inside the window
+  for (const l of ['t (s)', 'deg/s', 'kJ', 'yaw rate (deg/s)', 'energy (kJ)', 'runs']) assert.ok(svg.includes(`>${l}<`), l);
+  assert.deepEqual(niceTicks(0, 10, 5).ticks, [0, 2, 4, 6, 8, 10]);
+  assert.deepEqual(niceTicks(-0.3, 0.3, 3).ticks.map((v) => Math.round(v * 10) / 10), [-0.2, 0, 0.2]);
+  assert.deepEqual(niceTicks(1, 1).ticks, []);
 });

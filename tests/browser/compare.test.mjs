@@ -5,8 +5,9 @@
 //
 //   node compare.test.mjs --tvsim build/server/tvsim --source . --out build/screenshots [--only REGEX]
 
+import fs from 'node:fs';
 import path from 'node:path';
-import { runTests, openPage, useBuilder, waitFor, fail } from './lib.mjs';
+import { runTests, openPage, useBuilder, waitFor, fail, TIME_SCALE, OUT } from './lib.mjs';
 
 const tests = [];
 const test = (name, fn) => tests.push({ name, fn });
@@ -25,7 +26,7 @@ async function twoRuns(page) {
   await waitFor(page, () => [...window.tvsim.sessions.values()].every((s) => s.state === 'finished'), null, 'both runs to finish');
 }
 
-test('Compare: B − A on A\'s times, and the core\'s KPIs side by side with the change', async ({ ctx, base, OUT }) => {
+test('Compare: B − A on A\'s times, and the core\'s KPIs side by side with the change', async ({ ctx, base }) => {
   const page = await openPage(ctx, base);
   // The server's real KPIs, with three made-up ones added on the way to the page,
   // to see how the table shows a KPI that is 0 in A, null, and not evaluated.
@@ -119,4 +120,103 @@ test('Compare: B − A on A\'s times, and the core\'s KPIs side by side with the
   await page.close();
 });
 
-runTests(tests);
+// Saves a plot through its button; returns the file's name and bytes.
+async function save(page, box, kind) {
+  const [dl] = await Promise.all([page.waitForEvent('download', { timeout: 60000 * TIME_SCALE }), page.click(`${box} .plot-save-${kind}`)]);
+  const bytes = fs.readFileSync(await dl.path());
+  fs.writeFileSync(path.join(OUT, `export-${dl.suggestedFilename()}`), bytes); // to look at
+  return { name: dl.suggestedFilename(), bytes };
+}
+
+// The SVG parsed by the browser's XML parser: its size, series paths, points and texts.
+const parseSVG = (page, text) => page.evaluate((t) => {
+  const d = new DOMParser().parseFromString(t, 'image/svg+xml');
+  if (d.querySelector('parsererror')) return { error: d.querySelector('parsererror').textContent };
+  const svg = d.documentElement;
+  return {
+    root: svg.localName, width: Number(svg.getAttribute('width')), height: Number(svg.getAttribute('height')),
+    paths: [...d.querySelectorAll('path.series')].map((p) => ({ label: p.dataset.label, stroke: p.getAttribute('stroke'), moves: (p.getAttribute('d').match(/[ML]/g) || []).length })),
+    points: [...d.querySelectorAll('g.points')].map((g) => g.querySelectorAll('circle').length),
+    texts: [...d.querySelectorAll('text')].map((x) => x.textContent),
+    rects: d.querySelectorAll('rect').length,
+  };
+}, text);
+
+// The PNG as the browser decodes it: its size and how much of it is not white.
+async function decodePNG(page, bytes) {
+  if (bytes.subarray(1, 4).toString() !== 'PNG') fail('not a PNG file');
+  return page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = `data:image/png;base64,${b64}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = img.naturalWidth; c.height = img.naturalHeight;
+    const ctx = c.getContext('2d');
+    ctx.drawImage(img, 0, 0);
+    const px = ctx.getImageData(0, 0, c.width, c.height).data;
+    let ink = 0;
+    for (let i = 0; i < px.length; i += 4) if (px[i] < 200 || px[i + 1] < 200 || px[i + 2] < 200) ink++;
+    return { width: img.naturalWidth, height: img.naturalHeight, ink: ink / (px.length / 4) };
+  }, bytes.toString('base64'));
+}
+
+async function checkExport(page, box, { series, labels, points }) {
+  const svgFile = await save(page, box, 'svg');
+  if (!/\.svg$/.test(svgFile.name)) fail(`${box}: the SVG is saved as ${svgFile.name}`);
+  const svg = await parseSVG(page, svgFile.bytes.toString('utf8'));
+  if (svg.error || svg.root !== 'svg') fail(`${box}: the SVG does not parse: ${svg.error || svg.root}`);
+  if (series !== undefined) {
+    if (svg.paths.length !== series.length) fail(`${box}: ${svg.paths.length} series paths, want ${series.length}: ${JSON.stringify(svg.paths)}`);
+    for (const [i, want] of series.entries()) {
+      const p = svg.paths[i];
+      if (!p.label.startsWith(want) || !(p.moves > 10)) fail(`${box}: series ${i} is ${JSON.stringify(p)}, want "${want}…" with its points`);
+    }
+  }
+  if (points !== undefined && JSON.stringify(svg.points) !== JSON.stringify(points)) fail(`${box}: point groups ${svg.points}, want ${points}`);
+  for (const l of labels) if (!svg.texts.some((t) => t.includes(l))) fail(`${box}: the SVG has no text "${l}": ${svg.texts.join(' | ')}`);
+  const pngFile = await save(page, box, 'png');
+  if (!/\.png$/.test(pngFile.name)) fail(`${box}: the PNG is saved as ${pngFile.name}`);
+  const png = await decodePNG(page, pngFile.bytes);
+  if (png.width !== svg.width * 2 || png.height !== svg.height * 2) fail(`${box}: the PNG is ${png.width}×${png.height}, want twice the SVG's ${svg.width}×${svg.height}`);
+  if (!(png.ink > 0.005)) fail(`${box}: the PNG is blank (${png.ink} of it drawn)`);
+  return { svg, png, names: [svgFile.name, pngFile.name] };
+}
+
+test('every plot saves as PNG and SVG: live, compare and batch', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await page.selectOption('#bundled-select', 'ntu_vehicle_brake');
+  await page.fill('#start-duration', '600'); // a busy machine must not see it end first
+  await page.click('#start-btn');
+  await waitFor(page, () => { const p = window.tvsim.livePlots.find((x) => x.id === 'yaw'); return p && p.u && p.u.data[0].length > 50; }, null, 'the yaw plot to draw');
+  const live = await checkExport(page, '.plot-box[data-plot="yaw"]', { series: ['yaw rate', 'reference'], labels: ['Yaw rate and its reference', 't (s)', 'deg/s'] });
+  if (!/ntu_vehicle_brake.*yaw/.test(live.names[0])) fail(`the live plot is saved as ${live.names[0]}`);
+  // Every live plot has the buttons (the "Any channel" plot too).
+  const missing = await page.evaluate(() => window.tvsim.livePlots.filter((p) => !p.box.querySelector('.plot-save-png') || !p.box.querySelector('.plot-save-svg')).map((p) => p.id));
+  if (missing.length) fail(`live plots without the save buttons: ${missing}`);
+  // Compare, with a second run of the same preset: the overlay has a path per run,
+  // the difference plot one.
+  await page.click('#tab-start');
+  await page.click('#start-btn');
+  await waitFor(page, () => window.tvsim.sessions.size === 2, null, 'the second session');
+  await page.click('#tab-compare');
+  await waitFor(page, () => { const p = window.tvsim.cmpDiffPlots[0]; return p && p.u && p.u.data[0].length > 50 && p.u.data[1].some((v) => v !== null); }, null, 'the first difference plot');
+  await checkExport(page, '.plot-box[data-plot="cmpd1"]', { series: ['B − A'], labels: ['B − A', 't (s)'] });
+  await checkExport(page, '.plot-box[data-plot="cmp1"]', { series: ['A: ', 'B: '], labels: ['A and B'] });
+  // Batch: the KPI over the swept parameter (one point per run) and its buttons.
+  await page.click('#tab-start');
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-tvd': 10, 'b-mu': 1, 'b-name': 'export_sweep' });
+  await page.click('#tab-batch');
+  await page.selectOption('#batch-base', 'builder');
+  await page.fill('#batch-duration', '1');
+  await page.fill('#p1-path', '/road/mu');
+  await page.fill('#p1-values', '0.5, 0.8, 1.0');
+  await page.fill('#p2-path', '');
+  await page.fill('#p2-values', '');
+  await page.click('#batch-submit');
+  await waitFor(page, () => document.getElementById('batch-state').dataset.state === 'done' && document.querySelector('#kpi-plot').dataset.points === '3', null, 'the sweep and its KPI plot');
+  const kpi = await page.$eval('#kpi-select', (s) => s.value);
+  await checkExport(page, '#kpi-plot', { series: [], points: [3], labels: [kpi, '/road/mu'] });
+  await page.close();
+});
+
+runTests(tests, { acceptDownloads: true });

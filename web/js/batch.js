@@ -4,6 +4,7 @@
 
 import { prettyUnit, fmt } from './units.js';
 import { PALETTE } from './plots.js';
+import { addExportButtons, uplotFigure, svgElementFigure } from './plotexport.js';
 
 const $ = (id) => document.getElementById(id);
 const POLL_MS = 400;
@@ -255,6 +256,7 @@ export function initBatch(app, src) {
       svg.append(label, bar, val);
     });
     box.append(svg);
+    addExportButtons(box, { name: `${state.name || 'sweep'} sensitivity ${k}`, title: h.textContent, getSVG: () => svgElementFigure(svg, h.textContent) });
     const note = document.createElement('p');
     note.className = 'muted small';
     note.textContent = `${j.runs} runs; ${j.reference}`;
@@ -343,6 +345,7 @@ export function initBatch(app, src) {
         points: { show: true, size: 7, fill: PALETTE[i % PALETTE.length] }, spanGaps: true,
       }))],
     }, data, holder);
+    addExportButtons(box, { name: `${state.name || 'sweep'} ${k}`, title: h.textContent, getSVG: () => uplotFigure(state.plot, h.textContent) });
     box.dataset.series = String(groups.length);
     box.dataset.points = String(xs.length);
   }

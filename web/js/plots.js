@@ -8,6 +8,7 @@
 // motor_*) shows up in the actuator plot without page changes.
 
 import { displayUnit } from './units.js';
+import { addExportButtons, uplotFigure } from './plotexport.js';
 
 const MAX_POINTS = 2500;
 // Time the live and compare views spend redrawing plots per animation frame (ms).
@@ -140,6 +141,8 @@ export class Plot {
     this.box.appendChild(this.h);
     this.holder = document.createElement('div');
     this.box.appendChild(this.holder);
+    // PNG and SVG of what the plot shows (js/plotexport.js).
+    addExportButtons(this.box, { name: () => this.fileName(), title: () => this.titleText(), getSVG: () => uplotFigure(this.u, this.titleText(), this.markers) });
     container.appendChild(this.box);
     this.id = id;
     this.view = view;
@@ -161,6 +164,17 @@ export class Plot {
       if (this.visible) this.lastKey = '';
     });
     this.io.observe(this.box);
+  }
+
+  // The title as shown, with a channel picked in the heading ("Any channel: ax").
+  titleText() {
+    return [...this.h.childNodes].map((n) => (n.tagName === 'SELECT' ? n.value : n.textContent)).join('').replace(/\s+/g, ' ').trim();
+  }
+
+  // The file name of a saved plot: the session (or B − A of two), then the plot.
+  fileName() {
+    const who = this.session ? this.session.label : this.a && this.b ? `${this.b.label} minus ${this.a.label}` : '';
+    return [who, this.channel ? `${this.id} ${this.channel}` : this.id].filter(Boolean).join(' ');
   }
 
   width() { return Math.max(200, this.holder.clientWidth || this.box.clientWidth - 12 || 400); }
