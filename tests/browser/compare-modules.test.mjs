@@ -1,5 +1,6 @@
 // Unit tests of the pure parts of the dashboard's Compare view (web/js/compare.js)
-// and plot export (web/js/plotexport.js), with node's test runner:
+// plot export (web/js/plotexport.js) and the saved layout (web/js/layout.js),
+// with node's test runner:
 //   node --test tests/browser/compare-modules.test.mjs
 import test from 'node:test';
 import assert from 'node:assert/strict';
@@ -7,6 +8,7 @@ import assert from 'node:assert/strict';
 const web = new URL('../../web/js/', import.meta.url);
 const { differenceOnA, kpiRows, kpiValue, kpiUnit } = await import(new URL('compare.js', web));
 const { plotSVG, niceTicks } = await import(new URL('plotexport.js', web));
+const { liveLayout, orderPlots } = await import(new URL('layout.js', web));
 
 test('B − A on A\'s times: B interpolated linearly, gaps outside B, never extrapolated', () => {
   // B = 10 t on its own times; A = 1 everywhere on others.
@@ -86,4 +88,15 @@ test('plot SVG: axes, ticks, labels, legend and one path per series, with gaps',
   assert.deepEqual(niceTicks(0, 10, 5).ticks, [0, 2, 4, 6, 8, 10]);
   assert.deepEqual(niceTicks(-0.3, 0.3, 3).ticks.map((v) => Math.round(v * 10) / 10), [-0.2, 0, 0.2]);
   assert.deepEqual(niceTicks(1, 1).ticks, []);
+});
+
+test('layout: the saved Live layout is checked member by member; unknown plots come last', () => {
+  assert.deepEqual(liveLayout(null), { order: [], hidden: [], large: [], window: null, any: null });
+  assert.deepEqual(liveLayout({ order: ['speed', 'yaw', 'speed'], hidden: ['split'], large: ['yaw'], window: 30, any: 'vx' }),
+    { order: ['speed', 'yaw'], hidden: ['split'], large: ['yaw'], window: 30, any: 'vx' });
+  // Wrong shapes are dropped one by one, never thrown.
+  assert.deepEqual(liveLayout({ order: 5, hidden: 'yaw', large: [1], window: 7, any: '' }), { order: [], hidden: [], large: [], window: null, any: null });
+  assert.deepEqual(liveLayout([1, 2]), liveLayout(null));
+  assert.deepEqual(orderPlots(['yaw', 'slip', 'speed', 'any'], ['speed', 'gone', 'yaw']), ['speed', 'yaw', 'slip', 'any']);
+  assert.deepEqual(orderPlots(['yaw', 'slip'], []), ['yaw', 'slip']);
 });

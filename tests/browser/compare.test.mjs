@@ -219,4 +219,82 @@ test('every plot saves as PNG and SVG: live, compare and batch', async ({ ctx, b
   await page.close();
 });
 
+async function startPreset(page) {
+  await page.click('#tab-start');
+  await page.selectOption('#bundled-select', 'ntu_vehicle_brake');
+  await page.fill('#start-duration', '600'); // a busy machine must not see it end first
+  await page.click('#start-btn');
+  await waitFor(page, () => window.tvsim.livePlots.length > 5 && window.tvsim.livePlots.every((p) => p.u || p.box.hidden), null, 'the live plots');
+}
+
+const liveState = (page) => page.evaluate(() => ({
+  order: window.tvsim.livePlots.map((p) => p.id),
+  dom: [...document.querySelectorAll('#live-plots > .plot-box')].map((b) => b.dataset.plot),
+  hidden: window.tvsim.livePlots.filter((p) => p.box.hidden).map((p) => p.id),
+  large: window.tvsim.livePlots.filter((p) => p.box.classList.contains('large')).map((p) => `${p.id}:${p.u && p.u.height}`),
+  any: document.getElementById('any-channel').value,
+  win: document.getElementById('win-select').value,
+  viewWin: window.tvsim.liveView.win,
+  tab: window.tvsim.activeTab,
+}));
+
+test('the live layout (plots shown, order, size, channel, window) and the tab survive a reload', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await page.evaluate(() => { for (const k of Object.keys(localStorage)) if (k.startsWith('tvsim.layout.')) localStorage.removeItem(k); });
+  await startPreset(page);
+  const before = await liveState(page);
+  // Hide the split plot, move the yaw-moment plot one place earlier, make the
+  // yaw plot large, pick vx for "Any channel", a 30 s window, then the Compare tab.
+  await page.click('.plot-box[data-plot="split"] .plot-hide');
+  await page.click('.plot-box[data-plot="ymoment"] .plot-move-up');
+  await page.click('.plot-box[data-plot="yaw"] .plot-size');
+  await page.selectOption('#any-channel', 'vx');
+  await page.selectOption('#win-select', '30');
+  const set = await liveState(page);
+  const i = before.order.indexOf('ymoment');
+  const want = before.order.slice();
+  [want[i - 1], want[i]] = [want[i], want[i - 1]];
+  if (JSON.stringify(set.order) !== JSON.stringify(want) || JSON.stringify(set.dom) !== JSON.stringify(want)) fail(`moving a plot gave ${set.order} (page ${set.dom}), want ${want}`);
+  if (JSON.stringify(set.hidden) !== '["split"]' || JSON.stringify(set.large) !== '["yaw:340"]') fail(`hidden ${set.hidden}, large ${set.large}`);
+  await page.click('#tab-compare');
+  await page.reload();
+  await page.waitForSelector('body[data-ready="1"]');
+  await waitFor(page, () => document.getElementById('conn-text').textContent === 'connected', null, 'the WebSocket after the reload');
+  const tab = await page.evaluate(() => ({ active: window.tvsim.activeTab, sel: document.getElementById('tab-compare').getAttribute('aria-selected'), shown: !document.getElementById('view-compare').hidden }));
+  if (tab.active !== 'compare' || tab.sel !== 'true' || !tab.shown) fail(`after the reload the tab is ${JSON.stringify(tab)}`);
+  await startPreset(page);
+  const after = await liveState(page);
+  for (const k of ['order', 'dom', 'hidden', 'large', 'any', 'win']) {
+    if (JSON.stringify(after[k]) !== JSON.stringify(set[k])) fail(`after the reload ${k} is ${JSON.stringify(after[k])}, want ${JSON.stringify(set[k])}`);
+  }
+  if (after.viewWin !== 30) fail(`the plots' window is ${after.viewWin} s after the reload`);
+  // The Plots menu shows a hidden plot again (and remembers it).
+  await page.click('#plot-menu summary');
+  await page.check('#plot-show-split');
+  await waitFor(page, () => !document.querySelector('.plot-box[data-plot="split"]').hidden, null, 'the split plot to show again');
+  const saved = await page.evaluate(() => JSON.parse(localStorage.getItem('tvsim.layout.live')));
+  if (saved.hidden.length) fail(`the layout still hides ${saved.hidden}`);
+  // Reset layout: the defaults, and nothing left under tvsim.layout.*.
+  await page.click('#layout-reset');
+  const reset = await liveState(page);
+  if (JSON.stringify(reset.order) !== JSON.stringify(before.order) || reset.large.length || reset.win !== '10') fail(`after Reset layout: ${JSON.stringify(reset)}`);
+  const left = await page.evaluate(() => Object.keys(localStorage).filter((k) => k.startsWith('tvsim.layout.')));
+  if (left.length) fail(`Reset layout left ${left}`);
+  // A fresh visit (not a reload) opens on Start, whatever tab was saved.
+  await page.click('#tab-batch');
+  await page.goto(base);
+  await page.waitForSelector('body[data-ready="1"]');
+  if ((await page.evaluate(() => window.tvsim.activeTab)) !== 'start') fail('a fresh visit does not open on Start');
+  // A corrupt entry is ignored: the page loads with the defaults, without errors.
+  await page.evaluate(() => { localStorage.setItem('tvsim.layout.live', '{"order": 5, "hidden": "yaw", "window": 7'); localStorage.setItem('tvsim.layout.tab', '"nowhere"'); });
+  await page.reload();
+  await page.waitForSelector('body[data-ready="1"]');
+  await waitFor(page, () => document.getElementById('conn-text').textContent === 'connected', null, 'the WebSocket after the second reload');
+  await startPreset(page);
+  const dflt = await liveState(page);
+  if (JSON.stringify(dflt.order) !== JSON.stringify(before.order) || dflt.hidden.length || dflt.win !== '10') fail(`a corrupt layout gave ${JSON.stringify(dflt)}`);
+  await page.evaluate(() => { for (const k of Object.keys(localStorage)) if (k.startsWith('tvsim.layout.')) localStorage.removeItem(k); });
+  await page.close();
+});
+
 runTests(tests, { acceptDownloads: true });

@@ -8,6 +8,7 @@ import { $, el } from './dom.js';
 import { Plot, FRAME_BUDGET_MS, sliceSession, mergeSessions, unitsFor } from './plots.js';
 import { displayUnit, prettyUnit, fmt } from './units.js';
 import { replayDoc } from './downloads.js';
+import { loadLayout, saveLayout } from './layout.js';
 
 const DEFAULT_CHANNELS = ['yaw_rate', 'beta', 'yaw_moment', 'torque_rr'];
 const RECHECK_MS = 500;
@@ -153,7 +154,8 @@ export function initCompare(app) {
         const keep = sel.value;
         sel.textContent = '';
         for (const [n, u] of names) sel.append(el('option', { value: n, text: `${n} (${displayUnit(n, u).unit})` }));
-        sel.value = names.has(keep) ? keep : names.has(DEFAULT_CHANNELS[i]) ? DEFAULT_CHANNELS[i] : (sel.options[i] || sel.options[0] || {}).value || '';
+        const want = [keep, savedChannels[i], DEFAULT_CHANNELS[i]].find((n) => n && names.has(n));
+        sel.value = want || (sel.options[i] || sel.options[0] || {}).value || '';
       });
     }
     if (!force && full === sig) return;
@@ -331,7 +333,13 @@ export function initCompare(app) {
     if (drawPlots) updatePlots();
   }
 
-  for (const sel of document.querySelectorAll('.cmp-ch')) sel.addEventListener('change', () => rebuild(true));
+  // Compare's channels and "Overlay every session" survive a reload (js/layout.js).
+  const saved = loadLayout('compare');
+  const savedChannels = saved && Array.isArray(saved.channels) ? saved.channels.map((c) => (typeof c === 'string' ? c : '')) : [];
+  if (saved && typeof saved.all === 'boolean') $('cmp-all').checked = saved.all;
+  const saveChoice = () => saveLayout('compare', { channels: [...document.querySelectorAll('.cmp-ch')].map((x) => x.value), all: $('cmp-all').checked });
+  for (const sel of document.querySelectorAll('.cmp-ch')) sel.addEventListener('change', () => { saveChoice(); rebuild(true); });
+  $('cmp-all').addEventListener('change', saveChoice);
   for (const id of ['cmp-a', 'cmp-b', 'cmp-all']) $(id).addEventListener('change', () => rebuild(false));
   $('cmp-swap').addEventListener('click', () => {
     const a = $('cmp-a').value;

@@ -77,6 +77,8 @@ export function initLive(app) {
     setAny();
     p.markers = s.markers;
     app.livePlots.push(p);
+    // Hidden, moved and large plots and the channel as the user left them (js/layout.js).
+    if (app.layout) app.layout.applyLive(app.livePlots, box);
     buildReadouts();
   }
 

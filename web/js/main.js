@@ -9,6 +9,7 @@
 import { TimeView } from './plots.js';
 import { loadCatalogue } from './catalogue.js';
 import { initTabs } from './tabs.js';
+import { initLayout } from './layout.js';
 import { initConnection } from './connection.js';
 import { initEventLog } from './event-log.js';
 import { initSessionBar } from './session-bar.js';
@@ -47,12 +48,15 @@ window.addEventListener('unhandledrejection', (e) => app.consoleErrors.push(Stri
 
 async function boot() {
   const events = initEventLog(app);
+  const layout = initLayout(app);
+  app.layout = layout;
   const live = initLive(app);
   const compare = initCompare(app);
   const tyres = initTyres(app);
   const validation = initValidation(app);
   const tabs = initTabs(app, {
     onSelect: (name) => {
+      layout.saveTab(name);
       if (name === 'live') live.rebuild(true);
       if (name === 'compare') compare.rebuild(true);
       if (name === 'tyres') tyres.shown();
@@ -73,6 +77,10 @@ async function boot() {
   const start = initStart(app, { builder, editor, createSession: bar.create, setFocus: bar.setFocus, selectTab: tabs.select });
   initBatch(app, { builderDoc: builder.doc, editorText: editor.text, bundledDoc: start.bundledDoc, bundledName: start.bundledName });
   bar.setFocus(null);
+  app.onLayoutReset = () => live.rebuild(true);
+  // The tab the page showed before the reload (js/layout.js).
+  const savedTab = layout.savedTab();
+  if (savedTab) tabs.select(savedTab);
 
   let lastPlotT = 0;
   const frame = (now) => {
