@@ -204,6 +204,15 @@ class Server:
         finally:
             db.close()
 
+    def store_bytes(self):
+        """Bytes the server keeps on disk: its data directory, plus its PostgreSQL
+        database when that is the job store."""
+        import glob
+        n = sum(os.path.getsize(f) for f in glob.glob(os.path.join(self.data_dir, "*")))
+        if self.store == "postgresql":
+            n += int(PG.psql(self.store_db, "SELECT pg_database_size(current_database())"))
+        return n
+
     # --- HTTP -----------------------------------------------------------------
 
     def http(self, method, path, body=None, headers=None, raw_body=None, timeout=60):

@@ -3,16 +3,10 @@ validated off the service thread, so a live session keeps streaming while it is
 submitted; a sweep whose base has an 8,000-point table, times 500 runs, is stored
 as its base once plus each run's parameters (the store and RSS stay small)."""
 import asyncio
-import glob
 import json
-import os
 import time
 
 from harness import Client, Server, check, run, vehicle_scenario
-
-
-def store_bytes(srv):
-    return sum(os.path.getsize(f) for f in glob.glob(os.path.join(srv.data_dir, "*")))
 
 
 async def post_in_thread(srv, body):
@@ -76,13 +70,13 @@ async def main(a):
         runs = [{"/driver/initial_speed": 5.0 + i * 1e-3} for i in range(500)]
         body = {"sweep": {"base": base, "list": runs}}
         print("table sweep body: %.2f MB" % (len(json.dumps(body)) / 1e6))
-        rss0, disk0 = srv.rss_kib(), store_bytes(srv)
+        rss0, disk0 = srv.rss_kib(), srv.store_bytes()
         st, _, doc = await post_in_thread(srv, body)
         check(st == 202, "table sweep accepted: %s %r" % (st, doc))
         bid = (doc or {}).get("id")
         if bid:
             srv.json("DELETE", "/api/v1/batches/" + bid)
-        rss1, disk1 = srv.rss_kib(), store_bytes(srv)
+        rss1, disk1 = srv.rss_kib(), srv.store_bytes()
         print("table sweep: RSS +%.1f MB, store +%.1f MB"
               % ((rss1 - rss0) / 1024.0, (disk1 - disk0) / 1e6))
         check(disk1 - disk0 < 20e6, "the store grew by %.1f MB (the base is stored once)"
