@@ -35,14 +35,20 @@ list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict
 list(APPEND _tvsim_serve_tests test_tyre_curves test_report)
 # Issue 12: the API documents are served.
 list(APPEND _tvsim_serve_tests test_api_docs)
-# The tests whose server uses the job store run against both backends.
-set(_tvsim_serve_pg_tests
-  test_sessions
-  test_bad_input
-  test_batches
-  test_options
-  test_results_formats
-  test_designs)
+# Every server test runs against both job store backends: server.NAME with SQLite
+# (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
+# is listed here as SQLite-only, with the reason in a comment.
+set(_tvsim_serve_sqlite_only
+  # Live sessions and the scenario schema only: they never create a batch or a run,
+  # and no session path opens the store, so a second backend adds minutes of suite
+  # time and no coverage (each passed with --store postgresql when this was written).
+  test_concurrency
+  test_slow_client
+  test_labels
+  test_schema
+  test_step_budget)
+set(_tvsim_serve_pg_tests ${_tvsim_serve_tests})
+list(REMOVE_ITEM _tvsim_serve_pg_tests ${_tvsim_serve_sqlite_only})
 foreach(t ${_tvsim_serve_tests})
   add_test(NAME server.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
