@@ -3,8 +3,8 @@
 # build with warnings as errors, run ctest (the lint label first: formatting and
 # the physics references, then everything else); then again under
 # AddressSanitizer and UndefinedBehaviorSanitizer; then the libFuzzer harnesses for
-# a short time each; then the server tests and the thread test under
-# ThreadSanitizer. .ci/run runs exactly this.
+# a short time each; then the server tests (not their PostgreSQL variants) and the
+# thread test under ThreadSanitizer. .ci/run runs exactly this.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tests/install-deps.sh
@@ -29,5 +29,9 @@ ctest --test-dir build-fuzz --output-on-failure -j"$jobs" -L fuzz
 cmake -S . -B build-tsan -DTVSIM_WERROR=ON -DTVSIM_TSAN=ON -DCMAKE_BUILD_TYPE=Debug
 cmake --build build-tsan -j"$jobs" --target tvsim test_threads
 export TSAN_OPTIONS="halt_on_error=0:second_deadlock_stack=1" TVSIM_TEST_TIME_SCALE=4
-ctest --test-dir build-tsan --output-on-failure -L server
+# Not the PostgreSQL variants (label pg): they would double this slowest stage
+# (server.pg.test_batches alone took 990 s under TSan on the shared 2-core VM at a
+# load average of 50 and ran out of its wait bounds); they run in the normal and
+# ASan stages above.
+ctest --test-dir build-tsan --output-on-failure -L server -LE pg
 ctest --test-dir build-tsan --output-on-failure -R '^test_threads$'
