@@ -62,8 +62,8 @@ foreach(t ${_tvsim_serve_pg_tests})
                    --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
                    --store postgresql
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-  set_tests_properties(server.pg.${t} PROPERTIES LABELS "server;pg" TIMEOUT 300
-                       SKIP_RETURN_CODE 77)
+  set_tests_properties(server.pg.${t} PROPERTIES LABELS "server;pg"
+                       TIMEOUT ${_tvsim_serve_timeout} SKIP_RETURN_CODE 77)
 endforeach()
 foreach(t test_pg_faults test_pg_nodes)
   add_test(NAME server.pg.${t}

@@ -429,7 +429,8 @@ def run(main, name, timeout=280):
     if STORE == "postgresql":
         skip_without_pg(a, name)
     try:
-        asyncio.get_event_loop().run_until_complete(asyncio.wait_for(main(a), timeout))
+        asyncio.get_event_loop().run_until_complete(
+            asyncio.wait_for(main(a), timeout * TIME_SCALE))
     except Exception as e:  # a crash is a failure with its reason
         import traceback
         traceback.print_exc()
