@@ -106,9 +106,24 @@ def stop_all(srv, workers):
     srv.wait(60)
 
 
+def kill_all(srv, workers):
+    """Ends what is left of a case (after an error or Ctrl-C: nothing is left behind)."""
+    for p in workers + [srv]:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
 def run_case(tvsim, backend, nworkers, runs, base, cluster, tmp, rep=0):
     srv, port, workers = start_store(tvsim, backend, nworkers, cluster, tmp,
                                      "%s-%d-%d-%d" % (backend, nworkers, runs, rep))
+    try:
+        return measure_case(backend, nworkers, runs, base, cluster, srv, port, workers)
+    finally:
+        kill_all(srv, workers)
+
+
+def measure_case(backend, nworkers, runs, base, cluster, srv, port, workers):
     pg_pids = cluster_pids(cluster.data) if backend == "postgresql" else []
     procs = [srv.pid] + [w.pid for w in workers]
     cpu0 = {p: cpu_s(p) for p in procs + pg_pids}
@@ -175,6 +190,7 @@ def cancel_case(tvsim, nworkers, runs, base, cluster, tmp, key):
                 "stored_after": st["done"] - at["done"], "load": loadavg()}
     finally:
         stop_all(srv, workers)
+        kill_all(srv, workers)
 
 
 def run_wall_s(tvsim, base, tmp):
