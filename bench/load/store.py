@@ -246,8 +246,11 @@ def main():
                 r = run_case(a.tvsim, backend, n, runs, base, cluster, tmp, k)
                 r["load"] = loadavg()
                 reps[i].append(r)
-                print("  rep %d %-10s %d %5d runs %8.1f runs/s load %.1f %s"
-                      % (k + 1, backend, n, runs, r["runs_per_s"], r["load"], note), flush=True)
+                print("  rep %d %-10s %d %5d runs %8.1f runs/s, worker CPU %.2f ms/run, store "
+                      "calls %.3f ms/run, store CPU %.3f ms/run (%.1f%%), load %.1f %s"
+                      % (k + 1, backend, n, runs, r["runs_per_s"], 1e3 * r["worker_cpu_s"] / runs,
+                         r["store_ms_per_run"], r["store_cpu_ms_per_run"],
+                         100 * r["store_share"], r["load"], note), flush=True)
         for k in range(a.cancel_repeat):
             for note, base, runs in (("ten-second step steer", step, a.runs),
                                      ("300 s step steer", long_run, 200)):
