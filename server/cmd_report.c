@@ -630,6 +630,8 @@ static void iso_case(page *p, run *r)
         cJSON_ArrayForEach(e, r[k].kpi)
         {
             if (strcmp(e->string, "samples") == 0 || strcmp(e->string, "duration") == 0) continue;
+            /* A KPI that does not apply to this manoeuvre (docs/kpi.md): no row. */
+            if (cJSON_GetObjectItemCaseSensitive(e, "not_evaluated")) continue;
             const cJSON *v = cJSON_GetObjectItemCaseSensitive(e, "value");
             const cJSON *u = cJSON_GetObjectItemCaseSensitive(e, "unit");
             char at_[120];

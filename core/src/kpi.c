@@ -1,6 +1,7 @@
 /* KPIs of a run (docs/kpi.md): the ISO 7401 step-steer figures, the ISO 4138
  * understeer gradient, the FMVSS 126 sine-with-dwell criteria, the ISO 3888-2
- * lane-change result, and peak values and energy for every run. */
+ * lane-change result, the tracking and control-effort figures of a yaw
+ * controller, and peak values and energy for every run. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -8,11 +9,108 @@
 
 #include <cjson/cJSON.h>
 
+#include "kpi.h"
 #include "session.h"
+
+/* ---- figures of a signal linear between its samples (kpi.h) ---- */
+
+void tvsim__kpi_stat_add(tvsim__kpi_stat *st, double t, double x)
+{
+    if (st->n == 0) {
+        st->t_first = t;
+        st->peak = fabs(x);
+    } else if (t > st->t_last) {
+        double dt = t - st->t_last, a = st->x_last, b = x;
+        st->integral += dt * (a + b) / 2;
+        st->integral_sq += dt * (a * a + a * b + b * b) / 3;
+        /* A sign change inside the segment splits it at the zero crossing. */
+        st->integral_abs += a * b >= 0 ? dt * (fabs(a) + fabs(b)) / 2
+                                       : dt * (a * a + b * b) / (2 * (fabs(a) + fabs(b)));
+    }
+    st->peak = fmax(st->peak, fabs(x));
+    st->t_last = t;
+    st->x_last = x;
+    st->n++;
+}
+
+double tvsim__kpi_stat_duration(const tvsim__kpi_stat *st)
+{
+    return st->n > 1 ? st->t_last - st->t_first : 0.0;
+}
+
+double tvsim__kpi_stat_rms(const tvsim__kpi_stat *st)
+{
+    double d = tvsim__kpi_stat_duration(st);
+    return d > 0 ? sqrt(st->integral_sq / d) : NAN;
+}
+
+typedef struct span {
+    double lo, hi; /* fractions of the segment */
+} span;
+
+static int by_lo(const void *a, const void *b)
+{
+    double d = ((const span *)a)->lo - ((const span *)b)->lo;
+    return d < 0 ? -1 : d > 0;
+}
+
+/* The part of [0, 1] where a + (b - a) s >= level, as one span (or none). */
+static int above(double a, double b, double level, span *out)
+{
+    if (a >= level && b >= level) {
+        *out = (span){0.0, 1.0};
+        return 1;
+    }
+    if (a < level && b < level) return 0;
+    double s = (level - a) / (b - a);
+    *out = a >= level ? (span){0.0, s} : (span){s, 1.0};
+    return 1;
+}
+
+double tvsim__kpi_limit_time(double t0, double t1, int n, const double *a, const double *b,
+                             const double *limit)
+{
+    enum { MAX_SIGNALS = 32 };
+    span spans[2 * MAX_SIGNALS];
+    int m = 0;
+    if (!(t1 > t0)) return 0.0;
+    for (int k = 0; k < n && k < MAX_SIGNALS; k++) {
+        double level = fmax(limit[k], 0.0);
+        m += above(a[k], b[k], level, &spans[m]);   /* x >= +limit */
+        m += above(-a[k], -b[k], level, &spans[m]); /* x <= -limit */
+    }
+    qsort(spans, (size_t)m, sizeof spans[0], by_lo);
+    double covered = 0.0, lo = 0.0, hi = -1.0;
+    for (int i = 0; i < m; i++) {
+        if (spans[i].lo > hi) {
+            if (hi > lo) covered += hi - lo;
+            lo = spans[i].lo;
+            hi = spans[i].hi;
+        } else {
+            hi = fmax(hi, spans[i].hi);
+        }
+    }
+    if (hi > lo) covered += hi - lo;
+    return covered * (t1 - t0);
+}
 
 /* The series the manoeuvre KPIs need, one entry per sample. */
 enum { K_T = 0, K_YAW, K_STEER, K_AY, K_X, K_Y, K_PSI, K_BETA, K_VX, K_SERIES };
 #define TVSIM__KPI_MAX_SAMPLES 2000000
+
+/* The torque-vectoring actuators: the mechanism's own clutches, brakes and
+ * control motors (TVSIM__ROLE_ACTUATOR). */
+#define TVSIM__KPI_MAX_ACTUATORS 16
+
+typedef struct kpi_actuator {
+    int torque;     /* channel of its torque, N*m */
+    int power;      /* friction: channel of its slip power, W; else -1 */
+    int omega;      /* motor, prescribed torque: channel of its link's speed, rad/s; else -1 */
+    int prescribed; /* a prescribed torque (the NTU paper's brake model): a drive source */
+    double ratio;   /* motor: rotor speed / link speed */
+    double limit;   /* |torque| at its command limit, N*m */
+    tvsim__kpi_stat stat;
+} kpi_actuator;
 
 struct tvsim_kpi {
     int n_channels;
@@ -27,6 +125,20 @@ struct tvsim_kpi {
     int truncated;
     int battery_index;
     double battery_last;
+    int vehicle;    /* a car (not the rig) */
+    int controller; /* /controller/mode is not "off" */
+    int i_yaw_ref, i_saturated, i_yaw_moment;
+    tvsim__kpi_stat yaw_error;   /* yaw_rate_ref - yaw_rate, rad/s */
+    tvsim__kpi_stat sideslip;    /* beta, rad */
+    tvsim__kpi_stat yaw_moment;  /* N*m */
+    tvsim__kpi_stat slip_power;  /* the actuators' clutch and brake slip, W */
+    tvsim__kpi_stat motor_power; /* the control motors' mechanical power, W */
+    int n_act, n_friction, n_motor, n_prescribed;
+    kpi_actuator act[TVSIM__KPI_MAX_ACTUATORS];
+    double saturation_time, limit_time; /* s */
+    double t_prev, sat_prev;
+    double act_prev[TVSIM__KPI_MAX_ACTUATORS];
+    int have_prev;
 };
 
 static double at_battery(const tvsim_kpi *k)
@@ -50,7 +162,73 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
     k->man = s->sc.manoeuvre;
     k->dlc = s->driver.dlc;
     k->wheelbase = s->sc.vehicle.wheelbase;
+    k->vehicle = s->sc.mode == TVSIM__MODE_VEHICLE;
+    k->controller = k->vehicle && s->sc.controller.mode != TVSIM__CTRL_OFF;
+    k->i_yaw_ref = tvsim_session_channel_index(s, "yaw_rate_ref");
+    k->i_saturated = tvsim_session_channel_index(s, "tvd_saturated");
+    k->i_yaw_moment = tvsim_session_channel_index(s, "yaw_moment");
+    const tvsim__driveline_def *def = &s->sc.driveline;
+    for (int e = 0; e < def->n_elements && k->n_act < TVSIM__KPI_MAX_ACTUATORS; e++) {
+        const tvsim__element_def *el = &def->elements[e];
+        if (el->role != TVSIM__ROLE_ACTUATOR) continue;
+        kpi_actuator *a = &k->act[k->n_act];
+        a->torque = tvsim__outputs_find(s, TVSIM__OUT_ELEMENT_TORQUE, e);
+        a->power = el->kind == TVSIM__ELEM_FRICTION
+                       ? tvsim__outputs_find(s, TVSIM__OUT_ELEMENT_POWER, e)
+                       : -1;
+        a->omega = el->kind == TVSIM__ELEM_MOTOR
+                       ? tvsim__outputs_find(s, TVSIM__OUT_LINK_OMEGA, el->link_a)
+                       : -1;
+        a->prescribed = el->kind == TVSIM__ELEM_TORQUE;
+        if (a->torque < 0) continue;
+        /* Capacity (or torque) = gain * command, the command within its range. */
+        double cmd_max = el->signal >= 0 ? s->sc.signals[el->signal].max : 1.0;
+        a->limit = fabs(el->gain ? el->gain : 1.0) * cmd_max;
+        if (el->kind == TVSIM__ELEM_MOTOR && el->max_torque > 0)
+            a->limit = fmin(a->limit, el->max_torque);
+        a->ratio = el->ratio;
+        k->n_friction += el->kind == TVSIM__ELEM_FRICTION;
+        k->n_prescribed += a->prescribed;
+        k->n_motor += el->kind == TVSIM__ELEM_MOTOR && a->omega >= 0;
+        k->n_act++;
+    }
     return k;
+}
+
+/* The tracking and effort integrals, one sample at a time (kpi.h). */
+static void track(tvsim_kpi *k, const double *row)
+{
+    double t = row[k->index[K_T]];
+    if (k->vehicle && k->index[K_YAW] >= 0) {
+        if (k->controller && k->i_yaw_ref >= 0)
+            tvsim__kpi_stat_add(&k->yaw_error, t, row[k->i_yaw_ref] - row[k->index[K_YAW]]);
+        if (k->index[K_BETA] >= 0) tvsim__kpi_stat_add(&k->sideslip, t, row[k->index[K_BETA]]);
+        if (k->i_yaw_moment >= 0) tvsim__kpi_stat_add(&k->yaw_moment, t, row[k->i_yaw_moment]);
+    }
+    double slip = 0.0, motor = 0.0, torque[TVSIM__KPI_MAX_ACTUATORS],
+           limit[TVSIM__KPI_MAX_ACTUATORS];
+    for (int i = 0; i < k->n_act; i++) {
+        kpi_actuator *a = &k->act[i];
+        torque[i] = row[a->torque];
+        limit[i] = a->limit;
+        tvsim__kpi_stat_add(&a->stat, t, torque[i]);
+        if (a->power >= 0) slip += row[a->power];
+        if (a->omega >= 0) motor += torque[i] * a->ratio * row[a->omega];
+    }
+    tvsim__kpi_stat_add(&k->slip_power, t, slip);
+    tvsim__kpi_stat_add(&k->motor_power, t, motor);
+    double sat = k->i_saturated >= 0 ? row[k->i_saturated] : 0.0;
+    if (k->have_prev) {
+        /* The flag is known at the samples only: it switches midway between two
+         * that differ (the 0/1 interpolant crosses 1/2 there). */
+        const double half = 0.5;
+        k->saturation_time += tvsim__kpi_limit_time(k->t_prev, t, 1, &k->sat_prev, &sat, &half);
+        k->limit_time += tvsim__kpi_limit_time(k->t_prev, t, k->n_act, k->act_prev, torque, limit);
+    }
+    k->have_prev = 1;
+    k->t_prev = t;
+    k->sat_prev = sat;
+    memcpy(k->act_prev, torque, sizeof(double) * (size_t)k->n_act);
 }
 
 void tvsim_kpi_add(tvsim_kpi *k, const double *samples, size_t n)
@@ -61,6 +239,7 @@ void tvsim_kpi_add(tvsim_kpi *k, const double *samples, size_t n)
         if (k->i_omega_l >= 0)
             k->max_dw = fmax(k->max_dw, fabs(row[k->i_omega_r] - row[k->i_omega_l]));
         if (k->battery_index >= 0) k->battery_last = row[k->battery_index];
+        if (k->index[K_T] >= 0) track(k, row);
         if (k->n == k->cap) {
             if (k->cap >= TVSIM__KPI_MAX_SAMPLES) {
                 k->truncated = 1;
@@ -101,19 +280,31 @@ static double interp(const tvsim_kpi *k, int what, double t)
     return NAN; /* the run ended before t */
 }
 
-static void put(cJSON *o, const char *name, double value, const char *unit)
+/* A KPI {"value": x, "unit": u}; one that cannot be computed for this run is
+ * {"value": null, "unit": u, "not_evaluated": why}, never a misleading number. */
+static void put_why(cJSON *o, const char *name, double value, const char *unit, const char *why)
 {
     cJSON *v = cJSON_AddObjectToObject(o, name);
     if (isfinite(value))
         cJSON_AddNumberToObject(v, "value", value);
     else
-        cJSON_AddNullToObject(v, "value"); /* not reached in this run */
+        cJSON_AddNullToObject(v, "value");
     cJSON_AddStringToObject(v, "unit", unit);
+    if (!isfinite(value)) cJSON_AddStringToObject(v, "not_evaluated", why);
 }
 
-static void put_bool(cJSON *o, const char *name, int ok)
+static void put(cJSON *o, const char *name, double value, const char *unit)
 {
-    cJSON_AddBoolToObject(o, name, ok);
+    put_why(o, name, value, unit, "not reached in this run");
+}
+
+/* A verdict is a plain boolean; one that cannot be given is a null KPI. */
+static void put_bool(cJSON *o, const char *name, int ok, const char *why)
+{
+    if (why)
+        put_why(o, name, NAN, "1", why);
+    else
+        cJSON_AddBoolToObject(o, name, ok);
 }
 
 /* ISO 7401: gain, overshoot, response and peak response times, all measured
@@ -134,11 +325,15 @@ static void step_kpis(const tvsim_kpi *k, cJSON *o)
         }
     }
     put(o, "yaw_rate_steady", yaw_ss, "rad/s");
-    put(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s");
-    put(o, "yaw_rate_overshoot",
-        fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN, "%");
-    put(o, "yaw_rate_response_time", t90 - t50, "s");
-    put(o, "yaw_rate_peak_response_time", t_peak - t50, "s");
+    put_why(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s",
+            "the steer at the end of the run is zero");
+    put_why(o, "yaw_rate_overshoot",
+            fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN, "%",
+            "the yaw rate at the end of the run is zero");
+    put_why(o, "yaw_rate_response_time", t90 - t50, "s",
+            "the yaw rate did not reach 90 % of its final value after the steer's 50 % point");
+    put_why(o, "yaw_rate_peak_response_time", t_peak - t50, "s",
+            "no yaw-rate peak after the steer's 50 % point");
     put(o, "lateral_acceleration_steady", at(k, k->n - 1, K_AY), "m/s^2");
 }
 
@@ -157,22 +352,39 @@ static void swd_kpis(const tvsim_kpi *k, cJSON *o)
         if (t >= bos + 0.25 / m->frequency && t <= cos_t + 1.0)
             peak = fmax(peak, sign * at(k, i, K_YAW));
     }
-    double yrr1 = 100.0 * sign * interp(k, K_YAW, cos_t + 1.0) / peak;
-    double yrr175 = 100.0 * sign * interp(k, K_YAW, cos_t + 1.75) / peak;
+    double yrr1 = peak > 0 ? 100.0 * sign * interp(k, K_YAW, cos_t + 1.0) / peak : NAN;
+    double yrr175 = peak > 0 ? 100.0 * sign * interp(k, K_YAW, cos_t + 1.75) / peak : NAN;
     double y0 = interp(k, K_Y, bos), x0 = interp(k, K_X, bos), psi0 = interp(k, K_PSI, bos);
     double dx = interp(k, K_X, bos + 1.07) - x0, dy = interp(k, K_Y, bos + 1.07) - y0;
     double lateral = m->direction * (-sin(psi0) * dx + cos(psi0) * dy);
     put(o, "swd_amplitude", m->amplitude, "rad");
     put(o, "swd_steer_at_0.3g", m->steer_03g, "rad");
-    put(o, "swd_peak_yaw_rate", peak, "rad/s");
-    put(o, "swd_yaw_rate_ratio_1s", yrr1, "%");
-    put(o, "swd_yaw_rate_ratio_1_75s", yrr175, "%");
-    put(o, "swd_lateral_displacement", lateral, "m");
+    /* A run too short for a ratio gives no verdict at all, not a failure. */
+    char short1[160], short175[160], short107[160];
+    const char *no_peak = "no yaw-rate peak of the steering reversal (the yaw rate never turned)";
+    double t_end = k->n ? at(k, k->n - 1, K_T) : 0.0;
+    snprintf(short1, sizeof short1,
+             "the run ends at %.4g s, before COS + 1.0 s = %.4g s (FMVSS 126 S5.2.1)", t_end,
+             cos_t + 1.0);
+    snprintf(short175, sizeof short175,
+             "the run ends at %.4g s, before COS + 1.75 s = %.4g s (FMVSS 126 S5.2.2)", t_end,
+             cos_t + 1.75);
+    snprintf(short107, sizeof short107,
+             "the run ends at %.4g s, before BOS + 1.07 s = %.4g s (FMVSS 126 S5.2.3)", t_end,
+             bos + 1.07);
+    put_why(o, "swd_peak_yaw_rate", peak > 0 ? peak : NAN, "rad/s", no_peak);
+    put_why(o, "swd_yaw_rate_ratio_1s", yrr1, "%", peak > 0 ? short1 : no_peak);
+    put_why(o, "swd_yaw_rate_ratio_1_75s", yrr175, "%", peak > 0 ? short175 : no_peak);
+    put_why(o, "swd_lateral_displacement", lateral, "m", short107);
+    const char *why_stable = !isfinite(yrr1)     ? (peak > 0 ? short1 : no_peak)
+                             : !isfinite(yrr175) ? short175
+                                                 : NULL;
+    const char *why_resp = m->amplitude_scale < 5.0 || isfinite(lateral) ? NULL : short107;
     int stable = yrr1 <= 35.0 && yrr175 <= 20.0;
     int responsive = m->amplitude_scale < 5.0 || lateral >= 1.83;
-    put_bool(o, "swd_stability_pass", stable && isfinite(yrr175));
-    put_bool(o, "swd_responsiveness_pass", responsive && isfinite(lateral));
-    put_bool(o, "swd_pass", stable && responsive && isfinite(yrr175) && isfinite(lateral));
+    put_bool(o, "swd_stability_pass", stable, why_stable);
+    put_bool(o, "swd_responsiveness_pass", responsive, why_resp);
+    put_bool(o, "swd_pass", stable && responsive, why_stable ? why_stable : why_resp);
 }
 
 /* ISO 3888-2: cones on the lane edges of sections 1, 3 and 5, every 2 m or
@@ -215,8 +427,8 @@ static void dlc_kpis(const tvsim_kpi *k, cJSON *o)
     put(o, "dlc_cones_hit", n_hit, "1");
     put(o, "dlc_max_path_deviation", dev, "m");
     put(o, "dlc_entry_speed", interp(k, K_VX, 0.0), "m/s");
-    put_bool(o, "dlc_completed", reached_end);
-    put_bool(o, "dlc_pass", reached_end && n_hit == 0);
+    put_bool(o, "dlc_completed", reached_end, NULL);
+    put_bool(o, "dlc_pass", reached_end && n_hit == 0, NULL);
 }
 
 /* ISO 4138 constant radius: the slope of (road-wheel steer - l/R) over the
@@ -238,9 +450,71 @@ static void circle_kpis(const tvsim_kpi *k, cJSON *o)
         n++;
     }
     double slope = n > 2 ? (n * sxy - sx * sy) / (n * sxx - sx * sx) : NAN;
-    put(o, "understeer_gradient", slope, "rad/(m/s^2)");
-    put(o, "understeer_gradient_deg_per_g", slope * 180.0 / TVSIM__PI * TVSIM__GRAVITY, "deg/g");
+    const char *why = "fewer than 3 samples with 0.5 <= a_y <= 4 m/s^2 after the start of the ramp";
+    put_why(o, "understeer_gradient", slope, "rad/(m/s^2)", why);
+    put_why(o, "understeer_gradient_deg_per_g", slope * 180.0 / TVSIM__PI * TVSIM__GRAVITY, "deg/g",
+            why);
     put(o, "understeer_fit_points", n, "1");
+}
+
+/* Tracking and control effort (docs/kpi.md): how well the yaw controller
+ * follows its reference, what it costs in actuator torque and energy. */
+static void tracking_kpis(const tvsim_kpi *k, cJSON *o)
+{
+    if (k->vehicle && k->index[K_YAW] >= 0) {
+        const char *why_ref = !k->controller
+                                  ? "no yaw controller (/controller/mode is \"off\"), so no "
+                                    "yaw-rate reference"
+                                  : "fewer than two samples";
+        const tvsim__kpi_stat *e = &k->yaw_error;
+        int has_e = k->controller && tvsim__kpi_stat_duration(e) > 0;
+        put_why(o, "yaw_rate_error_rms", has_e ? tvsim__kpi_stat_rms(e) : NAN, "rad/s", why_ref);
+        put_why(o, "yaw_rate_error_iae", has_e ? e->integral_abs : NAN, "rad", why_ref);
+        put_why(o, "yaw_rate_error_peak", has_e ? e->peak : NAN, "rad/s", why_ref);
+        const tvsim__kpi_stat *b = &k->sideslip;
+        int has_b = tvsim__kpi_stat_duration(b) > 0;
+        put_why(o, "sideslip_rms", has_b ? tvsim__kpi_stat_rms(b) : NAN, "rad",
+                "fewer than two samples");
+        put_why(o, "sideslip_iae", has_b ? b->integral_abs : NAN, "rad*s",
+                "fewer than two samples");
+        const char *why_mz = k->i_yaw_moment < 0 ? "the single-track model has no wheel torques"
+                                                 : "fewer than two samples";
+        const tvsim__kpi_stat *m = &k->yaw_moment;
+        int has_m = k->i_yaw_moment >= 0 && tvsim__kpi_stat_duration(m) > 0;
+        put_why(o, "yaw_moment_rms", has_m ? tvsim__kpi_stat_rms(m) : NAN, "N*m", why_mz);
+        put_why(o, "yaw_moment_peak", has_m ? m->peak : NAN, "N*m", why_mz);
+        put_why(o, "saturation_time",
+                k->i_saturated >= 0 && k->have_prev ? k->saturation_time : NAN, "s",
+                k->controller ? "fewer than two samples"
+                              : "no yaw controller (/controller/mode is \"off\")");
+    }
+    const char *why_act = "the driveline has no torque-vectoring actuator (clutch, brake or "
+                          "control motor of its mechanism)";
+    double sq = 0.0, peak = 0.0, duration = 0.0;
+    for (int i = 0; i < k->n_act; i++) {
+        sq += k->act[i].stat.integral_sq;
+        peak = fmax(peak, k->act[i].stat.peak);
+        duration = tvsim__kpi_stat_duration(&k->act[i].stat);
+    }
+    int has_a = k->n_act > 0 && duration > 0;
+    put_why(o, "actuator_torque_rms", has_a ? sqrt(sq / duration) : NAN, "N*m", why_act);
+    put_why(o, "actuator_torque_peak", has_a ? peak : NAN, "N*m", why_act);
+    put_why(o, "actuator_limit_time", has_a ? k->limit_time : NAN, "s", why_act);
+    double slip = k->n_friction ? k->slip_power.integral : NAN;
+    double motor = k->n_motor ? k->motor_power.integral : NAN;
+    const char *why_prescribed =
+        "the actuator is a prescribed torque (brake_model \"prescribed\"): "
+        "its work is part of drive_energy";
+    put_why(o, "tv_slip_energy", has_a ? slip : NAN, "J",
+            !k->n_act         ? why_act
+            : k->n_prescribed ? why_prescribed
+                              : "no torque-vectoring clutch or brake");
+    put_why(o, "control_motor_energy", has_a ? motor : NAN, "J",
+            k->n_act ? "no control motor" : why_act);
+    int has_e = has_a && (k->n_friction || k->n_motor);
+    put_why(o, "tv_energy",
+            has_e ? (isfinite(slip) ? slip : 0.0) + (isfinite(motor) ? motor : 0.0) : NAN, "J",
+            !k->n_act ? why_act : why_prescribed);
 }
 
 char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
@@ -267,10 +541,12 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
         put(o, "initial_speed", at(k, 0, K_VX), "m/s");
         put(o, "final_speed", at(k, k->n - 1, K_VX), "m/s");
         put(o, "distance", dist, "m");
-        if (dist > 1.0) put(o, "energy_per_distance", e.work / 3.6e6 / (dist / 1000.0), "kWh/km");
-        if (dist > 1.0 && k->battery_index >= 0)
-            put(o, "battery_energy_per_distance", at_battery(k) / 3.6e6 / (dist / 1000.0),
-                "kWh/km");
+        const char *why_d = "the car moved less than 1 m";
+        put_why(o, "energy_per_distance", dist > 1.0 ? e.work / 3.6e6 / (dist / 1000.0) : NAN,
+                "kWh/km", why_d);
+        if (k->battery_index >= 0)
+            put_why(o, "battery_energy_per_distance",
+                    dist > 1.0 ? at_battery(k) / 3.6e6 / (dist / 1000.0) : NAN, "kWh/km", why_d);
         if (k->battery_index >= 0) put(o, "battery_energy", at_battery(k), "J");
         switch (k->man.type) {
         case TVSIM__MANOEUVRE_STEP:
@@ -283,13 +559,19 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
             dlc_kpis(k, o);
             break;
         case TVSIM__MANOEUVRE_CIRCLE:
-            if (k->man.speed_rate > 0) /* a gradient needs a sweep of a_y */
+            if (k->man.speed_rate > 0) { /* a gradient needs a sweep of a_y */
                 circle_kpis(k, o);
+            } else {
+                const char *why = "a constant-speed circle (speed_rate 0) sweeps no a_y";
+                put_why(o, "understeer_gradient", NAN, "rad/(m/s^2)", why);
+                put_why(o, "understeer_gradient_deg_per_g", NAN, "deg/g", why);
+            }
             break;
         default:
             break;
         }
     }
+    tracking_kpis(k, o);
     if (k->i_omega_l >= 0) put(o, "max_wheel_speed_difference", k->max_dw, "rad/s");
     put(o, "drive_energy", e.work, "J");
     put(o, "dissipated_energy", e.dissipated, "J");

@@ -192,6 +192,16 @@ void tvsim__outputs_setup(tvsim_session *s)
     }
 }
 
+int tvsim__outputs_find(const tvsim_session *s, tvsim__out_kind kind, int index)
+{
+    int source = kind == TVSIM__OUT_ELEMENT_TORQUE  ? TVSIM__CH_ELEMENT
+                 : kind == TVSIM__OUT_ELEMENT_POWER ? TVSIM__CH_ELEMENT_POWER
+                                                    : TVSIM__CH_LINK_OMEGA;
+    for (int c = 0; c < s->n_channels; c++)
+        if (s->channels[c].source == source && s->channels[c].index == index) return c;
+    return -1;
+}
+
 /* Every channel's value at (t, y) from the right-hand side's quantities ev,
  * the stuck elements' torques tc and the rows' multipliers lambda. */
 void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsim__eval *ev,

@@ -190,6 +190,13 @@ void tvsim__friction_events(tvsim_session *s, double t, uint32_t stuck_before);
 
 /* outputs.c: output channels. */
 void tvsim__outputs_setup(tvsim_session *s);
+/* The channel of element e's torque, of its slip power, or of link e's speed; -1 if none. */
+typedef enum {
+    TVSIM__OUT_ELEMENT_TORQUE,
+    TVSIM__OUT_ELEMENT_POWER,
+    TVSIM__OUT_LINK_OMEGA
+} tvsim__out_kind;
+int tvsim__outputs_find(const tvsim_session *s, tvsim__out_kind kind, int index);
 void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsim__eval *ev,
                          const double *tc, const double *lambda, double *out);
 

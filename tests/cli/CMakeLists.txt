@@ -14,3 +14,9 @@ add_test(NAME cli_report
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_report.py
                  $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_report PROPERTIES LABELS "cli;physics" TIMEOUT 600)
+# Tracking and control-effort KPIs recomputed from a run's CSV; KPIs that cannot
+# be computed are null with a reason (docs/kpi.md).
+add_test(NAME cli_kpi
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_kpi.py
+                 $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_kpi PROPERTIES LABELS "cli" TIMEOUT 600)

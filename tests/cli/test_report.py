@@ -126,6 +126,9 @@ def main():
                                                        text=True, check=True).stdout)
             v = kpis[name][r["data-kpi"]]
             v = v["value"] if isinstance(v, dict) else v
+            if v is None:  # not evaluated for this scenario (docs/kpi.md): nothing to compare
+                problems.append(f"{name} {r['data-kpi']}: the report shows a KPI the run did not evaluate")
+                continue
             v = float(v) if not isinstance(v, bool) else float(v)
         elif "data-channel" in r:
             if name not in csvs:
