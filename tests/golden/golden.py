@@ -47,6 +47,11 @@ CHANNELS = ["vx", "yaw_rate", "beta", "yaw_moment",
 FRACTIONS = [0.2, 0.4, 0.6, 0.8, 1.0]
 # KPIs that count things or depend on the output grid, not the solution.
 SKIP_KPI = {"samples"}
+# Times a flag or a limit holds: they jump with the instant a marginal condition
+# (demand = limit) flips, which the solver's tolerance moves far more than the
+# state (docs/golden.md); their tolerance is a share of the run's duration.
+TIME_AT_LIMIT_KPI = {"saturation_time", "actuator_limit_time"}
+TIME_AT_LIMIT_SHARE = 0.05
 
 
 def run(tvsim, path, *args):
@@ -114,6 +119,8 @@ def make_golden(name, doc, kpi, times, samples):
             continue
         if isinstance(v, dict) and isinstance(v.get("value"), (int, float)) and not isinstance(v.get("value"), bool):
             g["kpi"][k] = {"value": v["value"], "unit": v.get("unit", "1"), **tolerance(rtol, atol, v.get("unit", "1"))}
+            if k in TIME_AT_LIMIT_KPI:
+                g["kpi"][k].update(rel=0.0, abs=TIME_AT_LIMIT_SHARE * kpi["duration"]["value"])
         else:
             g["kpi"][k] = {"value": v.get("value") if isinstance(v, dict) else v, "exact": True}
     for ch, s in samples.items():

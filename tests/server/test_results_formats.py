@@ -79,6 +79,10 @@ async def main(a):
                   "params by pointer, named driver_initial_speed")
             for k, v in r["kpis"].items():
                 got = getattr(s.kpis, k)
+                if v["value"] is None:  # not evaluated (docs/kpi.md): an empty value, its reason
+                    check(getattr(got.value, "size", 1) == 0 and got.unit == v["unit"] and
+                          got.not_evaluated == v["not_evaluated"], "KPI %s not evaluated" % k)
+                    continue
                 check(got.value == v["value"] and got.unit == v["unit"], "KPI %s" % k)
             for c in ("t", "yaw_rate", "omega_fl"):
                 check(list(getattr(s.traces, c)) == r["traces"][c], "trace %s exactly" % c)
