@@ -21,6 +21,22 @@ int tvsim__jv_fail(tvsim__jv *jv, const char *path, const char *fmt, ...)
     return -1;
 }
 
+int tvsim__jv_soft(tvsim__jv *jv, const char *path, const char *fmt, ...)
+{
+    if (jv->failed) return -1;
+    char text[400];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    tvsim__jv_sink *sink = jv->sink;
+    if (!sink) return tvsim__jv_fail(jv, path, "%s", text);
+    if (sink->n < sink->max) tvsim__fail(&sink->errors[sink->n], TVSIM_ESCENARIO, path, "%s", text);
+    sink->n++;
+    if (sink->n >= sink->max) jv->failed = 1; /* enough: stop reading */
+    return jv->failed ? -1 : 0;
+}
+
 void tvsim__jv_join(char *out, size_t size, const char *path, const char *key)
 {
     /* JSON pointer escaping (RFC 6901): ~ -> ~0, / -> ~1. */
@@ -107,14 +123,17 @@ int tvsim__jv_object(tvsim__jv *jv, const cJSON *obj, const char *path, const ch
             if (strcmp(*k, c->string) == 0) found = 1;
         if (!found) {
             const char *best = tvsim_json_suggest(c->string, known);
-            if (best)
-                return tvsim__jv_fail(jv, p, "unknown field '%.60s' (did you mean '%s'?)",
-                                      c->string, best);
-            return tvsim__jv_fail(jv, p, "unknown field '%.60s'", c->string);
+            if (best ? tvsim__jv_soft(jv, p, "unknown field '%.60s' (did you mean '%s'?)",
+                                      c->string, best)
+                     : tvsim__jv_soft(jv, p, "unknown field '%.60s'", c->string))
+                return -1;
+            continue;
         }
         for (const cJSON *d = obj->child; d != c; d = d->next)
-            if (strcmp(d->string, c->string) == 0)
-                return tvsim__jv_fail(jv, p, "duplicate field '%.60s'", c->string);
+            if (strcmp(d->string, c->string) == 0) {
+                if (tvsim__jv_soft(jv, p, "duplicate field '%.60s'", c->string)) return -1;
+                break;
+            }
     }
     return 0;
 }
@@ -125,19 +144,19 @@ static int check_number(tvsim__jv *jv, const cJSON *v, const char *path, double 
     char d[96];
     if (!cJSON_IsNumber(v)) {
         describe(v, d, sizeof d);
-        return tvsim__jv_fail(jv, path, "must be a number, got %s", d);
+        return tvsim__jv_soft(jv, path, "must be a number, got %s", d);
     }
     double x = v->valuedouble;
     char g[40];
-    if (!isfinite(x)) return tvsim__jv_fail(jv, path, "must be finite, got %g", x);
+    if (!isfinite(x)) return tvsim__jv_soft(jv, path, "must be finite, got %g", x);
     if ((flags & TVSIM__JV_GT) ? !(x > min) : !(x >= min))
-        return tvsim__jv_fail(jv, path, "must be %s %g, got %s",
+        return tvsim__jv_soft(jv, path, "must be %s %g, got %s",
                               (flags & TVSIM__JV_GT) ? ">" : ">=", min, num(x, g, sizeof g));
     if ((flags & TVSIM__JV_LT) ? !(x < max) : !(x <= max))
-        return tvsim__jv_fail(jv, path, "must be %s %g, got %s",
+        return tvsim__jv_soft(jv, path, "must be %s %g, got %s",
                               (flags & TVSIM__JV_LT) ? "<" : "<=", max, num(x, g, sizeof g));
     if ((flags & TVSIM__JV_INT) && x != floor(x))
-        return tvsim__jv_fail(jv, path, "must be a whole number, got %s", num(x, g, sizeof g));
+        return tvsim__jv_soft(jv, path, "must be a whole number, got %s", num(x, g, sizeof g));
     *out = x;
     return 0;
 }
@@ -166,7 +185,7 @@ int tvsim__jv_bool(tvsim__jv *jv, const cJSON *obj, const char *path, const char
     tvsim__jv_join(p, sizeof p, path, key);
     if (!cJSON_IsBool(v)) {
         describe(v, d, sizeof d);
-        return tvsim__jv_fail(jv, p, "must be true or false, got %s", d);
+        return tvsim__jv_soft(jv, p, "must be true or false, got %s", d);
     }
     *out = cJSON_IsTrue(v);
     return 0;
@@ -181,10 +200,10 @@ int tvsim__jv_string(tvsim__jv *jv, const cJSON *obj, const char *path, const ch
     tvsim__jv_join(p, sizeof p, path, key);
     if (!cJSON_IsString(v)) {
         describe(v, d, sizeof d);
-        return tvsim__jv_fail(jv, p, "must be a string, got %s", d);
+        return tvsim__jv_soft(jv, p, "must be a string, got %s", d);
     }
     if (strlen(v->valuestring) >= size)
-        return tvsim__jv_fail(jv, p, "must be at most %zu characters, got %zu", size - 1,
+        return tvsim__jv_soft(jv, p, "must be at most %zu characters, got %zu", size - 1,
                               strlen(v->valuestring));
     snprintf(out, size, "%s", v->valuestring);
     return 0;
@@ -296,7 +315,7 @@ int tvsim_json_check_fields(const cJSON *obj, const char *path, const char *cons
                             tvsim_error *err)
 {
     tvsim_error local;
-    tvsim__jv jv = {err ? err : &local, 0};
+    tvsim__jv jv = {err ? err : &local, 0, NULL};
     if (err) memset(err, 0, sizeof *err);
     return tvsim__jv_object(&jv, obj, path ? path : "", known) ? TVSIM_ESCENARIO : TVSIM_OK;
 }

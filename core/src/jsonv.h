@@ -1,5 +1,6 @@
 /* Validating reads from cJSON trees: every failure names the JSON pointer,
- * the rule and the value (scenario.md "Errors"). The first failure wins. */
+ * the rule and the value (scenario.md "Errors"). The first failure wins,
+ * unless a sink collects the errors after which reading can go on. */
 #ifndef TVSIM_JSONV_H
 #define TVSIM_JSONV_H
 
@@ -7,9 +8,17 @@
 
 #include "internal.h"
 
+/* Collected errors (tvsim validate): up to max of them, n counts all found. */
+typedef struct tvsim__jv_sink {
+    tvsim_error *errors;
+    int max;
+    int n;
+} tvsim__jv_sink;
+
 typedef struct tvsim__jv {
     tvsim_error *err;
     int failed;
+    tvsim__jv_sink *sink; /* NULL: stop at the first error */
 } tvsim__jv;
 
 /* Number rules. */
@@ -19,6 +28,13 @@ typedef struct tvsim__jv {
 
 /* Fail with "path: message". Returns -1 so callers can `return` it. */
 int tvsim__jv_fail(tvsim__jv *jv, const char *path, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+/* An error after which the rest of the document means the same (a value out
+ * of range or of the wrong type, an unknown or duplicate field): with a sink
+ * it is collected, the default stays, and reading goes on (returns 0 until
+ * the sink is full); without one it is tvsim__jv_fail(). */
+int tvsim__jv_soft(tvsim__jv *jv, const char *path, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
 /* Join a path and a key ("/driveline" + "params" -> "/driveline/params"). */

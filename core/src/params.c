@@ -94,17 +94,24 @@ int tvsim__params_read(tvsim__jv *jv, const cJSON *obj, const char *path, const 
      * field too; say who reads it. */
     const char *keys[128];
     tvsim__params_keys(s, variant, keys, 128);
+    int n_keys = 0;
+    while (n_keys < 127 && keys[n_keys])
+        n_keys++;
     for (const cJSON *c = obj->child; c; c = c->next) {
         const tvsim__param *p = c->string ? tvsim__param_find(s, c->string) : NULL;
         if (!p || tvsim__param_used(p, variant)) continue;
         char q[300], who[200];
         tvsim__jv_join(q, sizeof q, path, c->string);
         variant_list(s, p, who, sizeof who);
-        return tvsim__jv_fail(jv, q,
-                              "unknown field '%.60s' (the %s '%s' has no such member; %s %s)",
-                              c->string, s->variant_kind ? s->variant_kind : "variant",
-                              s->variant_names ? s->variant_names[variant] : "?",
-                              strchr(who, ',') ? "used by" : "used only by", who);
+        if (tvsim__jv_soft(jv, q, "unknown field '%.60s' (the %s '%s' has no such member; %s %s)",
+                           c->string, s->variant_kind ? s->variant_kind : "variant",
+                           s->variant_names ? s->variant_names[variant] : "?",
+                           strchr(who, ',') ? "used by" : "used only by", who))
+            return -1;
+        if (n_keys < 127) { /* reported: tvsim__jv_object need not report it again */
+            keys[n_keys++] = c->string;
+            keys[n_keys] = NULL;
+        }
     }
     if (tvsim__jv_object(jv, obj, path, keys)) return -1;
     for (int i = 0; i < s->n_rows && !jv->failed; i++) {

@@ -145,7 +145,7 @@ int tvsim__scenario_finalize(tvsim_scenario *sc, tvsim_error *err)
 /* Parse with dir as the directory "tir_file" paths are relative to; NULL
  * refuses them (the server's tvsim_scenario_parse). */
 static int parse_in(const char *json, size_t len, const char *dir, tvsim_scenario **out,
-                    tvsim_error *err)
+                    tvsim_error *err, tvsim__jv_sink *sink)
 {
     if (err) memset(err, 0, sizeof *err);
     if (!out) return tvsim__fail(err, TVSIM_EINVAL, NULL, "out must not be NULL");
@@ -190,10 +190,19 @@ static int parse_in(const char *json, size_t len, const char *dir, tvsim_scenari
     tvsim__scenario_defaults(sc);
     sc->source_dir = dir;
     tvsim_error local;
-    tvsim__jv jv = {err ? err : &local, 0};
+    memset(&local, 0, sizeof local);
+    tvsim__jv jv = {err ? err : &local, 0, sink};
     const cJSON *custom = NULL;
     int rc = tvsim__scenario_parse_document(&jv, root, sc, &custom);
     if (rc == 0) rc = tvsim__scenario_check_unused(&jv, root, sc);
+    if (sink && sink->n > 0) {
+        /* Collected errors: a hard one after them is the last; the first leads. */
+        if (rc != 0 && jv.err->code != 0 && sink->n < sink->max) sink->errors[sink->n++] = *jv.err;
+        *jv.err = sink->errors[0];
+        rc = -1;
+    } else if (sink && rc != 0 && jv.err->code != 0 && sink->max > 0) {
+        sink->errors[sink->n++] = *jv.err;
+    }
     if (rc == 0) rc = tvsim__scenario_assemble(sc, custom, &jv);
     cJSON_Delete(root);
     if (rc == 0) rc = tvsim__scenario_finalize(sc, jv.err) == TVSIM_OK ? 0 : -1;
@@ -204,6 +213,7 @@ static int parse_in(const char *json, size_t len, const char *dir, tvsim_scenari
         tvsim__scenario_release(sc);
         free(sc);
         if (jv.err->code == 0) tvsim__fail(jv.err, TVSIM_ESCENARIO, "", "invalid scenario");
+        if (sink && sink->n == 0 && sink->max > 0) sink->errors[sink->n++] = *jv.err;
         return jv.err->code;
     }
     sc->source_dir = NULL;
@@ -213,10 +223,10 @@ static int parse_in(const char *json, size_t len, const char *dir, tvsim_scenari
 
 int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvsim_error *err)
 {
-    return parse_in(json, len, NULL, out, err);
+    return parse_in(json, len, NULL, out, err, NULL);
 }
 
-int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err)
+static int load_in(const char *path, tvsim_scenario **out, tvsim_error *err, tvsim__jv_sink *sink)
 {
     if (out) *out = NULL;
     FILE *f = path ? fopen(path, "rb") : NULL;
@@ -259,8 +269,25 @@ int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err
         snprintf(dir, sizeof dir, "/");
     else
         snprintf(dir, sizeof dir, "%.*s", (int)(slash - path < 1000 ? slash - path : 1000), path);
-    int rc = parse_in(buf, len, dir, out, err);
+    int rc = parse_in(buf, len, dir, out, err, sink);
     free(buf);
+    return rc;
+}
+
+int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err)
+{
+    return load_in(path, out, err, NULL);
+}
+
+int tvsim_scenario_load_all(const char *path, tvsim_scenario **out, tvsim_error *errors, int max,
+                            int *n_errors)
+{
+    tvsim_error first;
+    tvsim__jv_sink sink = {errors, max > 0 && errors ? max : 0, 0};
+    if (n_errors) *n_errors = 0;
+    int rc = load_in(path, out, &first, sink.max ? &sink : NULL);
+    if (rc != TVSIM_OK && sink.n == 0 && sink.max > 0) errors[sink.n++] = first; /* I/O */
+    if (n_errors) *n_errors = rc == TVSIM_OK ? 0 : sink.n;
     return rc;
 }
 

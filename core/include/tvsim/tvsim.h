@@ -68,6 +68,15 @@ int tvsim_scenario_parse(const char *json, size_t len, tvsim_scenario **out, tvs
 
 /* Read a file and parse it. Files over TVSIM_MAX_DOCUMENT_BYTES are refused. */
 int tvsim_scenario_load(const char *path, tvsim_scenario **out, tvsim_error *err);
+/* tvsim_scenario_load() that reads on after an error wherever the rest of the
+ * document still means the same (a value out of range or of the wrong type, an
+ * unknown or duplicate field: the default stays) and reports up to max errors,
+ * in document order, each with its JSON path. *n_errors gets how many were
+ * found (at most max: reading stops there). An error that changes what the rest
+ * means (a wrong mechanism, a wrong shape) ends the list. Returns the first
+ * error's code, or TVSIM_OK with *out. */
+int tvsim_scenario_load_all(const char *path, tvsim_scenario **out, tvsim_error *errors, int max,
+                            int *n_errors);
 
 #define TVSIM_MAX_DOCUMENT_BYTES (16u * 1024u * 1024u)
 
