@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cmd_common.h"
 #include "fmu_layout.h"
 #include "out.h"
 #include "tvsim/tvsim.h"
@@ -309,24 +310,48 @@ static char *read_all(const char *path, size_t *len)
     return t;
 }
 
+static const char HELP_FMU[] =
+    "usage: tvsim fmu SCENARIO.json -o NAME.fmu\n"
+    "\n"
+    "Export the scenario as an FMI 2.0 Co-Simulation FMU (linux64): the session's\n"
+    "live inputs are the FMU's inputs, its channels the outputs; the scenario is\n"
+    "inside the FMU (docs/outputs.md).\n"
+    "\n"
+    "  -o, --out FILE   the .fmu to write\n"
+    "  -h, --help       this help\n"
+    "\n"
+    "examples:\n"
+    "  tvsim fmu scenarios/hirano_r60_40kmh_yaw.json -o HiranoYaw.fmu\n"
+    "  tvsim fmu my_car.json --out=Car.fmu\n";
+
 int tvsim__fmu_main(int argc, char **argv)
 {
     const char *scenario = NULL, *out = NULL;
-    for (int i = 2; i < argc; i++) {
-        if ((strcmp(argv[i], "-o") == 0 || strcmp(argv[i], "--out") == 0) && i + 1 < argc)
-            out = argv[++i];
-        else if (argv[i][0] == '-') {
-            fprintf(stderr, "tvsim: fmu: unknown option \"%s\"\n", argv[i]);
+    static const struct option longopts[] = {{"out", required_argument, NULL, 'o'},
+                                             {"help", no_argument, NULL, 'h'},
+                                             {NULL, 0, NULL, 0}};
+    tvsim__cli_reset();
+    int c;
+    while ((c = tvsim__cli_next("fmu", argc, argv, "o:h", longopts)) != -1) {
+        if (c == 'o') {
+            out = optarg;
+        } else if (c == 'h') {
+            fputs(HELP_FMU, stdout);
+            return 0;
+        } else {
             return 2;
-        } else if (!scenario)
+        }
+    }
+    for (int i = optind; i < argc; i++) {
+        if (!scenario) {
             scenario = argv[i];
-        else {
-            fprintf(stderr, "tvsim: fmu: unexpected argument \"%s\"\n", argv[i]);
+        } else {
+            fprintf(stderr, "tvsim fmu: unexpected argument \"%s\"\n", argv[i]);
             return 2;
         }
     }
     if (!scenario || !out) {
-        fprintf(stderr, "usage: tvsim fmu SCENARIO.json -o NAME.fmu\n");
+        fprintf(stderr, "usage: tvsim fmu SCENARIO.json -o NAME.fmu   (tvsim fmu --help)\n");
         return 2;
     }
     if (!tvsim__fmu_so_start || !tvsim__fmu_so_end || !tvsim__fmu_cjson_start) {

@@ -2,6 +2,7 @@
  * self-contained HTML page (inline SVG, no network) that sets our figures
  * beside the closed forms and published results, with pass/fail
  * (docs/report.md; the figures are physics.md's). */
+#include "cmd_common.h"
 #include "cmd_report.h"
 
 #include <cjson/cJSON.h>
@@ -786,24 +787,50 @@ int tvsim__report_write(const char *scenario_dir, const char *out_dir, char *msg
     return wrc ? wrc : rc;
 }
 
+static const char HELP_REPORT[] =
+    "usage: tvsim report --out DIR [--scenarios DIR]\n"
+    "\n"
+    "Run the seed-paper scenarios and write DIR/index.html: one self-contained page\n"
+    "(inline SVG plots, no network) with our figures beside the closed forms and the\n"
+    "published results, each with pass/fail (docs/report.md). Exit 1 when a figure\n"
+    "fails.\n"
+    "\n"
+    "  -o, --out DIR        where index.html goes (created)\n"
+    "  -S, --scenarios DIR  the bundled scenarios (default: scenarios)\n"
+    "  -h, --help           this help\n"
+    "\n"
+    "examples:\n"
+    "  tvsim report --out report && xdg-open report/index.html\n"
+    "  tvsim report --out=/tmp/r --scenarios=/usr/share/tvsim/scenarios\n";
+
 int tvsim__cmd_report(int argc, char **argv)
 {
     const char *out = NULL, *dir = "scenarios";
-    for (int i = 1; i < argc; i++) {
-        if (strcmp(argv[i], "--out") == 0 && i + 1 < argc)
-            out = argv[++i];
-        else if (strcmp(argv[i], "--scenarios") == 0 && i + 1 < argc)
-            dir = argv[++i];
-        else {
-            fprintf(stderr,
-                    "tvsim report: unexpected argument \"%s\"\n"
-                    "usage: tvsim report --out DIR [--scenarios DIR]\n",
-                    argv[i]);
+    static const struct option longopts[] = {{"out", required_argument, NULL, 'o'},
+                                             {"scenarios", required_argument, NULL, 'S'},
+                                             {"help", no_argument, NULL, 'h'},
+                                             {NULL, 0, NULL, 0}};
+    tvsim__cli_reset();
+    int c;
+    while ((c = tvsim__cli_next("report", argc, argv, "o:S:h", longopts)) != -1) {
+        if (c == 'o') {
+            out = optarg;
+        } else if (c == 'S') {
+            dir = optarg;
+        } else if (c == 'h') {
+            fputs(HELP_REPORT, stdout);
+            return 0;
+        } else {
             return 2;
         }
     }
+    if (optind < argc) {
+        fprintf(stderr, "tvsim report: unexpected argument \"%s\" (see tvsim report --help)\n",
+                argv[optind]);
+        return 2;
+    }
     if (!out) {
-        fprintf(stderr, "usage: tvsim report --out DIR [--scenarios DIR]\n");
+        fprintf(stderr, "tvsim report: needs --out DIR (see tvsim report --help)\n");
         return 2;
     }
     char msg[1200];

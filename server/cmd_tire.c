@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cmd_common.h"
 #include "cmd_tire.h"
 #include "tvsim/tir.h"
 
@@ -124,10 +125,28 @@ static void json_string(FILE *f, const char *s)
     fputc('"', f);
 }
 
+static const char HELP_TIRE[] =
+    "usage: tvsim tire FILE.tir [--fz N,N,...] [--kappa A:STEP:B] [--alpha A:STEP:B]\n"
+    "                           [--format csv|json]\n"
+    "\n"
+    "Evaluate a Magic Formula tyre from a TNO/TYDEX .tir file (docs/tyres.md): one row\n"
+    "per (fz, kappa, alpha) with the forces fx, fy in ISO-W signs, CSV by default.\n"
+    "\n"
+    "  -z, --fz LIST        vertical loads, N, comma-separated (default: FNOMIN)\n"
+    "  -k, --kappa A:STEP:B longitudinal slip from A to B (default 0)\n"
+    "  -a, --alpha A:STEP:B slip angle from A to B, rad (default 0)\n"
+    "  -f, --format FMT     csv (default) or json (with the file's version and the\n"
+    "                       optional keywords that took defaults)\n"
+    "  -h, --help           this help\n"
+    "\n"
+    "examples:\n"
+    "  tvsim tire scenarios/tyres/passenger_205_55r16.tir --alpha=-0.2:0.01:0.2\n"
+    "  tvsim tire T.tir --fz 2000,4000,6000 --kappa -0.3:0.01:0.3 --format json\n";
+
 static void usage(void)
 {
     fputs("usage: tvsim tire FILE.tir [--fz N,N,...] [--kappa A:STEP:B] [--alpha A:STEP:B]\n"
-          "                            [--format csv|json]\n",
+          "                            [--format csv|json]   (tvsim tire --help)\n",
           stderr);
 }
 
@@ -137,33 +156,45 @@ int tvsim__cmd_tire(int argc, char **argv)
     static double fz[MAX_FZ];
     int n_fz = 0, json = 0;
     range kappa = {0.0, 1.0, 1}, alpha = {0.0, 1.0, 1};
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        int has_value = i + 1 < argc;
-        if (strcmp(a, "--fz") == 0 && has_value) {
-            if (parse_fz(argv[++i], fz, &n_fz)) return EXIT_INVALID;
-        } else if (strcmp(a, "--kappa") == 0 && has_value) {
-            if (parse_range("--kappa", argv[++i], MAX_KAPPA, &kappa)) return EXIT_INVALID;
-        } else if (strcmp(a, "--alpha") == 0 && has_value) {
-            if (parse_range("--alpha", argv[++i], MAX_ALPHA, &alpha)) return EXIT_INVALID;
-        } else if (strcmp(a, "--format") == 0 && has_value) {
-            const char *f = argv[++i];
-            if (strcmp(f, "csv") == 0)
+    static const struct option longopts[] = {
+        {"fz", required_argument, NULL, 'z'},    {"kappa", required_argument, NULL, 'k'},
+        {"alpha", required_argument, NULL, 'a'}, {"format", required_argument, NULL, 'f'},
+        {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0}};
+    tvsim__cli_reset();
+    int c;
+    while ((c = tvsim__cli_next("tire", argc, argv, "z:k:a:f:h", longopts)) != -1) {
+        switch (c) {
+        case 'z':
+            if (parse_fz(optarg, fz, &n_fz)) return EXIT_INVALID;
+            break;
+        case 'k':
+            if (parse_range("--kappa", optarg, MAX_KAPPA, &kappa)) return EXIT_INVALID;
+            break;
+        case 'a':
+            if (parse_range("--alpha", optarg, MAX_ALPHA, &alpha)) return EXIT_INVALID;
+            break;
+        case 'f':
+            if (strcmp(optarg, "csv") == 0)
                 json = 0;
-            else if (strcmp(f, "json") == 0)
+            else if (strcmp(optarg, "json") == 0)
                 json = 1;
             else {
-                fprintf(stderr, "tvsim: --format must be csv or json, got \"%s\"\n", f);
+                fprintf(stderr, "tvsim tire: --format must be csv or json, got \"%s\"\n", optarg);
                 return EXIT_INVALID;
             }
-        } else if (a[0] == '-') {
-            fprintf(stderr, "tvsim: unknown or incomplete option \"%s\"\n", a);
-            usage();
+            break;
+        case 'h':
+            fputs(HELP_TIRE, stdout);
+            return 0;
+        default:
             return EXIT_INVALID;
-        } else if (!file) {
-            file = a;
+        }
+    }
+    for (int i = optind; i < argc; i++) {
+        if (!file) {
+            file = argv[i];
         } else {
-            fprintf(stderr, "tvsim: unexpected argument \"%s\"\n", a);
+            fprintf(stderr, "tvsim tire: unexpected argument \"%s\"\n", argv[i]);
             usage();
             return EXIT_INVALID;
         }

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cmd_common.h"
 #include "cmd_report.h"
 #include "cmd_tire.h"
 #include "out.h"
@@ -19,42 +20,81 @@
  * links without it. */
 int tvsim_serve_main(int argc, char **argv) __attribute__((weak));
 int tvsim_worker_main(int argc, char **argv) __attribute__((weak));
-/* `tvsim fmu` (cmd_fmu.c). */
+/* `tvsim fmu` (cmd_fmu.c), `tvsim presets` (cmd_presets.c), `tvsim sweep` (cmd_sweep.c). */
 int tvsim__fmu_main(int argc, char **argv);
+int tvsim__cmd_presets(int argc, char **argv);
 
 static void usage(FILE *f)
 {
     fputs(
-        "usage: tvsim run SCENARIO.json [--out FILE] [--format csv|json|mat] [--rate HZ]\n"
-        "                                [--channels A,B,...] [--units-row] [--mat-version 5|7.3]\n"
-        "                                [--kpi] [--summary]\n"
-        "       tvsim fmu SCENARIO.json -o NAME.fmu\n"
-        "       tvsim validate SCENARIO.json\n"
-        "       tvsim presets\n"
-        "       tvsim tire FILE.tir [--fz N,N,...] [--kappa A:STEP:B] [--alpha A:STEP:B]\n"
-        "                           [--format csv|json]\n"
-        "       tvsim report --out DIR [--scenarios DIR]\n"
-        "       tvsim schema\n"
-        "       tvsim serve [--host H] [--port P] [--workers N] [--data-dir DIR] ...\n"
-        "       tvsim worker --store URI [--workers N]\n"
-        "       tvsim --version\n"
+        "usage: tvsim COMMAND [options]      (tvsim COMMAND --help for each)\n"
         "\n"
-        "run       simulate a scenario and write its channels (CSV to stdout by default);\n"
-        "          --kpi prints one JSON object of KPIs instead, --summary a short summary;\n"
-        "          --format mat writes a MAT-file (needs --out), --units-row adds a CSV row of "
-        "units\n"
-        "fmu       export the scenario as an FMI 2.0 Co-Simulation FMU\n"
-        "validate  check a scenario; prints \"ok\" or the error with its JSON path\n"
-        "presets   the built-in vehicles, tyres and mechanisms as JSON\n"
+        "run       simulate a scenario and write its channels (CSV to stdout by default),\n"
+        "          its KPIs (--kpi) or a summary (--summary)\n"
+        "validate  check a scenario; prints \"ok\" or every error found, each with its JSON path\n"
+        "presets   the built-in vehicles, tyres, mechanisms and controllers (JSON, or --text)\n"
         "tire      a Magic Formula tyre from a .tir file: fz,kappa,alpha,fx,fy (ISO-W signs)\n"
         "report    run the seed-paper scenarios and write DIR/index.html, the validation report\n"
-        "          (exit 1 when a figure fails)\n"
         "schema    the JSON Schema of scenario documents (for editors and tools)\n"
+        "fmu       export a scenario as an FMI 2.0 Co-Simulation FMU\n"
         "serve     start the WebSocket/REST server and the dashboard\n"
         "worker    run batch runs from a shared job store (docs/deploy.md)\n"
+        "--version the library version\n"
+        "\n"
+        "Options take their value as `--opt value` or `--opt=value`.\n"
         "exit codes: 0 success, 2 invalid scenario or arguments, 3 simulation failure\n",
         f);
 }
+
+static const char HELP_RUN[] =
+    "usage: tvsim run SCENARIO.json [--out FILE] [--format csv|json|mat] [--rate HZ]\n"
+    "                 [--channels A,B,...] [--units-row] [--mat-version 5|7.3]\n"
+    "                 [--kpi] [--summary]\n"
+    "\n"
+    "Simulate SCENARIO.json to its duration and write every channel, one row per\n"
+    "sample (docs/outputs.md). A run that takes longer than a second shows its\n"
+    "progress on stderr when stderr is a terminal.\n"
+    "\n"
+    "  -o, --out FILE        write to FILE instead of stdout (needed for mat)\n"
+    "  -f, --format FMT      csv (default, round-trip numbers), json or mat\n"
+    "  -r, --rate HZ         sample rate, overrides /output/rate, (0, 100000]\n"
+    "  -c, --channels LIST   only these channels, comma-separated (t is always first)\n"
+    "      --units-row       CSV: a second header row with the units\n"
+    "      --mat-version V   MAT-file version 5 (default) or 7.3 (HDF5)\n"
+    "  -k, --kpi             print the KPIs as one JSON object (docs/kpi.md)\n"
+    "  -s, --summary         print a short summary: final values, solver, KPIs\n"
+    "  -h, --help            this help\n"
+    "\n"
+    "examples:\n"
+    "  tvsim run scenarios/iso7401_step_steer.json --kpi\n"
+    "  tvsim run scenarios/toyota_step_steer.json --rate=20 --channels=t,yaw_rate,beta\n"
+    "  tvsim run scenarios/chen_ntu_tb20.json --format mat --out tb20.mat\n";
+
+static const char HELP_VALIDATE[] =
+    "usage: tvsim validate SCENARIO.json\n"
+    "\n"
+    "Check a scenario without running it. Prints \"ok: NAME (MODE mode, DURATION s)\"\n"
+    "and the .tir tyres' versions, or every error found (up to 50), one a line on\n"
+    "stderr, each with its JSON path, the rule and the value:\n"
+    "  /vehicle/mass: must be > 0, got -5\n"
+    "Reading goes on after an error wherever the rest of the document still means\n"
+    "the same (a value out of range or of the wrong type, an unknown field); an\n"
+    "error that changes what follows (a wrong mechanism, a wrong shape) ends the list.\n"
+    "Exit 0 when valid, 2 when not.\n"
+    "\n"
+    "examples:\n"
+    "  tvsim validate scenarios/hirano_r60_40kmh_yaw.json\n"
+    "  tvsim validate my_car.json 2>&1 | head\n";
+
+static const char HELP_SCHEMA[] =
+    "usage: tvsim schema\n"
+    "\n"
+    "Print the JSON Schema (draft 2020-12) of scenario documents, generated from\n"
+    "the parameter tables: for editors' completion and for tools that check\n"
+    "documents before they reach tvsim (docs/schema).\n"
+    "\n"
+    "examples:\n"
+    "  tvsim schema > tvsim.schema.json\n";
 
 static int load(const char *path, tvsim_scenario **sc)
 {
@@ -81,72 +121,101 @@ typedef struct run_options {
     int mat_version; /* 5 or 73 */
 } run_options;
 
+/* Returns 0 to run, 1 when the help was printed, -1 on bad arguments. */
 static int parse_run_args(int argc, char **argv, run_options *o)
 {
     memset(o, 0, sizeof *o);
     o->mat_version = 5;
-    for (int i = 2; i < argc; i++) {
-        const char *a = argv[i];
-        if (strcmp(a, "--out") == 0 && i + 1 < argc) {
-            o->out = argv[++i];
-        } else if (strcmp(a, "--format") == 0 && i + 1 < argc) {
-            const char *f = argv[++i];
-            if (strcmp(f, "csv") == 0)
+    enum { OPT_UNITS_ROW = 256, OPT_MAT_VERSION };
+    static const struct option longopts[] = {
+        {"out", required_argument, NULL, 'o'},
+        {"format", required_argument, NULL, 'f'},
+        {"rate", required_argument, NULL, 'r'},
+        {"channels", required_argument, NULL, 'c'},
+        {"units-row", no_argument, NULL, OPT_UNITS_ROW},
+        {"mat-version", required_argument, NULL, OPT_MAT_VERSION},
+        {"kpi", no_argument, NULL, 'k'},
+        {"summary", no_argument, NULL, 's'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
+    tvsim__cli_reset();
+    int c;
+    while ((c = tvsim__cli_next("run", argc, argv, "o:f:r:c:ksh", longopts)) != -1) {
+        switch (c) {
+        case 'o':
+            o->out = optarg;
+            break;
+        case 'f':
+            if (strcmp(optarg, "csv") == 0)
                 o->format = FORMAT_CSV;
-            else if (strcmp(f, "json") == 0)
+            else if (strcmp(optarg, "json") == 0)
                 o->format = FORMAT_JSON;
-            else if (strcmp(f, "mat") == 0)
+            else if (strcmp(optarg, "mat") == 0)
                 o->format = FORMAT_MAT;
             else {
-                fprintf(stderr, "tvsim: --format must be csv, json or mat, got \"%s\"\n", f);
+                fprintf(stderr, "tvsim run: --format must be csv, json or mat, got \"%s\"\n",
+                        optarg);
                 return -1;
             }
-        } else if (strcmp(a, "--channels") == 0 && i + 1 < argc) {
-            o->channels = argv[++i];
-        } else if (strcmp(a, "--units-row") == 0) {
+            break;
+        case 'c':
+            o->channels = optarg;
+            break;
+        case OPT_UNITS_ROW:
             o->units_row = 1;
-        } else if (strcmp(a, "--mat-version") == 0 && i + 1 < argc) {
-            const char *v = argv[++i];
-            if (strcmp(v, "5") == 0)
+            break;
+        case OPT_MAT_VERSION:
+            if (strcmp(optarg, "5") == 0)
                 o->mat_version = 5;
-            else if (strcmp(v, "7.3") == 0)
+            else if (strcmp(optarg, "7.3") == 0)
                 o->mat_version = 73;
             else {
-                fprintf(stderr, "tvsim: --mat-version must be 5 or 7.3, got \"%s\"\n", v);
+                fprintf(stderr, "tvsim run: --mat-version must be 5 or 7.3, got \"%s\"\n", optarg);
                 return -1;
             }
-        } else if (strcmp(a, "--rate") == 0 && i + 1 < argc) {
+            break;
+        case 'r': {
             char *end;
-            o->rate = strtod(argv[++i], &end);
-            if (*end || !isfinite(o->rate) || !(o->rate > 0) || o->rate > 1e5) {
-                fprintf(stderr, "tvsim: --rate must be a number in (0, 100000] Hz, got \"%s\"\n",
-                        argv[i]);
+            o->rate = strtod(optarg, &end);
+            if (end == optarg || *end || !isfinite(o->rate) || !(o->rate > 0) || o->rate > 1e5) {
+                fprintf(stderr,
+                        "tvsim run: --rate must be a number in (0, 100000] Hz, got \"%s\"\n",
+                        optarg);
                 return -1;
             }
-        } else if (strcmp(a, "--kpi") == 0) {
+            break;
+        }
+        case 'k':
             o->kpi = 1;
-        } else if (strcmp(a, "--summary") == 0) {
+            break;
+        case 's':
             o->summary = 1;
-        } else if (a[0] == '-') {
-            fprintf(stderr, "tvsim: unknown option \"%s\"\n", a);
+            break;
+        case 'h':
+            fputs(HELP_RUN, stdout);
+            return 1;
+        default:
             return -1;
-        } else if (!o->scenario) {
-            o->scenario = a;
+        }
+    }
+    for (int i = optind; i < argc; i++) {
+        if (!o->scenario) {
+            o->scenario = argv[i];
         } else {
-            fprintf(stderr, "tvsim: unexpected argument \"%s\"\n", a);
+            fprintf(stderr, "tvsim run: unexpected argument \"%s\"\n", argv[i]);
             return -1;
         }
     }
     if (!o->scenario) {
-        fprintf(stderr, "tvsim: run needs a scenario file\n");
+        fprintf(stderr, "tvsim run: needs a scenario file (see tvsim run --help)\n");
         return -1;
     }
     if (o->format == FORMAT_MAT && !o->out) {
-        fprintf(stderr, "tvsim: --format mat needs --out FILE.mat\n");
+        fprintf(stderr, "tvsim run: --format mat needs --out FILE.mat\n");
         return -1;
     }
     if (o->units_row && o->format != FORMAT_CSV) {
-        fprintf(stderr, "tvsim: --units-row is for --format csv\n");
+        fprintf(stderr, "tvsim run: --units-row is for --format csv\n");
         return -1;
     }
     return 0;
@@ -242,10 +311,8 @@ static void print_summary(FILE *f, const tvsim_scenario *sc, const tvsim_session
 static int cmd_run(int argc, char **argv)
 {
     run_options o;
-    if (parse_run_args(argc, argv, &o) != 0) {
-        usage(stderr);
-        return EXIT_INVALID;
-    }
+    int prc = parse_run_args(argc, argv, &o);
+    if (prc) return prc > 0 ? 0 : EXIT_INVALID;
     tvsim_scenario *sc = NULL;
     if (load(o.scenario, &sc)) return EXIT_INVALID;
     if (o.rate > 0) tvsim_scenario_set_sample_rate(sc, o.rate);
@@ -318,8 +385,16 @@ static int cmd_run(int argc, char **argv)
     }
     if (!rc && write_data) write_header(out, &sel, &o);
     double t_end = tvsim_scenario_duration(sc);
+    /* Advance in steps of about 1 % of the run, each ending on a sample time, so
+     * that progress can be shown; the samples are those of one long advance. */
+    double rate = tvsim_session_sample_rate(s);
+    double k_step = fmax(1.0, ceil(rate * t_end / 100.0));
+    tvsim__progress progress;
+    tvsim__progress_begin(&progress, "tvsim run");
     while (!rc) {
-        int a = tvsim_session_advance(s, t_end);
+        double k_now = floor(tvsim_session_time(s) * rate + 1e-9);
+        double target = fmin(t_end, (k_now + k_step) / rate);
+        int a = tvsim_session_advance(s, target);
         size_t n = tvsim_session_read(s, buf, TVSIM_SAMPLE_BUFFER);
         tvsim_kpi_add(kpi, buf, n);
         if (n) memcpy(last, &buf[(n - 1) * width], sizeof(double) * width);
@@ -334,7 +409,11 @@ static int cmd_run(int argc, char **argv)
         } else if (tvsim_session_time(s) >= t_end && tvsim_session_pending(s) == 0) {
             break;
         }
+        char detail[64];
+        snprintf(detail, sizeof detail, "(%.4g of %.4g s)", tvsim_session_time(s), t_end);
+        tvsim__progress_update(&progress, t_end > 0 ? tvsim_session_time(s) / t_end : 1.0, detail);
     }
+    tvsim__progress_end(&progress);
     if (write_data && o.format == FORMAT_JSON) fputs("\n ]}\n", out);
     if (!rc && o.format == FORMAT_MAT) {
         char *text = read_text(o.scenario);
@@ -365,6 +444,100 @@ static int cmd_run(int argc, char **argv)
     return rc;
 }
 
+/* `tvsim validate`: every error found, up to a bound, each with its JSON path. */
+#define TVSIM__VALIDATE_MAX_ERRORS 50
+
+static int cmd_validate(int argc, char **argv)
+{
+    static const struct option longopts[] = {{"help", no_argument, NULL, 'h'}, {NULL, 0, NULL, 0}};
+    tvsim__cli_reset();
+    int c;
+    while ((c = tvsim__cli_next("validate", argc, argv, "h", longopts)) != -1) {
+        if (c == 'h') {
+            fputs(HELP_VALIDATE, stdout);
+            return 0;
+        }
+        return EXIT_INVALID;
+    }
+    if (argc - optind != 1) {
+        fprintf(stderr, "tvsim validate: needs one scenario file (see tvsim validate --help)\n");
+        return EXIT_INVALID;
+    }
+    const char *path = argv[optind];
+    tvsim_scenario *sc = NULL;
+    tvsim_error *errors = calloc(TVSIM__VALIDATE_MAX_ERRORS, sizeof *errors);
+    if (!errors) return EXIT_SIMFAIL;
+    int n = 0;
+    int rc = tvsim_scenario_load_all(path, &sc, errors, TVSIM__VALIDATE_MAX_ERRORS, &n);
+    if (rc != TVSIM_OK) {
+        for (int i = 0; i < n; i++)
+            fprintf(stderr, "tvsim: %s: %s\n", path,
+                    errors[i].message[0] ? errors[i].message : tvsim_strerror(errors[i].code));
+        if (n == 0) fprintf(stderr, "tvsim: %s: %s\n", path, tvsim_strerror(rc));
+        if (n > 1)
+            fprintf(stderr, "tvsim: %s: %d errors%s\n", path, n,
+                    n >= TVSIM__VALIDATE_MAX_ERRORS ? " (the first 50; there may be more)" : "");
+        free(errors);
+        return EXIT_INVALID;
+    }
+    free(errors);
+    printf("ok: %s (%s mode, %.6g s)\n", tvsim_scenario_name(sc), tvsim_scenario_mode(sc),
+           tvsim_scenario_duration(sc));
+    /* .tir tyres: the version and the optional keywords that took defaults. */
+    for (int axle = 0; axle < 2; axle++) {
+        const tvsim_mf_tire *mf = tvsim_scenario_mf_tire(sc, axle);
+        if (!mf) continue;
+        printf("tyre %s: %s (FITTYP %d), defaulted:", axle ? "rear" : "front",
+               tvsim_mf_version_name(mf->version), mf->fittyp);
+        for (int i = 0; i < mf->n_defaulted; i++)
+            printf("%s %s", i ? "," : "", mf->defaulted[i]);
+        printf("%s\n", mf->n_defaulted ? "" : " none");
+    }
+    tvsim_scenario_free(sc);
+    return 0;
+}
+
+/* A command without options of its own: only --help. */
+static int no_options(const char *cmd, const char *help, int argc, char **argv)
+{
+    static const struct option longopts[] = {{"help", no_argument, NULL, 'h'}, {NULL, 0, NULL, 0}};
+    tvsim__cli_reset();
+    int c;
+    while ((c = tvsim__cli_next(cmd, argc, argv, "h", longopts)) != -1) {
+        if (c == 'h') {
+            fputs(help, stdout);
+            return 1;
+        }
+        return -1;
+    }
+    if (optind < argc) {
+        fprintf(stderr, "tvsim %s: unexpected argument \"%s\" (see tvsim %s --help)\n", cmd,
+                argv[optind], cmd);
+        return -1;
+    }
+    return 0;
+}
+
+static int cmd_schema(int argc, char **argv)
+{
+    int o = no_options("schema", HELP_SCHEMA, argc, argv);
+    if (o) return o > 0 ? 0 : EXIT_INVALID;
+    char *p = tvsim_scenario_schema_json();
+    if (!p) return EXIT_SIMFAIL;
+    printf("%s\n", p);
+    free(p);
+    return 0;
+}
+
+static int server_command(int (*entry)(int, char **), int argc, char **argv)
+{
+    if (!entry) {
+        fprintf(stderr, "tvsim %s: this build has no server\n", argv[0]);
+        return EXIT_INVALID;
+    }
+    return entry(argc, argv);
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -372,65 +545,27 @@ int main(int argc, char **argv)
         return EXIT_INVALID;
     }
     const char *cmd = argv[1];
-    if (strcmp(cmd, "run") == 0) return cmd_run(argc, argv);
-    if (strcmp(cmd, "validate") == 0) {
-        if (argc != 3) {
-            usage(stderr);
-            return EXIT_INVALID;
-        }
-        tvsim_scenario *sc = NULL;
-        if (load(argv[2], &sc)) return EXIT_INVALID;
-        printf("ok: %s (%s mode, %.6g s)\n", tvsim_scenario_name(sc), tvsim_scenario_mode(sc),
-               tvsim_scenario_duration(sc));
-        /* .tir tyres: the version and the optional keywords that took defaults. */
-        for (int axle = 0; axle < 2; axle++) {
-            const tvsim_mf_tire *mf = tvsim_scenario_mf_tire(sc, axle);
-            if (!mf) continue;
-            printf("tyre %s: %s (FITTYP %d), defaulted:", axle ? "rear" : "front",
-                   tvsim_mf_version_name(mf->version), mf->fittyp);
-            for (int i = 0; i < mf->n_defaulted; i++)
-                printf("%s %s", i ? "," : "", mf->defaulted[i]);
-            printf("%s\n", mf->n_defaulted ? "" : " none");
-        }
-        tvsim_scenario_free(sc);
-        return 0;
-    }
-    if (strcmp(cmd, "fmu") == 0) return tvsim__fmu_main(argc, argv);
-    if (strcmp(cmd, "schema") == 0) {
-        char *p = tvsim_scenario_schema_json();
-        if (!p) return EXIT_SIMFAIL;
-        printf("%s\n", p);
-        free(p);
-        return 0;
-    }
-    if (strcmp(cmd, "presets") == 0) {
-        char *p = tvsim_presets_json();
-        if (!p) return EXIT_SIMFAIL;
-        printf("%s\n", p);
-        free(p);
-        return 0;
-    }
-    if (strcmp(cmd, "tire") == 0) return tvsim__cmd_tire(argc - 1, argv + 1);
-    if (strcmp(cmd, "report") == 0) return tvsim__cmd_report(argc - 1, argv + 1);
-    if (strcmp(cmd, "serve") == 0) {
-        if (!tvsim_serve_main) {
-            fprintf(stderr, "tvsim: this build has no server\n");
-            return EXIT_INVALID;
-        }
-        return tvsim_serve_main(argc - 1, argv + 1);
-    }
-    if (strcmp(cmd, "--version") == 0) {
+    int n = argc - 1;
+    char **v = argv + 1; /* v[0] is the command */
+    if (strcmp(cmd, "run") == 0) return cmd_run(n, v);
+    if (strcmp(cmd, "validate") == 0) return cmd_validate(n, v);
+    if (strcmp(cmd, "fmu") == 0) return tvsim__fmu_main(n, v);
+    if (strcmp(cmd, "schema") == 0) return cmd_schema(n, v);
+    if (strcmp(cmd, "presets") == 0) return tvsim__cmd_presets(n, v);
+    if (strcmp(cmd, "tire") == 0) return tvsim__cmd_tire(n, v);
+    if (strcmp(cmd, "report") == 0) return tvsim__cmd_report(n, v);
+    if (strcmp(cmd, "serve") == 0) return server_command(tvsim_serve_main, n, v);
+    if (strcmp(cmd, "worker") == 0) return server_command(tvsim_worker_main, n, v);
+    if (strcmp(cmd, "--version") == 0 || strcmp(cmd, "-V") == 0) {
         printf("tvsim %s\n", tvsim_version());
         return 0;
     }
-    if (strcmp(cmd, "worker") == 0) {
-        if (!tvsim_worker_main) {
-            fprintf(stderr, "tvsim: this build has no server\n");
-            return EXIT_INVALID;
-        }
-        return tvsim_worker_main(argc - 1, argv + 1);
-    }
     if (strcmp(cmd, "--help") == 0 || strcmp(cmd, "-h") == 0 || strcmp(cmd, "help") == 0) {
+        if (argc == 3 && strcmp(cmd, "help") == 0 && strcmp(argv[2], "help") != 0) {
+            static char help_opt[] = "--help"; /* tvsim help CMD = tvsim CMD --help */
+            char *again[] = {argv[0], argv[2], help_opt, NULL};
+            return main(3, again);
+        }
         usage(stdout);
         return 0;
     }

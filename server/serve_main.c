@@ -278,6 +278,11 @@ static void tvsim__usage(FILE *f)
             "show this help");
     fprintf(f, "Job store backends in this build: sqlite%s\n",
             tvsim_serve_store_backend_available("postgresql") ? ", postgresql" : "");
+    fprintf(f, "\nexamples:\n"
+               "  tvsim serve                                  # 127.0.0.1:8080, data in "
+               "./tvsim-data\n"
+               "  tvsim serve --port=0 --data-dir /tmp/tv      # any free port (printed)\n"
+               "  tvsim serve --host 0.0.0.0 --workers 8 --config /etc/tvsim.conf\n");
 }
 
 /* Returns 0 to run, 1 when help was printed, -1 on a bad option. */

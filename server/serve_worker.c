@@ -286,7 +286,12 @@ static void tvsim__worker_usage(FILE *f)
                "30; TVSIM_LEASE)\n"
                "  --id ID        this worker's id in the store (default HOST:PID)\n"
                "  --quiet        log errors only\n"
-               "SIGTERM finishes the runs in progress, puts the others back, and exits 0.\n");
+               "  --help         this help\n"
+               "Options take their value as --opt value or --opt=value.\n"
+               "SIGTERM finishes the runs in progress, puts the others back, and exits 0.\n\n"
+               "examples:\n"
+               "  tvsim worker --store postgresql://tvsim@db:5432/tvsim --workers 8\n"
+               "  TVSIM_STORE=sqlite:/srv/tvsim/jobs.db tvsim worker --lease=60 --quiet\n");
 }
 
 static int tvsim__worker_number(const char *name, const char *v, double lo, double hi, double *out)
@@ -327,11 +332,22 @@ int tvsim_worker_main(int argc, char **argv)
             quiet = 1;
             continue;
         }
-        if (i + 1 >= argc || strncmp(a, "--", 2)) {
-            fprintf(stderr, "tvsim worker: unexpected argument \"%s\" (see --help)\n", a);
+        /* --opt=value or --opt value */
+        char opt[32];
+        const char *eq = strchr(a, '=');
+        snprintf(opt, sizeof opt, "%.*s", eq ? (int)(eq - a) : (int)strlen(a), a);
+        if (!strncmp(a, "--", 2) && strcmp(opt, "--store") && strcmp(opt, "--id") &&
+            strcmp(opt, "--workers") && strcmp(opt, "--lease")) {
+            fprintf(stderr, "tvsim worker: unknown option \"%s\" (see --help)\n", opt);
             return 2;
         }
-        const char *v = argv[++i];
+        if (strncmp(a, "--", 2) || (!eq && i + 1 >= argc)) {
+            fprintf(stderr, "tvsim worker: %s \"%s\" (see --help)\n",
+                    strncmp(a, "--", 2) ? "unexpected argument" : "a value is missing after", a);
+            return 2;
+        }
+        const char *v = eq ? eq + 1 : argv[++i];
+        a = opt;
         if (!strcmp(a, "--store")) {
             snprintf(store, sizeof store, "%s", v);
         } else if (!strcmp(a, "--id")) {

@@ -20,3 +20,9 @@ add_test(NAME cli_kpi
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_kpi.py
                  $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_kpi PROPERTIES LABELS "cli" TIMEOUT 600)
+# Every command's --help, --opt=value, unknown options, validate's error list,
+# presets --text, progress on a pty (docs/cli.md).
+add_test(NAME cli_options
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.py
+                 $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_options PROPERTIES LABELS "cli" TIMEOUT 900)
