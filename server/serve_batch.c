@@ -389,13 +389,7 @@ out:
 
 /* --------------------------------------------------------------- batches */
 
-typedef struct tvsim__expansion {
-    char **scenarios;
-    char **params;
-    size_t n, cap;
-} tvsim__expansion;
-
-static void tvsim__expansion_free(tvsim__expansion *e)
+void tvsim__serve_expansion_free(tvsim__expansion *e)
 {
     for (size_t i = 0; i < e->n; i++) {
         free(e->scenarios[i]);
@@ -446,6 +440,256 @@ static int tvsim__validate(const char *json, const char *base, char *path, size_
     return -1;
 }
 
+/* A sweep {base, grid | list | design} expanded into its runs, each validated:
+ * ex gets each run's varied pairs (params, JSON) and, in scenarios, the whole
+ * scenario when keep_scenarios, else the pairs again (the store keeps the base
+ * once, in the batch's options). Returns 0, or the HTTP status with *err_body
+ * naming the first bad value's path. Shared by POST /api/v1/batches and
+ * `tvsim sweep`. */
+int tvsim__serve_sweep_expand(const cJSON *sweep, size_t max, int keep_scenarios,
+                              tvsim__serve_pool *pool, tvsim__expansion *ex, const cJSON **base_out,
+                              char **err_body)
+{
+    char path[600], msg[1200];
+    int status = 500;
+    cJSON *designed = NULL;
+    const cJSON ***axis_items = NULL;
+    size_t naxis_items = 0;
+    const cJSON *it;
+    tvsim_error ferr;
+    const char *fcode;
+    if (!cJSON_IsObject(sweep)) {
+        status = tvsim__fail(err_body, 400, "bad_value", "/sweep",
+                             "/sweep: must be an object {base, grid} or {base, list}");
+        goto out;
+    }
+    static const char *const sweep_fields[] = {"base", "grid", "list", "design", NULL};
+    fcode = tvsim__serve_check_fields(sweep, "/sweep", sweep_fields, &ferr);
+    if (fcode) {
+        status = tvsim__fail(err_body, 400, fcode, ferr.path, ferr.message);
+        goto out;
+    }
+    const cJSON *base = cJSON_GetObjectItemCaseSensitive(sweep, "base");
+    const cJSON *grid = cJSON_GetObjectItemCaseSensitive(sweep, "grid");
+    const cJSON *plist = cJSON_GetObjectItemCaseSensitive(sweep, "list");
+    const cJSON *design = cJSON_GetObjectItemCaseSensitive(sweep, "design");
+    if (!cJSON_IsObject(base)) {
+        status = tvsim__fail(err_body, 400, "bad_value", "/sweep/base",
+                             "/sweep/base: must be a scenario object");
+        goto out;
+    }
+    if ((grid != NULL) + (plist != NULL) + (design != NULL) != 1) {
+        status = tvsim__fail(err_body, 400, "bad_request", "/sweep",
+                             "/sweep: give exactly one of \"grid\", \"list\" or \"design\"");
+        goto out;
+    }
+    if (design) {
+        /* A designed experiment is expanded into the list it stands for
+         * (serve_design.c); its errors point into /sweep/design. */
+        int dstatus = 400;
+        designed = tvsim__design_expand(design, max, &dstatus, path, sizeof path, msg, sizeof msg);
+        if (!designed) {
+            status = tvsim__fail(err_body, dstatus,
+                                 dstatus == 413 ? "batch_too_large" : "bad_value", path, msg);
+            goto out;
+        }
+        plist = designed;
+    }
+    /* Each run is a set of (pointer, value) pairs; grid runs are the product. */
+    size_t nkeys = 0, total = 1;
+    const cJSON *axes[64];
+    size_t axis_n[64];
+    if (grid) {
+        if (!cJSON_IsObject(grid) || cJSON_GetArraySize(grid) == 0 ||
+            cJSON_GetArraySize(grid) > 64) {
+            status = tvsim__fail(err_body, 400, "bad_value", "/sweep/grid",
+                                 "/sweep/grid: must map 1..64 JSON pointers to value arrays");
+            goto out;
+        }
+        cJSON_ArrayForEach(it, grid)
+        {
+            snprintf(path, sizeof path, "/sweep/grid");
+            tvsim__serve_path_push(path, sizeof path, it->string);
+            if (it->string[0] != '/') {
+                snprintf(msg, sizeof msg,
+                         "%s: the key must be a JSON pointer into the scenario, like "
+                         "\"/driver/initial_speed\"",
+                         path);
+                status = tvsim__fail(err_body, 400, "bad_value", path, msg);
+                goto out;
+            }
+            if (!cJSON_IsArray(it) || cJSON_GetArraySize(it) == 0) {
+                snprintf(msg, sizeof msg, "%s: must be a non-empty array of values", path);
+                status = tvsim__fail(err_body, 400, "bad_value", path, msg);
+                goto out;
+            }
+            size_t k = (size_t)cJSON_GetArraySize(it);
+            if (total > max / k + 1 || total * k > max) {
+                snprintf(msg, sizeof msg,
+                         "/sweep/grid: the grid has more runs than the batch limit of %zu", max);
+                status = tvsim__fail(err_body, 413, "batch_too_large", "/sweep/grid", msg);
+                goto out;
+            }
+            total *= k;
+            axis_n[nkeys] = k;
+            axes[nkeys++] = it;
+        }
+    } else {
+        if (!cJSON_IsArray(plist) || cJSON_GetArraySize(plist) == 0) {
+            status = tvsim__fail(err_body, 400, "bad_value", "/sweep/list",
+                                 "/sweep/list: must be a non-empty array of objects");
+            goto out;
+        }
+        total = (size_t)cJSON_GetArraySize(plist);
+        if (total > max) {
+            snprintf(msg, sizeof msg, "/sweep/list: %zu runs exceed the batch limit of %zu", total,
+                     max);
+            status = tvsim__fail(err_body, 413, "batch_too_large", "/sweep/list", msg);
+            goto out;
+        }
+    }
+    /* The axes' values by index, so each run costs the same (no list walks). */
+    axis_items = calloc(nkeys ? nkeys : 1, sizeof *axis_items);
+    for (size_t k = 0; axis_items && k < nkeys; k++) {
+        axis_items[k] = calloc(axis_n[k], sizeof **axis_items);
+        if (!axis_items[k]) {
+            status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
+            goto out;
+        }
+        size_t j = 0;
+        for (const cJSON *v = axes[k]->child; v && j < axis_n[k]; v = v->next)
+            axis_items[k][j++] = v;
+    }
+    if (!axis_items) {
+        status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
+        goto out;
+    }
+    naxis_items = nkeys;
+    /* The base is stored once (in the options); each run keeps its pairs only. */
+    *base_out = base;
+    const cJSON *pairs = grid ? NULL : plist->child;
+    for (size_t r = 0; r < total; r++, pairs = pairs ? pairs->next : NULL) {
+        /* Expansion runs on a worker; live sessions due meanwhile still tick. */
+        if (r % 256 == 255 && pool) tvsim__serve_pool_service_due(pool);
+        cJSON *doc = cJSON_Duplicate(base, 1);
+        cJSON *params = cJSON_CreateObject();
+        if (!doc || !params) {
+            cJSON_Delete(doc);
+            cJSON_Delete(params);
+            status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
+            goto out;
+        }
+        size_t rem = r;
+        char vpath[600] = "";
+        if (!grid && !cJSON_IsObject(pairs)) {
+            snprintf(path, sizeof path, "%s/%zu", designed ? "/sweep/design/runs" : "/sweep/list",
+                     r);
+            snprintf(msg, sizeof msg, "%s: must be an object of JSON pointer: value", path);
+            cJSON_Delete(doc);
+            cJSON_Delete(params);
+            status = tvsim__fail(err_body, 400, "bad_value", path, msg);
+            goto out;
+        }
+        /* Grid: the last axis varies fastest. */
+        size_t nset = grid ? nkeys : (size_t)cJSON_GetArraySize(pairs);
+        const cJSON *pv = grid ? NULL : pairs->child;
+        size_t stride_div[64];
+        if (grid) {
+            size_t stride = 1;
+            for (size_t k = nkeys; k-- > 0;) {
+                stride_div[k] = stride;
+                stride *= axis_n[k];
+            }
+        }
+        int bad = 0;
+        for (size_t k = 0; k < nset && !bad; k++) {
+            const char *key;
+            const cJSON *val;
+            if (grid) {
+                size_t j = (rem / stride_div[k]) % axis_n[k];
+                key = axes[k]->string;
+                val = axis_items[k][j];
+                snprintf(vpath, sizeof vpath, "/sweep/grid");
+                tvsim__serve_path_push(vpath, sizeof vpath, key);
+                snprintf(vpath + strlen(vpath), sizeof vpath - strlen(vpath), "/%zu", j);
+            } else {
+                key = pv->string;
+                val = pv;
+                snprintf(vpath, sizeof vpath, "%s/%zu",
+                         designed ? "/sweep/design/runs" : "/sweep/list", r);
+                tvsim__serve_path_push(vpath, sizeof vpath, key);
+                pv = pv->next;
+            }
+            char why[400];
+            if (tvsim__serve_json_set_pointer(doc, key, val, why, sizeof why)) {
+                snprintf(msg, sizeof msg, "%s: %s", vpath, why);
+                status = tvsim__fail(err_body, 400, "bad_value", vpath, msg);
+                bad = 1;
+                break;
+            }
+            cJSON_AddItemToObject(params, key, cJSON_Duplicate(val, 1));
+        }
+        char *text = bad ? NULL : cJSON_PrintUnformatted(doc);
+        char *ptext = bad ? NULL : cJSON_PrintUnformatted(params);
+        cJSON_Delete(doc);
+        cJSON_Delete(params);
+        if (bad) goto out;
+        char *pcopy = ptext ? strdup(keep_scenarios && text ? text : ptext) : NULL;
+        if (!text || !ptext || !pcopy || tvsim__expansion_add(ex, pcopy, ptext)) {
+            free(text);
+            free(ptext);
+            free(pcopy);
+            status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
+            goto out;
+        }
+        if (tvsim__validate(text, "/sweep/base", path, sizeof path, msg, sizeof msg)) {
+            /* Point at the varied value when the failing field is one of them. */
+            tvsim_scenario *sc = NULL;
+            tvsim_error e;
+            memset(&e, 0, sizeof e);
+            tvsim_scenario_parse(text, strlen(text), &sc, &e);
+            tvsim_scenario_free(sc);
+            const cJSON *pp;
+            cJSON *pj = cJSON_Parse(ptext);
+            cJSON_ArrayForEach(pp, pj)
+            {
+                size_t kl = strlen(pp->string);
+                if (!strncmp(e.path, pp->string, kl) && (e.path[kl] == '\0' || e.path[kl] == '/')) {
+                    if (grid) {
+                        const cJSON *ax = cJSON_GetObjectItemCaseSensitive(grid, pp->string);
+                        size_t k = 0;
+                        while (k < nkeys && axes[k] != ax)
+                            k++;
+                        size_t n = (size_t)cJSON_GetArraySize(ax);
+                        snprintf(path, sizeof path, "/sweep/grid");
+                        tvsim__serve_path_push(path, sizeof path, pp->string);
+                        snprintf(path + strlen(path), sizeof path - strlen(path), "/%zu",
+                                 (r / stride_div[k]) % n);
+                    } else {
+                        snprintf(path, sizeof path, "%s/%zu",
+                                 designed ? "/sweep/design/runs" : "/sweep/list", r);
+                        tvsim__serve_path_push(path, sizeof path, pp->string);
+                    }
+                    snprintf(msg, sizeof msg, "%s: run %zu: %s", path, r, e.message);
+                    break;
+                }
+            }
+            cJSON_Delete(pj);
+            free(text);
+            status = tvsim__fail(err_body, 400, "bad_scenario", path, msg);
+            goto out;
+        }
+        free(text);
+    }
+    status = 0;
+out:
+    for (size_t k = 0; axis_items && k < naxis_items; k++)
+        free(axis_items[k]);
+    free(axis_items);
+    cJSON_Delete(designed);
+    return status;
+}
+
 static const char *const tvsim__batch_fields[] = {"scenarios",   "sweep", "traces", "channels",
                                                   "sample_rate", "name",  NULL};
 
@@ -456,10 +700,8 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     char path[600], msg[1200];
     tvsim__expansion ex = {0};
     int status = 500;
-    cJSON *root = NULL, *opts = NULL, *designed = NULL;
+    cJSON *root = NULL, *opts = NULL;
     const cJSON *sweep_base = NULL;
-    const cJSON ***axis_items = NULL;
-    size_t naxis_items = 0;
     if (!tvsim__serve_utf8_valid((const unsigned char *)body, len))
         return tvsim__fail(err_body, 400, "bad_utf8", "", "the body is not valid UTF-8");
     root = tvsim__serve_parse_one(body, len);
@@ -469,7 +711,6 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         status = tvsim__fail(err_body, 400, "bad_request", "", "the body must be a JSON object");
         goto out;
     }
-    const cJSON *it;
     tvsim_error ferr;
     const char *fcode = tvsim__serve_check_fields(root, "", tvsim__batch_fields, &ferr);
     if (fcode) {
@@ -530,232 +771,9 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
             i++;
         }
     } else {
-        if (!cJSON_IsObject(sweep)) {
-            status = tvsim__fail(err_body, 400, "bad_value", "/sweep",
-                                 "/sweep: must be an object {base, grid} or {base, list}");
-            goto out;
-        }
-        static const char *const sweep_fields[] = {"base", "grid", "list", "design", NULL};
-        fcode = tvsim__serve_check_fields(sweep, "/sweep", sweep_fields, &ferr);
-        if (fcode) {
-            status = tvsim__fail(err_body, 400, fcode, ferr.path, ferr.message);
-            goto out;
-        }
-        const cJSON *base = cJSON_GetObjectItemCaseSensitive(sweep, "base");
-        const cJSON *grid = cJSON_GetObjectItemCaseSensitive(sweep, "grid");
-        const cJSON *plist = cJSON_GetObjectItemCaseSensitive(sweep, "list");
-        const cJSON *design = cJSON_GetObjectItemCaseSensitive(sweep, "design");
-        if (!cJSON_IsObject(base)) {
-            status = tvsim__fail(err_body, 400, "bad_value", "/sweep/base",
-                                 "/sweep/base: must be a scenario object");
-            goto out;
-        }
-        if ((grid != NULL) + (plist != NULL) + (design != NULL) != 1) {
-            status = tvsim__fail(err_body, 400, "bad_request", "/sweep",
-                                 "/sweep: give exactly one of \"grid\", \"list\" or \"design\"");
-            goto out;
-        }
-        if (design) {
-            /* A designed experiment is expanded into the list it stands for
-             * (serve_design.c); its errors point into /sweep/design. */
-            int dstatus = 400;
-            designed =
-                tvsim__design_expand(design, max, &dstatus, path, sizeof path, msg, sizeof msg);
-            if (!designed) {
-                status = tvsim__fail(err_body, dstatus,
-                                     dstatus == 413 ? "batch_too_large" : "bad_value", path, msg);
-                goto out;
-            }
-            plist = designed;
-        }
-        /* Each run is a set of (pointer, value) pairs; grid runs are the product. */
-        size_t nkeys = 0, total = 1;
-        const cJSON *axes[64];
-        size_t axis_n[64];
-        if (grid) {
-            if (!cJSON_IsObject(grid) || cJSON_GetArraySize(grid) == 0 ||
-                cJSON_GetArraySize(grid) > 64) {
-                status = tvsim__fail(err_body, 400, "bad_value", "/sweep/grid",
-                                     "/sweep/grid: must map 1..64 JSON pointers to value arrays");
-                goto out;
-            }
-            cJSON_ArrayForEach(it, grid)
-            {
-                snprintf(path, sizeof path, "/sweep/grid");
-                tvsim__serve_path_push(path, sizeof path, it->string);
-                if (it->string[0] != '/') {
-                    snprintf(msg, sizeof msg,
-                             "%s: the key must be a JSON pointer into the scenario, like "
-                             "\"/driver/initial_speed\"",
-                             path);
-                    status = tvsim__fail(err_body, 400, "bad_value", path, msg);
-                    goto out;
-                }
-                if (!cJSON_IsArray(it) || cJSON_GetArraySize(it) == 0) {
-                    snprintf(msg, sizeof msg, "%s: must be a non-empty array of values", path);
-                    status = tvsim__fail(err_body, 400, "bad_value", path, msg);
-                    goto out;
-                }
-                size_t k = (size_t)cJSON_GetArraySize(it);
-                if (total > max / k + 1 || total * k > max) {
-                    snprintf(msg, sizeof msg,
-                             "/sweep/grid: the grid has more runs than the batch limit of %zu",
-                             max);
-                    status = tvsim__fail(err_body, 413, "batch_too_large", "/sweep/grid", msg);
-                    goto out;
-                }
-                total *= k;
-                axis_n[nkeys] = k;
-                axes[nkeys++] = it;
-            }
-        } else {
-            if (!cJSON_IsArray(plist) || cJSON_GetArraySize(plist) == 0) {
-                status = tvsim__fail(err_body, 400, "bad_value", "/sweep/list",
-                                     "/sweep/list: must be a non-empty array of objects");
-                goto out;
-            }
-            total = (size_t)cJSON_GetArraySize(plist);
-            if (total > max) {
-                snprintf(msg, sizeof msg, "/sweep/list: %zu runs exceed the batch limit of %zu",
-                         total, max);
-                status = tvsim__fail(err_body, 413, "batch_too_large", "/sweep/list", msg);
-                goto out;
-            }
-        }
-        /* The axes' values by index, so each run costs the same (no list walks). */
-        axis_items = calloc(nkeys ? nkeys : 1, sizeof *axis_items);
-        for (size_t k = 0; axis_items && k < nkeys; k++) {
-            axis_items[k] = calloc(axis_n[k], sizeof **axis_items);
-            if (!axis_items[k]) {
-                status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
-                goto out;
-            }
-            size_t j = 0;
-            for (const cJSON *v = axes[k]->child; v && j < axis_n[k]; v = v->next)
-                axis_items[k][j++] = v;
-        }
-        if (!axis_items) {
-            status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
-            goto out;
-        }
-        naxis_items = nkeys;
-        /* The base is stored once (in the options); each run keeps its pairs only. */
-        sweep_base = base;
-        const cJSON *pairs = grid ? NULL : plist->child;
-        for (size_t r = 0; r < total; r++, pairs = pairs ? pairs->next : NULL) {
-            /* Expansion runs on a worker; live sessions due meanwhile still tick. */
-            if (r % 256 == 255 && srv->pool) tvsim__serve_pool_service_due(srv->pool);
-            cJSON *doc = cJSON_Duplicate(base, 1);
-            cJSON *params = cJSON_CreateObject();
-            if (!doc || !params) {
-                cJSON_Delete(doc);
-                cJSON_Delete(params);
-                status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
-                goto out;
-            }
-            size_t rem = r;
-            char vpath[600] = "";
-            if (!grid && !cJSON_IsObject(pairs)) {
-                snprintf(path, sizeof path, "%s/%zu",
-                         designed ? "/sweep/design/runs" : "/sweep/list", r);
-                snprintf(msg, sizeof msg, "%s: must be an object of JSON pointer: value", path);
-                cJSON_Delete(doc);
-                cJSON_Delete(params);
-                status = tvsim__fail(err_body, 400, "bad_value", path, msg);
-                goto out;
-            }
-            /* Grid: the last axis varies fastest. */
-            size_t nset = grid ? nkeys : (size_t)cJSON_GetArraySize(pairs);
-            const cJSON *pv = grid ? NULL : pairs->child;
-            size_t stride_div[64];
-            if (grid) {
-                size_t stride = 1;
-                for (size_t k = nkeys; k-- > 0;) {
-                    stride_div[k] = stride;
-                    stride *= axis_n[k];
-                }
-            }
-            int bad = 0;
-            for (size_t k = 0; k < nset && !bad; k++) {
-                const char *key;
-                const cJSON *val;
-                if (grid) {
-                    size_t j = (rem / stride_div[k]) % axis_n[k];
-                    key = axes[k]->string;
-                    val = axis_items[k][j];
-                    snprintf(vpath, sizeof vpath, "/sweep/grid");
-                    tvsim__serve_path_push(vpath, sizeof vpath, key);
-                    snprintf(vpath + strlen(vpath), sizeof vpath - strlen(vpath), "/%zu", j);
-                } else {
-                    key = pv->string;
-                    val = pv;
-                    snprintf(vpath, sizeof vpath, "%s/%zu",
-                             designed ? "/sweep/design/runs" : "/sweep/list", r);
-                    tvsim__serve_path_push(vpath, sizeof vpath, key);
-                    pv = pv->next;
-                }
-                char why[400];
-                if (tvsim__serve_json_set_pointer(doc, key, val, why, sizeof why)) {
-                    snprintf(msg, sizeof msg, "%s: %s", vpath, why);
-                    status = tvsim__fail(err_body, 400, "bad_value", vpath, msg);
-                    bad = 1;
-                    break;
-                }
-                cJSON_AddItemToObject(params, key, cJSON_Duplicate(val, 1));
-            }
-            char *text = bad ? NULL : cJSON_PrintUnformatted(doc);
-            char *ptext = bad ? NULL : cJSON_PrintUnformatted(params);
-            cJSON_Delete(doc);
-            cJSON_Delete(params);
-            if (bad) goto out;
-            char *pcopy = ptext ? strdup(ptext) : NULL;
-            if (!text || !ptext || !pcopy || tvsim__expansion_add(&ex, pcopy, ptext)) {
-                free(text);
-                free(ptext);
-                free(pcopy);
-                status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
-                goto out;
-            }
-            if (tvsim__validate(text, "/sweep/base", path, sizeof path, msg, sizeof msg)) {
-                /* Point at the varied value when the failing field is one of them. */
-                tvsim_scenario *sc = NULL;
-                tvsim_error e;
-                memset(&e, 0, sizeof e);
-                tvsim_scenario_parse(text, strlen(text), &sc, &e);
-                tvsim_scenario_free(sc);
-                const cJSON *pp;
-                cJSON *pj = cJSON_Parse(ptext);
-                cJSON_ArrayForEach(pp, pj)
-                {
-                    size_t kl = strlen(pp->string);
-                    if (!strncmp(e.path, pp->string, kl) &&
-                        (e.path[kl] == '\0' || e.path[kl] == '/')) {
-                        if (grid) {
-                            const cJSON *ax = cJSON_GetObjectItemCaseSensitive(grid, pp->string);
-                            size_t k = 0;
-                            while (k < nkeys && axes[k] != ax)
-                                k++;
-                            size_t n = (size_t)cJSON_GetArraySize(ax);
-                            snprintf(path, sizeof path, "/sweep/grid");
-                            tvsim__serve_path_push(path, sizeof path, pp->string);
-                            snprintf(path + strlen(path), sizeof path - strlen(path), "/%zu",
-                                     (r / stride_div[k]) % n);
-                        } else {
-                            snprintf(path, sizeof path, "%s/%zu",
-                                     designed ? "/sweep/design/runs" : "/sweep/list", r);
-                            tvsim__serve_path_push(path, sizeof path, pp->string);
-                        }
-                        snprintf(msg, sizeof msg, "%s: run %zu: %s", path, r, e.message);
-                        break;
-                    }
-                }
-                cJSON_Delete(pj);
-                free(text);
-                status = tvsim__fail(err_body, 400, "bad_scenario", path, msg);
-                goto out;
-            }
-            free(text);
-        }
+        status = tvsim__serve_sweep_expand(sweep, max, 0, srv->pool, &ex, &sweep_base, err_body);
+        if (status) goto out;
+        status = 500;
     }
     opts = cJSON_CreateObject();
     const cJSON *tr = cJSON_GetObjectItemCaseSensitive(root, "traces");
@@ -820,11 +838,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     tvsim__serve_pool_batch_kick(srv->pool);
     status = 202;
 out:
-    for (size_t k = 0; axis_items && k < naxis_items; k++)
-        free(axis_items[k]);
-    free(axis_items);
-    tvsim__expansion_free(&ex);
-    cJSON_Delete(designed);
+    tvsim__serve_expansion_free(&ex);
     cJSON_Delete(opts);
     cJSON_Delete(root);
     return status;

@@ -578,6 +578,37 @@ int tvsim__serve_check_run_opts(const cJSON *o, const char *base, char *path, si
  * the base once and whose run holds only its pointer: value pairs) the base with
  * the pairs set. malloc'd; NULL when out of memory. */
 char *tvsim__serve_batch_scenario(const cJSON *options, const char *stored);
+
+/* A sweep's runs: each run's scenario (or its varied pairs, as the store keeps
+ * them) and its varied pairs as JSON (serve_batch.c). */
+typedef struct tvsim__expansion {
+    char **scenarios;
+    char **params;
+    size_t n, cap;
+} tvsim__expansion;
+
+void tvsim__serve_expansion_free(tvsim__expansion *e);
+int tvsim__serve_sweep_expand(const cJSON *sweep, size_t max, int keep_scenarios,
+                              tvsim__serve_pool *pool, tvsim__expansion *ex, const cJSON **base_out,
+                              char **err_body);
+
+/* A batch's results, one row per run, as GET /api/v1/batches/{id}/results
+ * gives them (serve_rest.c): the JSON array of rows, or the CSV. */
+typedef struct tvsim__row {
+    long idx;
+    char state[12];
+    char *params, *result, *error;
+} tvsim__row;
+
+typedef struct tvsim__rows {
+    tvsim__row *v;
+    size_t n, cap;
+    int oom;
+} tvsim__rows;
+
+void tvsim__serve_rows_free(tvsim__rows *r);
+void tvsim__serve_results_rows_json(tvsim__serve_buf *b, const tvsim__rows *rows);
+char *tvsim__serve_results_csv(const tvsim__rows *rows);
 /* Worker side: claims and runs one stored batch run. Returns 1 if one ran. */
 int tvsim__serve_batch_work_one(tvsim__serve_server *srv);
 

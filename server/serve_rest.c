@@ -516,18 +516,6 @@ static void tvsim__on_batch_get(struct lws *wsi, tvsim__serve_server *srv, tvsim
     tvsim__respond(wsi, h, 200, "application/json", b.data);
 }
 
-typedef struct tvsim__row {
-    long idx;
-    char state[12];
-    char *params, *result, *error;
-} tvsim__row;
-
-typedef struct tvsim__rows {
-    tvsim__row *v;
-    size_t n, cap;
-    int oom;
-} tvsim__rows;
-
 static void tvsim__collect(void *ctx, long idx, const char *state, const char *params,
                            const char *result, const char *error)
 {
@@ -551,7 +539,7 @@ static void tvsim__collect(void *ctx, long idx, const char *state, const char *p
     w->error = error ? strdup(error) : NULL;
 }
 
-static void tvsim__rows_free(tvsim__rows *r)
+void tvsim__serve_rows_free(tvsim__rows *r)
 {
     for (size_t i = 0; i < r->n; i++) {
         free(r->v[i].params);
@@ -591,7 +579,32 @@ static void tvsim__csv_value(tvsim__serve_buf *b, const cJSON *v)
     }
 }
 
-static char *tvsim__results_csv(tvsim__rows *rows)
+void tvsim__serve_results_rows_json(tvsim__serve_buf *b, const tvsim__rows *rows)
+{
+    tvsim__serve_buf_str(b, "[");
+    for (size_t i = 0; i < rows->n; i++) {
+        const tvsim__row *w = &rows->v[i];
+        tvsim__serve_buf_printf(b, "%s{\"index\":%ld,\"status\":\"%s\",\"params\":%s", i ? "," : "",
+                                w->idx, w->state, w->params ? w->params : "null");
+        if (w->result) {
+            /* The stored result is an object: splice its members in. */
+            const char *r = w->result;
+            size_t rl = strlen(r);
+            if (rl > 2) {
+                tvsim__serve_buf_str(b, ",");
+                tvsim__serve_buf_add(b, r + 1, rl - 2);
+            }
+        }
+        if (w->error) {
+            tvsim__serve_buf_str(b, ",\"error\":");
+            tvsim__serve_buf_json_str(b, w->error);
+        }
+        tvsim__serve_buf_str(b, "}");
+    }
+    tvsim__serve_buf_str(b, "]");
+}
+
+char *tvsim__serve_results_csv(const tvsim__rows *rows)
 {
     /* Columns: index, status, every varied parameter, every KPI (unit in brackets), error. */
     cJSON *pcols = NULL, *kcols = NULL;
@@ -702,7 +715,7 @@ static void tvsim__on_sensitivity(struct lws *wsi, tvsim__serve_server *srv, tvs
 out:
     free(params);
     free(results);
-    tvsim__rows_free(&rows);
+    tvsim__serve_rows_free(&rows);
 }
 
 static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
@@ -760,7 +773,7 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
         goto out;
     }
     if (!strcmp(f, "csv")) {
-        char *csv = tvsim__results_csv(&rows);
+        char *csv = tvsim__serve_results_csv(&rows);
         if (!csv)
             tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
         else
@@ -771,27 +784,9 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
     tvsim__serve_buf_init(&b, 0);
     tvsim__serve_buf_str(&b, "{");
     tvsim__status_json(&b, id, &st);
-    tvsim__serve_buf_str(&b, ",\"results\":[");
-    for (size_t i = 0; i < rows.n; i++) {
-        const tvsim__row *w = &rows.v[i];
-        tvsim__serve_buf_printf(&b, "%s{\"index\":%ld,\"status\":\"%s\",\"params\":%s",
-                                i ? "," : "", w->idx, w->state, w->params ? w->params : "null");
-        if (w->result) {
-            /* The stored result is an object: splice its members in. */
-            const char *r = w->result;
-            size_t rl = strlen(r);
-            if (rl > 2) {
-                tvsim__serve_buf_str(&b, ",");
-                tvsim__serve_buf_add(&b, r + 1, rl - 2);
-            }
-        }
-        if (w->error) {
-            tvsim__serve_buf_str(&b, ",\"error\":");
-            tvsim__serve_buf_json_str(&b, w->error);
-        }
-        tvsim__serve_buf_str(&b, "}");
-    }
-    tvsim__serve_buf_str(&b, "]}");
+    tvsim__serve_buf_str(&b, ",\"results\":");
+    tvsim__serve_results_rows_json(&b, &rows);
+    tvsim__serve_buf_str(&b, "}");
     if (b.oom) {
         tvsim__serve_buf_free(&b);
         tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
@@ -813,7 +808,7 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
         tvsim__respond(wsi, h, 200, "application/json", b.data);
     }
 out:
-    tvsim__rows_free(&rows);
+    tvsim__serve_rows_free(&rows);
 }
 
 static void tvsim__on_batch_delete(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
