@@ -20,6 +20,7 @@
  * links without it. */
 int tvsim_serve_main(int argc, char **argv) __attribute__((weak));
 int tvsim_worker_main(int argc, char **argv) __attribute__((weak));
+int tvsim_sweep_main(int argc, char **argv) __attribute__((weak));
 /* `tvsim fmu` (cmd_fmu.c), `tvsim presets` (cmd_presets.c), `tvsim sweep` (cmd_sweep.c). */
 int tvsim__fmu_main(int argc, char **argv);
 int tvsim__cmd_presets(int argc, char **argv);
@@ -37,6 +38,8 @@ static void usage(FILE *f)
         "report    run the seed-paper scenarios and write DIR/index.html, the validation report\n"
         "schema    the JSON Schema of scenario documents (for editors and tools)\n"
         "fmu       export a scenario as an FMI 2.0 Co-Simulation FMU\n"
+        "sweep     run a study (grid, list or designed experiment) on local threads, with the\n"
+        "          results of the same REST batch\n"
         "serve     start the WebSocket/REST server and the dashboard\n"
         "worker    run batch runs from a shared job store (docs/deploy.md)\n"
         "--version the library version\n"
@@ -556,6 +559,7 @@ int main(int argc, char **argv)
     if (strcmp(cmd, "report") == 0) return tvsim__cmd_report(n, v);
     if (strcmp(cmd, "serve") == 0) return server_command(tvsim_serve_main, n, v);
     if (strcmp(cmd, "worker") == 0) return server_command(tvsim_worker_main, n, v);
+    if (strcmp(cmd, "sweep") == 0) return server_command(tvsim_sweep_main, n, v);
     if (strcmp(cmd, "--version") == 0 || strcmp(cmd, "-V") == 0) {
         printf("tvsim %s\n", tvsim_version());
         return 0;

@@ -16,7 +16,8 @@ import sys
 import tempfile
 import time
 
-COMMANDS = ["run", "validate", "presets", "tire", "report", "schema", "fmu", "serve", "worker"]
+COMMANDS = ["run", "validate", "presets", "tire", "report", "schema", "fmu", "serve", "worker",
+            "sweep"]
 TIME_SCALE = float(os.environ.get("TVSIM_TEST_TIME_SCALE", "1"))
 problems = []
 
@@ -33,7 +34,7 @@ def tv(tvsim, *args, env=None, timeout=600):
 
 def test_help(tvsim, has_server):
     for cmd in COMMANDS:
-        if cmd in ("serve", "worker") and not has_server:
+        if cmd in ("serve", "worker", "sweep") and not has_server:
             continue
         for form in (["--help"], ["-h"]):
             p = tv(tvsim, cmd, *form)
@@ -44,16 +45,16 @@ def test_help(tvsim, has_server):
         p = tv(tvsim, "help", cmd)
         check(p.returncode == 0 and f"usage: tvsim {cmd}" in p.stdout, f"tvsim help {cmd}")
     p = tv(tvsim, "--help")
-    check(p.returncode == 0 and all(c in p.stdout for c in COMMANDS if c not in ("serve", "worker")),
+    check(p.returncode == 0 and all(c in p.stdout for c in COMMANDS if c not in ("serve", "worker", "sweep")),
           "tvsim --help lists the commands")
 
 
 def test_unknown_options(tvsim, root, has_server):
     s = os.path.join(root, "scenarios", "toyota_step_steer.json")
     cases = {"run": [s], "validate": [s], "presets": [], "tire": ["x.tir"], "report": ["--out", "/nonexistent"],
-             "schema": [], "fmu": [s], "serve": [], "worker": []}
+             "schema": [], "fmu": [s], "sweep": [s], "serve": [], "worker": []}
     for cmd, rest in cases.items():
-        if cmd in ("serve", "worker") and not has_server:
+        if cmd in ("serve", "worker", "sweep") and not has_server:
             continue
         for bad, name in (("--bogus-option", "--bogus-option"), ("--bogus-option=3", "--bogus-option")):
             p = tv(tvsim, cmd, *rest, bad, timeout=60)

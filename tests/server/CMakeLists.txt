@@ -35,6 +35,8 @@ list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict
 list(APPEND _tvsim_serve_tests test_tyre_curves test_report)
 # Issue 12: the API documents are served.
 list(APPEND _tvsim_serve_tests test_api_docs)
+# Issue 14: `tvsim sweep` gives the rows of the same REST batch.
+list(APPEND _tvsim_serve_tests test_cli_sweep)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
 # is listed here as SQLite-only, with the reason in a comment.
@@ -46,7 +48,10 @@ set(_tvsim_serve_sqlite_only
   test_slow_client
   test_labels
   test_schema
-  test_step_budget)
+  test_step_budget
+  # `tvsim sweep` has no store; its REST side is the batch path that test_batches
+  # covers on both backends.
+  test_cli_sweep)
 set(_tvsim_serve_pg_tests ${_tvsim_serve_tests})
 list(REMOVE_ITEM _tvsim_serve_pg_tests ${_tvsim_serve_sqlite_only})
 foreach(t ${_tvsim_serve_tests})
