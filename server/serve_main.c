@@ -514,7 +514,9 @@ int tvsim_serve_main(int argc, char **argv)
         goto out;
     }
     long requeued = tvsim_serve_store_recover(srv->store);
-    atomic_store(&srv->batch_queued, tvsim_serve_store_queued(srv->store));
+    long queued_at_start = tvsim_serve_store_queued(srv->store);
+    /* A store that cannot answer (an error code) counts as none queued. */
+    atomic_store(&srv->batch_queued, queued_at_start > 0 ? queued_at_start : 0);
     tvsim__raise_fd_limit();
 
     /* Block the stop signals before any thread exists, so only sigwait sees them. */
