@@ -44,6 +44,7 @@ async def main(a):
         # While it runs: the session keeps streaming and other requests answer.
         seen = {"running_polls": 0, "frames_grew": False, "health": 0, "progress": []}
         last = {"frames": len(c.frames.get(sid, [])), "status": d}
+        at_post = last["frames"]
 
         def poll():
             st, _, s = srv.json("GET", "/api/v1/report")
@@ -60,7 +61,13 @@ async def main(a):
                 hs, _, h = srv.json("GET", "/api/v1/health")
                 if hs == 200 and h["status"] == "ok":
                     seen["health"] += 1
-            return s["state"] in ("done", "failed")
+            if s["state"] in ("done", "failed"):
+                # On a fast machine the report can end between two polls: the frames
+                # that came while it ran still count.
+                if len(c.frames.get(sid, [])) > at_post:
+                    seen["frames_grew"] = True
+                return True
+            return False
 
         deadline = time.monotonic() + 900 * harness.TIME_SCALE
         while not poll():
