@@ -147,7 +147,7 @@ class Server:
             return ""
 
     def url(self, path="/"):
-        scheme = "wss" if self.ssl_context else "ws"
+        scheme = "wss" if getattr(self, "ssl_context", None) else "ws"
         return "%s://127.0.0.1:%d%s" % (scheme, self.port, path)
 
     def terminate(self):
@@ -216,7 +216,7 @@ class Server:
     # --- HTTP -----------------------------------------------------------------
 
     def http(self, method, path, body=None, headers=None, raw_body=None, timeout=60):
-        if self.ssl_context:
+        if getattr(self, "ssl_context", None):
             conn = http.client.HTTPSConnection("127.0.0.1", self.port, timeout=timeout * TIME_SCALE,
                                                context=self.ssl_context)
         else:
@@ -264,7 +264,7 @@ class Server:
 async def connect(server, **kw):
     kw.setdefault("max_size", 64 * 1024 * 1024)
     kw.setdefault("open_timeout", 20 * TIME_SCALE)
-    if server.ssl_context:
+    if getattr(server, "ssl_context", None):
         kw.setdefault("ssl", server.ssl_context)
     return await websockets.connect(server.url("/ws"), subprotocols=[PROTOCOL], **kw)
 

@@ -91,6 +91,8 @@ async def main(a):
         # REST: any node answers for any batch.
         via_proxy = object.__new__(harness.Server)  # only its HTTP helpers, on HAProxy
         via_proxy.port = hport
+        via_proxy.source = a.source  # the contract checks read the API documents from it
+        via_proxy.ssl_context = None
         st, _, doc = via_proxy.json("POST", "/api/v1/batches", {
             "sweep": {"base": harness.vehicle_scenario(duration=0.5),
                       "grid": {"/driver/initial_speed": [10, 12, 14, 16]}}})
