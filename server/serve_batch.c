@@ -693,8 +693,8 @@ out:
 static const char *const tvsim__batch_fields[] = {"scenarios",   "sweep", "traces", "channels",
                                                   "sample_rate", "name",  NULL};
 
-int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t len, char *id_out,
-                              size_t id_cap, char **err_body)
+int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t len,
+                              const char *owner, char *id_out, size_t id_cap, char **err_body)
 {
     *err_body = NULL;
     char path[600], msg[1200];
@@ -807,15 +807,33 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         status = tvsim__fail(err_body, 429, "queue_full", "", msg);
         goto out;
     }
+    if (owner && owner[0]) {
+        /* The key's own share of the queue (docs/security.md, quotas per key). */
+        long mine = tvsim_serve_store_queued_by(srv->store, owner);
+        if (mine == TVSIM_SERVE_STORE_EUNAVAIL) {
+            status =
+                tvsim__fail(err_body, 503, "store_unavailable", "",
+                            "the job store cannot be reached; nothing was stored, retry later");
+            goto out;
+        }
+        if (mine >= 0 && mine + (long)ex.n > srv->opt.key_max_queued_runs) {
+            snprintf(msg, sizeof msg,
+                     "quota key-max-queued-runs: key \"%.64s\" has %ld runs waiting, %zu more "
+                     "would exceed %ld; retry when some have run",
+                     owner, mine, ex.n, srv->opt.key_max_queued_runs);
+            status = tvsim__fail(err_body, 429, "quota_exceeded", "", msg);
+            goto out;
+        }
+    }
     char id[TVSIM__SERVE_ID_LEN] = "b_";
     if (tvsim__serve_random_hex(id + 2, 32)) {
         status = tvsim__fail(err_body, 500, "internal", "", "no randomness for an id");
         goto out;
     }
     char *otext = cJSON_PrintUnformatted(opts);
-    int src =
-        otext ? tvsim_serve_store_batch_create(srv->store, id, otext, ex.n, ex.scenarios, ex.params)
-              : -1;
+    int src = otext ? tvsim_serve_store_batch_create(srv->store, id, otext, owner, ex.n,
+                                                     ex.scenarios, ex.params)
+                    : -1;
     free(otext);
     if (src == TVSIM_SERVE_STORE_EUNAVAIL && tvsim_serve_store_broken(srv->store)) {
         char why[420];

@@ -189,10 +189,12 @@ long tvsim_serve_store_recover(tvsim_serve_store *st)
 }
 
 int tvsim_serve_store_batch_create(tvsim_serve_store *st, const char *id, const char *options,
-                                   size_t n, char *const *scenarios, char *const *params)
+                                   const char *owner, size_t n, char *const *scenarios,
+                                   char *const *params)
 {
     if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
-    return st->ops->batch_create(st, id, options, n, scenarios, params);
+    return st->ops->batch_create(st, id, options, owner && owner[0] ? owner : NULL, n, scenarios,
+                                 params);
 }
 
 int tvsim_serve_store_claim_many(tvsim_serve_store *st, tvsim_serve_claim *out, int max)
@@ -329,4 +331,42 @@ int tvsim_serve_store_ping(tvsim_serve_store *st)
 {
     if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->ping(st);
+}
+
+long tvsim_serve_store_queued_by(tvsim_serve_store *st, const char *owner)
+{
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
+    return st->ops->queued_by(st, owner ? owner : "");
+}
+
+int tvsim_serve_store_key_add(tvsim_serve_store *st, const char *name, const char *role,
+                              const char *hash_hex)
+{
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
+    return st->ops->key_add(st, name, role, hash_hex);
+}
+
+int tvsim_serve_store_key_revoke(tvsim_serve_store *st, const char *name)
+{
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
+    return st->ops->key_revoke(st, name);
+}
+
+int tvsim_serve_store_keys(tvsim_serve_store *st, tvsim_serve_key_fn fn, void *ctx)
+{
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
+    return st->ops->keys(st, fn, ctx);
+}
+
+int tvsim_serve_store_key_find(tvsim_serve_store *st, const char *hash_hex, tvsim_serve_key *out,
+                               long *active)
+{
+    tvsim_serve_key scratch;
+    long n = 0;
+    memset(out ? out : &scratch, 0, sizeof scratch);
+    if (active) *active = 0;
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
+    int rc = st->ops->key_find(st, hash_hex, out ? out : &scratch, &n);
+    if (active) *active = n;
+    return rc;
 }

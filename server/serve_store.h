@@ -22,7 +22,7 @@
 #define TVSIM_SERVE_STORE_EFAIL    (-1) /* the store refused or failed the operation */
 #define TVSIM_SERVE_STORE_EUNAVAIL (-2) /* the store is unreachable (try again later) */
 
-#define TVSIM_SERVE_STORE_SCHEMA_VERSION 2
+#define TVSIM_SERVE_STORE_SCHEMA_VERSION 3
 
 typedef struct tvsim_serve_store tvsim_serve_store;
 
@@ -57,9 +57,11 @@ long tvsim_serve_store_recover(tvsim_serve_store *st);
 
 /* Stores a batch and its n runs (scenario JSON and the varied parameters as JSON
  * per run) in one transaction, and wakes the workers. options is the run-options
- * JSON. 0 on success. */
+ * JSON; owner the name of the API key that created it (NULL or "": none). 0 on
+ * success. */
 int tvsim_serve_store_batch_create(tvsim_serve_store *st, const char *id, const char *options,
-                                   size_t n, char *const *scenarios, char *const *params);
+                                   const char *owner, size_t n, char *const *scenarios,
+                                   char *const *params);
 
 typedef struct tvsim_serve_claim {
     long long run_id;
@@ -102,6 +104,7 @@ typedef struct tvsim_serve_batch_status {
     char state[16]; /* queued, running, done, cancelling, cancelled */
     long total, queued, running, done, failed, cancelled;
     double created_s; /* Unix time */
+    char owner[72];   /* the API key name that created it, "" when none */
 } tvsim_serve_batch_status;
 
 /* 0 when found, 1 when no such batch, < 0 on error. */
@@ -161,5 +164,32 @@ const char *tvsim_serve_store_broken(const tvsim_serve_store *st);
 
 /* 0 when the store answers, < 0 otherwise. */
 int tvsim_serve_store_ping(tvsim_serve_store *st);
+
+/* Runs waiting to be claimed in the batches of one owner (an API key name). */
+long tvsim_serve_store_queued_by(tvsim_serve_store *st, const char *owner);
+
+/* API keys (docs/security.md): only the SHA-256 of a key is stored, as 64 lowercase
+ * hex digits. A name has at most one active key; revoked keys stay listed. */
+#define TVSIM_SERVE_KEY_NAME_MAX 64
+
+typedef struct tvsim_serve_key {
+    char name[TVSIM_SERVE_KEY_NAME_MAX + 1];
+    char role[16];    /* viewer, runner or admin */
+    double created_s; /* Unix time */
+    double revoked_s; /* Unix time, 0 while active */
+} tvsim_serve_key;
+
+/* Adds a key: 0 on success, 1 when name already has an active key, < 0 on error. */
+int tvsim_serve_store_key_add(tvsim_serve_store *st, const char *name, const char *role,
+                              const char *hash_hex);
+/* Revokes name's active key: 0 on success, 1 when it has none, < 0 on error. */
+int tvsim_serve_store_key_revoke(tvsim_serve_store *st, const char *name);
+/* Calls fn for every key, oldest first. 0, or < 0 on error. */
+typedef void (*tvsim_serve_key_fn)(void *ctx, const tvsim_serve_key *k);
+int tvsim_serve_store_keys(tvsim_serve_store *st, tvsim_serve_key_fn fn, void *ctx);
+/* The active key with this hash (hash_hex NULL: none looked up): 0 found (out filled),
+ * 1 not found or revoked, < 0 on error. *active gets how many keys are active. */
+int tvsim_serve_store_key_find(tvsim_serve_store *st, const char *hash_hex, tvsim_serve_key *out,
+                               long *active);
 
 #endif /* TVSIM_SERVE_STORE_H */

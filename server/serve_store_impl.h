@@ -11,8 +11,8 @@ typedef struct tvsim__store_ops {
     const char *backend;
     void (*close)(tvsim_serve_store *st);
     long (*recover)(tvsim_serve_store *st);
-    int (*batch_create)(tvsim_serve_store *st, const char *id, const char *options, size_t n,
-                        char *const *scenarios, char *const *params);
+    int (*batch_create)(tvsim_serve_store *st, const char *id, const char *options,
+                        const char *owner, size_t n, char *const *scenarios, char *const *params);
     int (*claim_many)(tvsim_serve_store *st, tvsim_serve_claim *out, int max);
     int (*run_check)(tvsim_serve_store *st, const tvsim_serve_claim *c);
     int (*finish_many)(tvsim_serve_store *st, const tvsim_serve_outcome *o, int n);
@@ -27,6 +27,11 @@ typedef struct tvsim__store_ops {
     int (*workers)(tvsim_serve_store *st, double max_age_s, tvsim_serve_worker_fn fn, void *ctx);
     int (*wait)(tvsim_serve_store *st, int timeout_ms);
     int (*ping)(tvsim_serve_store *st);
+    long (*queued_by)(tvsim_serve_store *st, const char *owner);
+    int (*key_add)(tvsim_serve_store *st, const char *name, const char *role, const char *hash);
+    int (*key_revoke)(tvsim_serve_store *st, const char *name);
+    int (*keys)(tvsim_serve_store *st, tvsim_serve_key_fn fn, void *ctx);
+    int (*key_find)(tvsim_serve_store *st, const char *hash, tvsim_serve_key *out, long *active);
 } tvsim__store_ops;
 
 /* Every backend's store starts with this. */

@@ -240,6 +240,16 @@ static const char *const tvsim__pg_migrations[TVSIM_SERVE_STORE_SCHEMA_VERSION] 
     "  last_seen_s DOUBLE PRECISION NOT NULL,"
     "  runs_done BIGINT NOT NULL,"
     "  runs_per_s DOUBLE PRECISION NOT NULL);",
+    "CREATE TABLE api_keys ("
+    "  id BIGSERIAL PRIMARY KEY,"
+    "  name TEXT NOT NULL,"
+    "  role TEXT NOT NULL,"
+    "  hash TEXT NOT NULL UNIQUE,"
+    "  created_s DOUBLE PRECISION NOT NULL,"
+    "  revoked_s DOUBLE PRECISION);"
+    "CREATE UNIQUE INDEX api_keys_active ON api_keys(name) WHERE revoked_s IS NULL;"
+    "ALTER TABLE batches ADD COLUMN owner TEXT;"
+    "CREATE INDEX batches_owner ON batches(owner);",
 };
 
 static int tvsim__pg_migrate(PGconn *c, char *err, size_t err_cap)
@@ -319,7 +329,7 @@ static long tvsim__pg_recover(tvsim_serve_store *base)
 }
 
 typedef struct tvsim__create_ctx {
-    const char *id, *options;
+    const char *id, *options, *owner;
     size_t n;
     char *const *scenarios, *const *params;
 } tvsim__create_ctx;
@@ -361,12 +371,13 @@ static int tvsim__op_batch_create(tvsim__pg_store *st, PGconn *c, void *ctx)
     tvsim__create_ctx *x = ctx;
     char total[32];
     snprintf(total, sizeof total, "%zu", x->n);
-    const char *v[] = {x->id, x->options, total};
+    const char *v[] = {x->id, x->options, total, x->owner};
     if (tvsim__pg_cmd(c, "BEGIN", 0, NULL)) return -1;
-    if (tvsim__pg_cmd(c,
-                      "INSERT INTO batches(id, created_s, options, total) VALUES($1, " TVSIM__PG_NOW
-                      ", $2, $3)",
-                      3, v))
+    if (tvsim__pg_cmd(
+            c,
+            "INSERT INTO batches(id, created_s, options, total, owner) VALUES($1, " TVSIM__PG_NOW
+            ", $2, $3, $4)",
+            4, v))
         goto fail;
     PGresult *r = PQexec(c, "COPY runs(batch_id, idx, state, scenario, params) FROM STDIN");
     int copying = PQresultStatus(r) == PGRES_COPY_IN;
@@ -409,9 +420,10 @@ fail:
 }
 
 static int tvsim__pg_batch_create(tvsim_serve_store *base, const char *id, const char *options,
-                                  size_t n, char *const *scenarios, char *const *params)
+                                  const char *owner, size_t n, char *const *scenarios,
+                                  char *const *params)
 {
-    tvsim__create_ctx x = {id, options, n, scenarios, params};
+    tvsim__create_ctx x = {id, options, owner, n, scenarios, params};
     return tvsim__pg_run(TVSIM__PG(base), tvsim__op_batch_create, &x);
 }
 
@@ -557,11 +569,12 @@ static int tvsim__op_status(tvsim__pg_store *st, PGconn *c, void *ctx)
     (void)st;
     tvsim__status_ctx *x = ctx;
     const char *v[] = {x->id};
-    PGresult *r = tvsim__pg_q(c,
-                              "SELECT b.created_s, b.total, b.cancelled, r.state, count(r.run_id) "
-                              "FROM batches b LEFT JOIN runs r ON r.batch_id=b.id WHERE b.id=$1 "
-                              "GROUP BY b.created_s, b.total, b.cancelled, r.state",
-                              1, v, PGRES_TUPLES_OK);
+    PGresult *r =
+        tvsim__pg_q(c,
+                    "SELECT b.created_s, b.total, b.cancelled, r.state, count(r.run_id), "
+                    "b.owner FROM batches b LEFT JOIN runs r ON r.batch_id=b.id WHERE "
+                    "b.id=$1 GROUP BY b.created_s, b.total, b.cancelled, r.state, b.owner",
+                    1, v, PGRES_TUPLES_OK);
     if (!r) return -1;
     int rows = PQntuples(r);
     if (rows == 0) {
@@ -573,6 +586,8 @@ static int tvsim__op_status(tvsim__pg_store *st, PGconn *c, void *ctx)
     o->created_s = atof(PQgetvalue(r, 0, 0));
     o->total = atol(PQgetvalue(r, 0, 1));
     int cancelled = atoi(PQgetvalue(r, 0, 2));
+    const char *owner = tvsim__pg_val(r, 0, 5);
+    snprintf(o->owner, sizeof o->owner, "%s", owner ? owner : "");
     for (int i = 0; i < rows; i++) {
         const char *s = tvsim__pg_val(r, i, 3);
         long k = atol(PQgetvalue(r, i, 4));
@@ -879,12 +894,152 @@ static int tvsim__pg_ping(tvsim_serve_store *base)
     return tvsim__pg_run(TVSIM__PG(base), tvsim__op_ping, NULL);
 }
 
+typedef struct tvsim__queued_by_ctx {
+    const char *owner;
+    long n;
+} tvsim__queued_by_ctx;
+
+static int tvsim__op_queued_by(tvsim__pg_store *st, PGconn *c, void *ctx)
+{
+    (void)st;
+    tvsim__queued_by_ctx *x = ctx;
+    const char *v[] = {x->owner};
+    PGresult *r = tvsim__pg_q(c,
+                              "SELECT count(*) FROM runs r JOIN batches b ON b.id=r.batch_id "
+                              "WHERE r.state='queued' AND b.owner=$1",
+                              1, v, PGRES_TUPLES_OK);
+    if (!r) return -1;
+    x->n = atol(PQgetvalue(r, 0, 0));
+    PQclear(r);
+    return 0;
+}
+
+static long tvsim__pg_queued_by(tvsim_serve_store *base, const char *owner)
+{
+    tvsim__queued_by_ctx x = {owner, 0};
+    int rc = tvsim__pg_run(TVSIM__PG(base), tvsim__op_queued_by, &x);
+    return rc < 0 ? rc : x.n;
+}
+
+typedef struct tvsim__key_ctx {
+    const char *name, *role, *hash;
+    tvsim_serve_key *out;
+    long active;
+    PGresult *r;
+} tvsim__key_ctx;
+
+static int tvsim__op_key_add(tvsim__pg_store *st, PGconn *c, void *ctx)
+{
+    (void)st;
+    tvsim__key_ctx *x = ctx;
+    const char *v[] = {x->name, x->role, x->hash};
+    PGresult *r = PQexecParams(c,
+                               "INSERT INTO api_keys(name, role, hash, created_s) VALUES($1, $2, "
+                               "$3, " TVSIM__PG_NOW ")",
+                               3, NULL, v, NULL, NULL, 0);
+    int rc = 0;
+    if (PQresultStatus(r) != PGRES_COMMAND_OK) {
+        const char *state = PQresultErrorField(r, PG_DIAG_SQLSTATE);
+        rc = state && !strcmp(state, "23505") ? 1 : -1; /* unique_violation: name in use */
+    }
+    PQclear(r);
+    return rc;
+}
+
+static int tvsim__pg_key_add(tvsim_serve_store *base, const char *name, const char *role,
+                             const char *hash)
+{
+    tvsim__key_ctx x = {name, role, hash, NULL, 0, NULL};
+    return tvsim__pg_run(TVSIM__PG(base), tvsim__op_key_add, &x);
+}
+
+static int tvsim__op_key_revoke(tvsim__pg_store *st, PGconn *c, void *ctx)
+{
+    (void)st;
+    const char *v[] = {ctx};
+    long n = tvsim__pg_changes(
+        c, "UPDATE api_keys SET revoked_s=" TVSIM__PG_NOW " WHERE name=$1 AND revoked_s IS NULL", 1,
+        v);
+    return n < 0 ? -1 : n > 0 ? 0 : 1;
+}
+
+static int tvsim__pg_key_revoke(tvsim_serve_store *base, const char *name)
+{
+    return tvsim__pg_run(TVSIM__PG(base), tvsim__op_key_revoke, (void *)name);
+}
+
+static void tvsim__pg_key_row(PGresult *r, int i, tvsim_serve_key *k)
+{
+    memset(k, 0, sizeof *k);
+    snprintf(k->name, sizeof k->name, "%s", PQgetvalue(r, i, 0));
+    snprintf(k->role, sizeof k->role, "%s", PQgetvalue(r, i, 1));
+    k->created_s = atof(PQgetvalue(r, i, 2));
+    k->revoked_s = PQgetisnull(r, i, 3) ? 0 : atof(PQgetvalue(r, i, 3));
+}
+
+static int tvsim__op_keys(tvsim__pg_store *st, PGconn *c, void *ctx)
+{
+    (void)st;
+    tvsim__key_ctx *x = ctx;
+    x->r = tvsim__pg_q(c, "SELECT name, role, created_s, revoked_s FROM api_keys ORDER BY id", 0,
+                       NULL, PGRES_TUPLES_OK);
+    return x->r ? 0 : -1;
+}
+
+static int tvsim__pg_keys(tvsim_serve_store *base, tvsim_serve_key_fn fn, void *ctx)
+{
+    tvsim__key_ctx x = {0};
+    int rc = tvsim__pg_run(TVSIM__PG(base), tvsim__op_keys, &x);
+    for (int i = 0; rc == 0 && x.r && i < PQntuples(x.r); i++) {
+        tvsim_serve_key k;
+        tvsim__pg_key_row(x.r, i, &k);
+        fn(ctx, &k);
+    }
+    PQclear(x.r);
+    return rc;
+}
+
+static int tvsim__op_key_find(tvsim__pg_store *st, PGconn *c, void *ctx)
+{
+    (void)st;
+    tvsim__key_ctx *x = ctx;
+    PGresult *r = tvsim__pg_q(c, "SELECT count(*) FROM api_keys WHERE revoked_s IS NULL", 0, NULL,
+                              PGRES_TUPLES_OK);
+    if (!r) return -1;
+    x->active = atol(PQgetvalue(r, 0, 0));
+    PQclear(r);
+    if (!x->hash) return 1;
+    const char *v[] = {x->hash};
+    r = tvsim__pg_q(c,
+                    "SELECT name, role, created_s, revoked_s FROM api_keys WHERE hash=$1 AND "
+                    "revoked_s IS NULL",
+                    1, v, PGRES_TUPLES_OK);
+    if (!r) return -1;
+    int rc = 1;
+    if (PQntuples(r) == 1) {
+        tvsim__pg_key_row(r, 0, x->out);
+        rc = 0;
+    }
+    PQclear(r);
+    return rc;
+}
+
+static int tvsim__pg_key_find(tvsim_serve_store *base, const char *hash, tvsim_serve_key *out,
+                              long *active)
+{
+    tvsim__key_ctx x = {NULL, NULL, hash, out, 0, NULL};
+    int rc = tvsim__pg_run(TVSIM__PG(base), tvsim__op_key_find, &x);
+    *active = x.active;
+    return rc;
+}
+
 static const tvsim__store_ops tvsim__pg_ops = {
     "postgresql",         tvsim__pg_close,     tvsim__pg_recover,     tvsim__pg_batch_create,
     tvsim__pg_claim_many, tvsim__pg_run_check, tvsim__pg_finish_many, tvsim__pg_unclaim,
     tvsim__pg_status,     tvsim__pg_results,   tvsim__pg_cancel,      tvsim__pg_queued,
     tvsim__pg_heartbeat,  tvsim__pg_goodbye,   tvsim__pg_workers,     tvsim__pg_wait,
-    tvsim__pg_ping,
+    tvsim__pg_ping,       tvsim__pg_queued_by, tvsim__pg_key_add,     tvsim__pg_key_revoke,
+    tvsim__pg_keys,       tvsim__pg_key_find,
 };
 
 int tvsim__store_pg_open(const char *uri, const tvsim_serve_store_config *cfg,

@@ -60,6 +60,17 @@ static const char *const tvsim__sqlite_migrations[TVSIM_SERVE_STORE_SCHEMA_VERSI
     "  last_seen_s REAL NOT NULL,"
     "  runs_done INTEGER NOT NULL,"
     "  runs_per_s REAL NOT NULL);",
+    /* 3: API keys (only their SHA-256) and who owns a batch (docs/security.md). */
+    "CREATE TABLE api_keys ("
+    "  id INTEGER PRIMARY KEY,"
+    "  name TEXT NOT NULL,"
+    "  role TEXT NOT NULL,"
+    "  hash TEXT NOT NULL UNIQUE,"
+    "  created_s REAL NOT NULL,"
+    "  revoked_s REAL);"
+    "CREATE UNIQUE INDEX api_keys_active ON api_keys(name) WHERE revoked_s IS NULL;"
+    "ALTER TABLE batches ADD COLUMN owner TEXT;"
+    "CREATE INDEX batches_owner ON batches(owner);",
 };
 
 static int tvsim__sqlite_migrate(tvsim__sqlite_store *st, char *err, size_t err_cap)
@@ -135,7 +146,8 @@ static long tvsim__sqlite_recover(tvsim_serve_store *base)
 }
 
 static int tvsim__sqlite_batch_create(tvsim_serve_store *base, const char *id, const char *options,
-                                      size_t n, char *const *scenarios, char *const *params)
+                                      const char *owner, size_t n, char *const *scenarios,
+                                      char *const *params)
 {
     tvsim__sqlite_store *st = TVSIM__SQ(base);
     int rc = -1;
@@ -143,14 +155,18 @@ static int tvsim__sqlite_batch_create(tvsim_serve_store *base, const char *id, c
     pthread_mutex_lock(&st->mu);
     if (sqlite3_exec(st->db, "BEGIN IMMEDIATE", NULL, NULL, NULL) != SQLITE_OK) goto out;
     if (sqlite3_prepare_v2(st->db,
-                           "INSERT INTO batches(id, created_s, options, total) "
-                           "VALUES(?1, ?2, ?3, ?4)",
+                           "INSERT INTO batches(id, created_s, options, total, owner) "
+                           "VALUES(?1, ?2, ?3, ?4, ?5)",
                            -1, &b, NULL) != SQLITE_OK)
         goto rollback;
     sqlite3_bind_text(b, 1, id, -1, SQLITE_STATIC);
     sqlite3_bind_double(b, 2, tvsim__store_wall_s());
     sqlite3_bind_text(b, 3, options, -1, SQLITE_STATIC);
     sqlite3_bind_int64(b, 4, (sqlite3_int64)n);
+    if (owner)
+        sqlite3_bind_text(b, 5, owner, -1, SQLITE_STATIC);
+    else
+        sqlite3_bind_null(b, 5);
     if (sqlite3_step(b) != SQLITE_DONE) goto rollback;
     if (sqlite3_prepare_v2(st->db,
                            "INSERT INTO runs(batch_id, idx, state, scenario, params) "
@@ -299,8 +315,9 @@ static int tvsim__sqlite_status(tvsim_serve_store *base, const char *id,
     int rc = 1, cancelled = 0;
     sqlite3_stmt *q = NULL;
     pthread_mutex_lock(&st->mu);
-    if (sqlite3_prepare_v2(st->db, "SELECT created_s, total, cancelled FROM batches WHERE id=?1",
-                           -1, &q, NULL) != SQLITE_OK) {
+    if (sqlite3_prepare_v2(st->db,
+                           "SELECT created_s, total, cancelled, owner FROM batches WHERE id=?1", -1,
+                           &q, NULL) != SQLITE_OK) {
         rc = -1;
         goto out;
     }
@@ -309,6 +326,8 @@ static int tvsim__sqlite_status(tvsim_serve_store *base, const char *id,
     out->created_s = sqlite3_column_double(q, 0);
     out->total = (long)sqlite3_column_int64(q, 1);
     cancelled = sqlite3_column_int(q, 2);
+    const unsigned char *owner = sqlite3_column_text(q, 3);
+    snprintf(out->owner, sizeof out->owner, "%s", owner ? (const char *)owner : "");
     sqlite3_finalize(q);
     q = NULL;
     if (sqlite3_prepare_v2(st->db,
@@ -530,6 +549,149 @@ static int tvsim__sqlite_ping(tvsim_serve_store *base)
     return tvsim__sqlite_queued(base) >= 0 ? 0 : -1;
 }
 
+static long tvsim__sqlite_queued_by(tvsim_serve_store *base, const char *owner)
+{
+    tvsim__sqlite_store *st = TVSIM__SQ(base);
+    long n = -1;
+    sqlite3_stmt *q = NULL;
+    pthread_mutex_lock(&st->mu);
+    if (sqlite3_prepare_v2(st->db,
+                           "SELECT count(*) FROM runs r JOIN batches b ON b.id=r.batch_id "
+                           "WHERE r.state='queued' AND b.owner=?1",
+                           -1, &q, NULL) == SQLITE_OK) {
+        sqlite3_bind_text(q, 1, owner, -1, SQLITE_STATIC);
+        if (sqlite3_step(q) == SQLITE_ROW) n = (long)sqlite3_column_int64(q, 0);
+    }
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&st->mu);
+    return n;
+}
+
+static int tvsim__sqlite_key_add(tvsim_serve_store *base, const char *name, const char *role,
+                                 const char *hash)
+{
+    tvsim__sqlite_store *st = TVSIM__SQ(base);
+    int rc = -1;
+    sqlite3_stmt *q = NULL;
+    pthread_mutex_lock(&st->mu);
+    if (sqlite3_prepare_v2(st->db,
+                           "INSERT INTO api_keys(name, role, hash, created_s) VALUES(?1, ?2, ?3, "
+                           "?4)",
+                           -1, &q, NULL) == SQLITE_OK) {
+        sqlite3_bind_text(q, 1, name, -1, SQLITE_STATIC);
+        sqlite3_bind_text(q, 2, role, -1, SQLITE_STATIC);
+        sqlite3_bind_text(q, 3, hash, -1, SQLITE_STATIC);
+        sqlite3_bind_double(q, 4, tvsim__store_wall_s());
+        int s = sqlite3_step(q);
+        rc = s == SQLITE_DONE ? 0 : s == SQLITE_CONSTRAINT ? 1 : -1;
+    }
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&st->mu);
+    return rc;
+}
+
+static int tvsim__sqlite_key_revoke(tvsim_serve_store *base, const char *name)
+{
+    tvsim__sqlite_store *st = TVSIM__SQ(base);
+    int rc = -1;
+    sqlite3_stmt *q = NULL;
+    pthread_mutex_lock(&st->mu);
+    if (sqlite3_prepare_v2(st->db,
+                           "UPDATE api_keys SET revoked_s=?2 WHERE name=?1 AND revoked_s IS NULL",
+                           -1, &q, NULL) == SQLITE_OK) {
+        sqlite3_bind_text(q, 1, name, -1, SQLITE_STATIC);
+        sqlite3_bind_double(q, 2, tvsim__store_wall_s());
+        if (sqlite3_step(q) == SQLITE_DONE) rc = sqlite3_changes(st->db) > 0 ? 0 : 1;
+    }
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&st->mu);
+    return rc;
+}
+
+static void tvsim__sqlite_key_row(sqlite3_stmt *q, tvsim_serve_key *k)
+{
+    memset(k, 0, sizeof *k);
+    const unsigned char *name = sqlite3_column_text(q, 0), *role = sqlite3_column_text(q, 1);
+    snprintf(k->name, sizeof k->name, "%s", name ? (const char *)name : "");
+    snprintf(k->role, sizeof k->role, "%s", role ? (const char *)role : "");
+    k->created_s = sqlite3_column_double(q, 2);
+    k->revoked_s = sqlite3_column_type(q, 3) == SQLITE_NULL ? 0 : sqlite3_column_double(q, 3);
+}
+
+static int tvsim__sqlite_keys(tvsim_serve_store *base, tvsim_serve_key_fn fn, void *ctx)
+{
+    tvsim__sqlite_store *st = TVSIM__SQ(base);
+    int rc = -1;
+    sqlite3_stmt *q = NULL;
+    tvsim_serve_key *keys = NULL;
+    size_t n = 0, cap = 0;
+    pthread_mutex_lock(&st->mu);
+    if (sqlite3_prepare_v2(st->db,
+                           "SELECT name, role, created_s, revoked_s FROM api_keys ORDER BY id", -1,
+                           &q, NULL) == SQLITE_OK) {
+        int s;
+        rc = 0;
+        while ((s = sqlite3_step(q)) == SQLITE_ROW) {
+            if (n == cap) {
+                size_t nc = cap ? cap * 2 : 16;
+                tvsim_serve_key *k = realloc(keys, nc * sizeof *k);
+                if (!k) {
+                    rc = -1;
+                    break;
+                }
+                keys = k;
+                cap = nc;
+            }
+            tvsim__sqlite_key_row(q, &keys[n++]);
+        }
+        if (rc == 0 && s != SQLITE_DONE) rc = -1;
+    }
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&st->mu);
+    /* Outside the lock: the callback may call the store. */
+    for (size_t i = 0; rc == 0 && i < n; i++)
+        fn(ctx, &keys[i]);
+    free(keys);
+    return rc;
+}
+
+static int tvsim__sqlite_key_find(tvsim_serve_store *base, const char *hash, tvsim_serve_key *out,
+                                  long *active)
+{
+    tvsim__sqlite_store *st = TVSIM__SQ(base);
+    int rc = -1;
+    sqlite3_stmt *q = NULL;
+    pthread_mutex_lock(&st->mu);
+    if (sqlite3_prepare_v2(st->db, "SELECT count(*) FROM api_keys WHERE revoked_s IS NULL", -1, &q,
+                           NULL) != SQLITE_OK ||
+        sqlite3_step(q) != SQLITE_ROW)
+        goto out;
+    *active = (long)sqlite3_column_int64(q, 0);
+    sqlite3_finalize(q);
+    q = NULL;
+    rc = 1;
+    if (!hash) goto out;
+    if (sqlite3_prepare_v2(st->db,
+                           "SELECT name, role, created_s, revoked_s FROM api_keys WHERE hash=?1 "
+                           "AND revoked_s IS NULL",
+                           -1, &q, NULL) != SQLITE_OK) {
+        rc = -1;
+        goto out;
+    }
+    sqlite3_bind_text(q, 1, hash, -1, SQLITE_STATIC);
+    int s = sqlite3_step(q);
+    if (s == SQLITE_ROW) {
+        tvsim__sqlite_key_row(q, out);
+        rc = 0;
+    } else if (s != SQLITE_DONE) {
+        rc = -1;
+    }
+out:
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&st->mu);
+    return rc;
+}
+
 static const tvsim__store_ops tvsim__sqlite_ops = {
     "sqlite",
     tvsim__sqlite_close,
@@ -548,6 +710,11 @@ static const tvsim__store_ops tvsim__sqlite_ops = {
     tvsim__sqlite_workers,
     tvsim__sqlite_wait,
     tvsim__sqlite_ping,
+    tvsim__sqlite_queued_by,
+    tvsim__sqlite_key_add,
+    tvsim__sqlite_key_revoke,
+    tvsim__sqlite_keys,
+    tvsim__sqlite_key_find,
 };
 
 /* PRAGMA quick_check (SQLite's O(N) check of pages, records and indexes, without
