@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "cmd_common.h"
+#include "cmd_keys.h"
 #include "cmd_report.h"
 #include "cmd_tire.h"
 #include "out.h"
@@ -557,6 +558,7 @@ int main(int argc, char **argv)
     if (strcmp(cmd, "presets") == 0) return tvsim__cmd_presets(n, v);
     if (strcmp(cmd, "tire") == 0) return tvsim__cmd_tire(n, v);
     if (strcmp(cmd, "report") == 0) return tvsim__cmd_report(n, v);
+    if (strcmp(cmd, "keys") == 0) return tvsim__cmd_keys(n, v);
     if (strcmp(cmd, "serve") == 0) return server_command(tvsim_serve_main, n, v);
     if (strcmp(cmd, "worker") == 0) return server_command(tvsim_worker_main, n, v);
     if (strcmp(cmd, "sweep") == 0) return server_command(tvsim_sweep_main, n, v);

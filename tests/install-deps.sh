@@ -7,12 +7,13 @@ set -euo pipefail
 # libmatio-dev writes MAT-files; python3-scipy and python3-h5py read them back
 # in the tests (MAT 5 and 7.3).
 # clang and libclang-rt-14-dev build the libFuzzer harnesses (tests/fuzz).
+# libssl-dev gives libcrypto, the SHA-256 of API keys (tvsim keys).
 # libpq-dev builds the PostgreSQL job store; postgresql and haproxy run its tests
 # (tests/server/test_pg_*: a private cluster and proxy on loopback, not the services).
 # python3-pip, -setuptools, -wheel and -venv install the Python client offline
 # (tests/client/test_install.py, clients/python/README.md).
 packages=(build-essential cmake pkg-config python3 python3-websockets python3-jsonschema clang-format
-          libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev
+          libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev libssl-dev
           libmatio-dev python3-scipy python3-h5py chromium firefox-esr
           libpq-dev postgresql haproxy python3-pip python3-setuptools python3-wheel
           python3-venv clang libclang-rt-14-dev)
