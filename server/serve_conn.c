@@ -3,9 +3,30 @@
  * then the ready subscriptions' frames). Service thread only. */
 #include "serve_internal.h"
 
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+void tvsim__serve_conn_key_limit(tvsim__serve_conn *c)
+{
+    tvsim__serve_server *srv = c->srv;
+    int same = 0;
+    for (tvsim__serve_conn *o = srv->conns; o; o = o->next)
+        if (o != c && !o->close_code && o->authed && o->who.checked &&
+            !strcmp(o->who.key, c->who.key))
+            same++;
+    if (same >= srv->opt.key_max_conns) {
+        char msg[300];
+        snprintf(msg, sizeof msg,
+                 "the key \"%s\" already has %d connections, its limit (--key-max-conns)",
+                 c->who.key, same);
+        tvsim__serve_req r = {c, "", NULL};
+        tvsim__serve_reply_error(&r, NULL, "too_many_connections", "", "%s", msg);
+        c->flush_before_close = 1;
+        tvsim__serve_conn_kill(c, LWS_CLOSE_STATUS_POLICY_VIOLATION, "too_many_connections");
+    }
+}
 
 void tvsim__serve_conn_kill(tvsim__serve_conn *c, int code, const char *reason)
 {
@@ -55,7 +76,7 @@ static int tvsim__write(tvsim__serve_conn *c, unsigned char *payload, size_t len
 static int tvsim__writeable_one(tvsim__serve_conn *c, int *wrote)
 {
     *wrote = 0;
-    if (c->close_code) {
+    if (c->close_code && !(c->flush_before_close && c->out_head)) {
         lws_close_reason(c->wsi, (enum lws_close_status)c->close_code,
                          (unsigned char *)c->close_reason, strlen(c->close_reason));
         return -1;
@@ -168,6 +189,46 @@ static void tvsim__conn_closed(tvsim__serve_server *srv, tvsim__serve_conn *c)
     free(c);
 }
 
+void tvsim__serve_conn_refuse(tvsim__serve_conn *c, const char *code, const char *fmt, ...)
+{
+    char msg[400];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    tvsim__serve_req r = {c, "", NULL};
+    tvsim__serve_reply_error(&r, NULL, code, "", "%s", msg);
+    c->flush_before_close = 1; /* the error goes out before the close frame */
+    tvsim__serve_conn_kill(c, LWS_CLOSE_STATUS_POLICY_VIOLATION, code);
+}
+
+/* A new connection: its address's connection limit, and its key when the handshake
+ * carried one (docs/security.md); without one, its first message must be hello. */
+static void tvsim__conn_admit(tvsim__serve_server *srv, tvsim__serve_conn *c)
+{
+    tvsim__serve_peer(c->wsi, c->remote, sizeof c->remote);
+    int same = 0;
+    for (tvsim__serve_conn *o = srv->conns; o; o = o->next)
+        if (o != c && !o->close_code && !strcmp(o->remote, c->remote)) same++;
+    if (same >= srv->opt.max_conns_per_addr) {
+        tvsim__serve_conn_refuse(c, "too_many_connections",
+                                 "%s already has %d connections, the limit per address "
+                                 "(--max-conns-per-addr)",
+                                 c->remote, same);
+        return;
+    }
+    char why[300];
+    int has_header = lws_hdr_total_length(c->wsi, WSI_TOKEN_HTTP_AUTHORIZATION) > 0;
+    int rc = tvsim__serve_auth_request(srv, c->wsi, &c->who, why, sizeof why);
+    if (rc == 0) {
+        c->authed = 1;
+        if (c->who.checked) tvsim__serve_conn_key_limit(c);
+    } else if (rc == 503 || has_header) {
+        tvsim__serve_conn_refuse(c, rc == 503 ? "store_unavailable" : "unauthorized", "%s", why);
+    }
+    /* else: no key yet; hello must come first (serve_requests.c). */
+}
+
 int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
                              void *in, size_t len)
 {
@@ -195,6 +256,7 @@ int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, 
         srv->nconns++;
         *pc = c;
         atomic_fetch_add(&srv->metrics.ws_connections_total, 1);
+        tvsim__conn_admit(srv, c);
         return 0;
     case LWS_CALLBACK_RECEIVE:
         if (!c) return -1;

@@ -27,6 +27,7 @@
 
 #include <tvsim/tvsim.h>
 
+#include "serve_auth.h"
 #include "serve_store.h"
 
 #ifndef PATH_MAX
@@ -68,13 +69,21 @@ typedef struct tvsim_serve_options {
     char allowed_origins[1024]; /* WebSocket Origins beside the server's own (comma list) */
     char allowed_hosts[1024];   /* Host names beside the bound name and loopback */
     int quiet;
-    char store[1024];     /* job store URI; "" = DATA_DIR/tvsim.db (docs/deploy.md) */
-    int batch_workers;    /* workers that run batch runs; -1 = all, 0 = none */
-    double lease_s;       /* a claimed batch run is held this long without a heartbeat */
-    char node_id[33];     /* this node's id (several nodes behind a proxy), "" = none */
-    char public_url[512]; /* the WebSocket URL clients reach this node by, "" = ours */
-    char tls_cert[1024];  /* PEM certificate chain: https:// and wss:// (docs/security.md) */
-    char tls_key[1024];   /* PEM private key of tls_cert */
+    char store[1024];          /* job store URI; "" = DATA_DIR/tvsim.db (docs/deploy.md) */
+    int batch_workers;         /* workers that run batch runs; -1 = all, 0 = none */
+    double lease_s;            /* a claimed batch run is held this long without a heartbeat */
+    char node_id[33];          /* this node's id (several nodes behind a proxy), "" = none */
+    char public_url[512];      /* the WebSocket URL clients reach this node by, "" = ours */
+    char auth[16];             /* none, required or auto (required once a key exists) */
+    char audit_log[PATH_MAX];  /* audit lines go here ("" = stderr) */
+    int key_max_sessions;      /* live sessions one API key owns */
+    long key_max_queued_runs;  /* batch runs of one key waiting in the queue */
+    double key_cpu_per_hour;   /* CPU seconds one key's runs may use in an hour */
+    int key_max_conns;         /* WebSocket connections of one key */
+    int max_conns_per_addr;    /* WebSocket connections from one remote address */
+    int max_sessions_per_addr; /* live sessions owned from one remote address */
+    char tls_cert[1024];       /* PEM certificate chain: https:// and wss:// (docs/security.md) */
+    char tls_key[1024];        /* PEM private key of tls_cert */
 } tvsim_serve_options;
 
 /* ------------------------------------------------------------ small utils */
@@ -117,6 +126,15 @@ char *tvsim__serve_read_file(const char *path, size_t max, size_t *len);
  * you mean 'rate'?)". path is obj's JSON pointer ("" for the body). */
 const char *tvsim__serve_check_fields(const cJSON *obj, const char *path, const char *const *known,
                                       tvsim_error *err);
+
+/* --------------------------------------------------------- access control */
+
+/* Who a request or connection acts for (docs/security.md, access control). */
+typedef struct tvsim__serve_who {
+    int role;     /* TVSIM__ROLE_*; ADMIN when access control is off */
+    int checked;  /* 1: access control was on and the key was checked */
+    char key[72]; /* the key's name, "" when access control is off */
+} tvsim__serve_who;
 
 /* ---------------------------------------------------------------- metrics */
 
@@ -224,6 +242,8 @@ typedef struct tvsim__serve_session {
     char **ch_names, **ch_units;  /* copies: the service thread never touches sim */
     char mechanism[64], axle[16]; /* for labels (docs/protocol.md "created"), "" = null */
     char driveline[128];          /* tvsim_scenario_driveline_label() */
+    char owner_key[72];           /* the API key that created it, "" = none */
+    char owner_addr[64];          /* the address it was created from */
 
     /* Service thread only. */
     struct tvsim__serve_conn *owner;
@@ -299,6 +319,8 @@ typedef struct tvsim__serve_job {
     char *scenario_json;
     size_t scenario_len;
     char *options_json; /* {"traces":..,"sample_rate":..} */
+    char owner[72];     /* the API key name the request came with, "" = none */
+    char remote[64];    /* the client's address, for the audit log */
     /* Results, written by the worker. */
     int http_status;
     char *body;
@@ -397,6 +419,10 @@ typedef struct tvsim__serve_conn {
     int close_code;
     char close_reason[100];
     int timer_armed;
+    tvsim__serve_who who;   /* set by the handshake's Authorization or by hello */
+    int authed;             /* 0 until then: only hello is accepted */
+    int flush_before_close; /* write the queued replies before the close frame */
+    char remote[64];        /* the peer's address */
 } tvsim__serve_conn;
 
 /* ----------------------------------------------------------------- server */
@@ -435,7 +461,31 @@ typedef struct tvsim__serve_server {
     atomic_long batch_queued;           /* runs waiting in the store (approximate, for 429) */
     struct tvsim__serve_agent *agent;   /* heartbeats and wake-ups (serve_worker.c) */
     struct tvsim__serve_report *report; /* the validation report (serve_report.c), lazily */
+    void *audit;                        /* FILE * of --audit-log, NULL = stderr */
 } tvsim__serve_server;
+
+/* serve_auth.c: access control (docs/security.md). */
+/* Checks the options at start: a non-loopback --host needs a key or --auth none.
+ * Opens the audit log. 0 to go on, else the exit status (message printed). */
+int tvsim__serve_auth_start(tvsim__serve_server *srv);
+void tvsim__serve_auth_stop(tvsim__serve_server *srv);
+/* 1 when access control is on now, 0 when off, < 0 when the store cannot say. */
+int tvsim__serve_auth_on(tvsim__serve_server *srv);
+/* Checks a presented key (NULL: none): 0 with who filled, 401 (no key, or not a
+ * valid one: why says which), 503 when the store cannot be asked. */
+int tvsim__serve_auth_key(tvsim__serve_server *srv, const char *key, tvsim__serve_who *who,
+                          char *why, size_t why_cap);
+/* The same for a request's Authorization: Bearer header. */
+int tvsim__serve_auth_request(tvsim__serve_server *srv, struct lws *wsi, tvsim__serve_who *who,
+                              char *why, size_t why_cap);
+/* 1 when who may see what owner (a key name, "" none) owns: its own, or any for
+ * admin, or anything while access control is off. */
+int tvsim__serve_auth_owns(const tvsim__serve_who *who, const char *owner);
+/* The peer's numeric address. */
+void tvsim__serve_peer(struct lws *wsi, char *out, size_t cap);
+/* One audit line (serve_auth.h). */
+void tvsim__serve_audit(tvsim__serve_server *srv, const char *key, const char *remote,
+                        const char *action, const char *object, const char *result);
 
 /* serve_main.c */
 /* The run budgets' defaults (docs/security.md), for `tvsim serve` and `tvsim worker`. */
@@ -483,6 +533,11 @@ void tvsim__serve_conn_kill(tvsim__serve_conn *c, int code, const char *reason);
 void tvsim__serve_conn_queue(tvsim__serve_conn *c, tvsim__serve_msg *m);
 /* Queues the buffer's JSON and frees the buffer. */
 void tvsim__serve_conn_send_buf(tvsim__serve_conn *c, tvsim__serve_buf *b);
+/* Sends an error (no request id), then closes with 1008 (policy violation). */
+void tvsim__serve_conn_refuse(tvsim__serve_conn *c, const char *code, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+/* Cuts c off when its key has --key-max-conns other connections already. */
+void tvsim__serve_conn_key_limit(tvsim__serve_conn *c);
 /* The connection with this serial (s's owner and watchers first), or NULL. */
 tvsim__serve_conn *tvsim__serve_conn_by_serial(tvsim__serve_server *srv, tvsim__serve_session *s,
                                                uint64_t serial);
@@ -545,8 +600,8 @@ void tvsim__serve_metrics_sample_rtf(tvsim__serve_server *srv);
 /* serve_batch.c */
 /* Validates and expands a POST /batches body; on success stores the batch and fills
  * id. On failure returns the HTTP status and writes a JSON error body. */
-int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t len, char *id_out,
-                              size_t id_cap, char **err_body);
+int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t len,
+                              const char *owner, char *id_out, size_t id_cap, char **err_body);
 /* A bundled scenario (scenarios_dir/NAME.json) or, failing that, a vehicle preset
  * document {"mode":"vehicle","vehicle":NAME}. NULL for a bad name or bad JSON. */
 cJSON *tvsim__serve_load_preset(const tvsim__serve_server *srv, const char *name, char *why,

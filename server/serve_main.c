@@ -120,6 +120,22 @@ static const tvsim__opt tvsim__opts[] = {
      "PEM certificate (chain) file: serve https:// and wss:// on the port (with --tls-key)"},
     {"tls-key", TVSIM__OPT_STR, TVSIM__O(tls_key), TVSIM__S(tls_key), 0, 0,
      "PEM private key file of --tls-cert"},
+    {"auth", TVSIM__OPT_STR, TVSIM__O(auth), TVSIM__S(auth), 0, 0,
+     "none, required or auto: API keys needed once one exists (default auto; tvsim keys)"},
+    {"audit-log", TVSIM__OPT_STR, TVSIM__O(audit_log), TVSIM__S(audit_log), 0, 0,
+     "append audit lines (one JSON object each) to this file (default: stderr)"},
+    {"key-max-sessions", TVSIM__OPT_INT, TVSIM__O(key_max_sessions), 0, 1, 1000000,
+     "live sessions one API key may own (default 100)"},
+    {"key-max-queued-runs", TVSIM__OPT_LONG, TVSIM__O(key_max_queued_runs), 0, 1, 1e9,
+     "batch runs of one API key waiting in the queue, 429 beyond (default 100000)"},
+    {"key-cpu-per-hour", TVSIM__OPT_DBL, TVSIM__O(key_cpu_per_hour), 0, 1, 1e9,
+     "CPU seconds one API key's runs may use per hour, 429 beyond (default 7200)"},
+    {"key-max-conns", TVSIM__OPT_INT, TVSIM__O(key_max_conns), 0, 1, 1000000,
+     "WebSocket connections of one API key (default 64)"},
+    {"max-conns-per-addr", TVSIM__OPT_INT, TVSIM__O(max_conns_per_addr), 0, 1, 1000000,
+     "WebSocket connections from one remote address (default 64)"},
+    {"max-sessions-per-addr", TVSIM__OPT_INT, TVSIM__O(max_sessions_per_addr), 0, 1, 1000000,
+     "live sessions owned from one remote address (default 250)"},
 };
 
 #define TVSIM__NOPTS (sizeof tvsim__opts / sizeof tvsim__opts[0])
@@ -166,6 +182,13 @@ static void tvsim__defaults(tvsim_serve_options *o)
     o->max_out_messages = 1024;
     o->batch_workers = -1;
     o->lease_s = 30;
+    snprintf(o->auth, sizeof o->auth, "auto");
+    o->key_max_sessions = 100;
+    o->key_max_queued_runs = 100000;
+    o->key_cpu_per_hour = 7200;
+    o->key_max_conns = 64;
+    o->max_conns_per_addr = 64;
+    o->max_sessions_per_addr = 250;
     tvsim__serve_budget_defaults(o);
 }
 
@@ -513,6 +536,11 @@ int tvsim_serve_main(int argc, char **argv)
         fprintf(stderr, "tvsim serve: %s\n", err);
         goto out;
     }
+    int arc = tvsim__serve_auth_start(srv);
+    if (arc) {
+        status = arc;
+        goto out;
+    }
     long requeued = tvsim_serve_store_recover(srv->store);
     long queued_at_start = tvsim_serve_store_queued(srv->store);
     /* A store that cannot answer (an error code) counts as none queued. */
@@ -651,7 +679,8 @@ int tvsim_serve_main(int argc, char **argv)
     if (!srv->opt.quiet) fprintf(stderr, "tvsim serve: stopped\n");
     status = 0;
 out:
-    tvsim_serve_store_close(srv->store);
+    tvsim__serve_auth_stop(srv);
+    if (srv->store) tvsim_serve_store_close(srv->store);
     free(srv->buckets);
     free(srv->dirty);
     pthread_mutex_destroy(&srv->mail_mu);

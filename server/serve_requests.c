@@ -113,6 +113,7 @@ static tvsim__serve_session *tvsim__get_session(tvsim__serve_req *r, const cJSON
         return NULL;
     }
     tvsim__serve_session *s = tvsim__serve_registry_find(r->c->srv, id->valuestring);
+    if (s && !tvsim__serve_auth_owns(&r->c->who, s->owner_key)) s = NULL; /* another key's */
     if (!s)
         tvsim__serve_reply_error(r, NULL, "not_found", "/session", "/session: no session \"%.64s\"",
                                  id->valuestring);
@@ -305,6 +306,34 @@ static void tvsim__cap_solver_steps(cJSON *doc, long cap)
         cJSON_SetNumberValue(ms, (double)cap);
 }
 
+/* Sessions per remote address and per key (docs/security.md): one client cannot
+ * take every slot. 1 when refused (the reply is sent). */
+static int tvsim__session_quota(tvsim__serve_req *r)
+{
+    tvsim__serve_server *srv = r->c->srv;
+    int by_addr = 0, by_key = 0;
+    for (size_t b = 0; b < srv->nbuckets; b++)
+        for (tvsim__serve_session *s = srv->buckets[b]; s; s = s->hash_next) {
+            if (!strcmp(s->owner_addr, r->c->remote)) by_addr++;
+            if (r->c->who.checked && !strcmp(s->owner_key, r->c->who.key)) by_key++;
+        }
+    if (by_addr >= srv->opt.max_sessions_per_addr) {
+        tvsim__serve_reply_error(r, NULL, "too_many_sessions", "",
+                                 "%s owns %d live sessions, the limit per address "
+                                 "(--max-sessions-per-addr); close one first",
+                                 r->c->remote, by_addr);
+        return 1;
+    }
+    if (r->c->who.checked && by_key >= srv->opt.key_max_sessions) {
+        tvsim__serve_reply_error(r, NULL, "quota_exceeded", "",
+                                 "quota key-max-sessions: the key \"%s\" owns %d live sessions, "
+                                 "its limit; close one first",
+                                 r->c->who.key, by_key);
+        return 1;
+    }
+    return 0;
+}
+
 static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
 {
     tvsim__serve_server *srv = r->c->srv;
@@ -323,6 +352,7 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
                                  srv->opt.max_conn_sessions);
         return 0;
     }
+    if (tvsim__session_quota(r)) return 0;
     tvsim__serve_create_opts o = {0};
     o.speed = 1.0;
     int pacing = TVSIM__PACE_REALTIME;
@@ -385,8 +415,11 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
     }
     s->owner = r->c;
     s->owner_serial = r->c->serial;
+    snprintf(s->owner_key, sizeof s->owner_key, "%s", r->c->who.key);
+    snprintf(s->owner_addr, sizeof s->owner_addr, "%s", r->c->remote);
     r->c->owned++;
     tvsim__serve_registry_add(srv, s);
+    tvsim__serve_audit(srv, r->c->who.key, r->c->remote, "session.create", s->id, "ok");
     atomic_fetch_add(&srv->metrics.sessions_created, 1);
     tvsim__serve_buf b;
     tvsim__reply_start(&b, r, "created");
@@ -716,6 +749,7 @@ static int tvsim__on_close(tvsim__serve_req *r, const cJSON *msg)
 {
     tvsim__serve_session *s = tvsim__controlled(r, msg);
     if (!s) return 0;
+    tvsim__serve_audit(r->c->srv, r->c->who.key, r->c->remote, "session.close", s->id, "ok");
     tvsim__serve_session_close(r->c->srv, s, r, "closed", "closed by the client");
     return 0;
 }
@@ -794,6 +828,39 @@ static int tvsim__on_ping(tvsim__serve_req *r, const cJSON *msg)
     return 0;
 }
 
+/* hello: the connection's API key, when the handshake carried none (docs/protocol.md). */
+static int tvsim__on_hello(tvsim__serve_req *r, const cJSON *msg)
+{
+    tvsim__serve_conn *c = r->c;
+    const cJSON *key = cJSON_GetObjectItemCaseSensitive(msg, "key");
+    if (key && !cJSON_IsString(key)) {
+        tvsim__serve_conn_refuse(c, "unauthorized", "/key: must be a string (an API key)");
+        return 0;
+    }
+    char why[300];
+    tvsim__serve_who who;
+    int rc = tvsim__serve_auth_key(c->srv, key ? key->valuestring : NULL, &who, why, sizeof why);
+    if (rc) {
+        tvsim__serve_conn_refuse(c, rc == 503 ? "store_unavailable" : "unauthorized", "%s%s",
+                                 rc == 401 && !key ? "/key: " : "", why);
+        return 0;
+    }
+    int was = c->authed && c->who.checked;
+    c->who = who;
+    c->authed = 1;
+    tvsim__serve_buf b;
+    tvsim__reply_start(&b, r, "welcome");
+    tvsim__serve_buf_printf(&b, ",\"auth\":%s,\"key\":", who.checked ? "true" : "false");
+    if (who.checked)
+        tvsim__serve_buf_json_str(&b, who.key);
+    else
+        tvsim__serve_buf_str(&b, "null");
+    tvsim__serve_buf_printf(&b, ",\"role\":\"%s\"}", tvsim__auth_role_name(who.role));
+    tvsim__serve_conn_send_buf(c, &b);
+    if (who.checked && !was) tvsim__serve_conn_key_limit(c);
+    return 0;
+}
+
 /* Each message type's fields (docs/protocol.md "Client to server"). */
 static const char *const tvsim__f_create[] = {"type",      "id",          "scenario",  "preset",
                                               "overrides", "sample_rate", "pacing",    "speed",
@@ -809,6 +876,7 @@ static const char *const tvsim__f_speed[] = {"type",   "id",     "session", "tok
                                              "factor", "pacing", NULL};
 static const char *const tvsim__f_share[] = {"type", "id", "session", "token", "watchable", NULL};
 static const char *const tvsim__f_ping[] = {"type", "id", NULL};
+static const char *const tvsim__f_hello[] = {"type", "id", "key", NULL};
 
 /* Every message type the protocol has: its handler and its fields, which are
  * checked before the handler runs. The "known" list of an unknown type's error
@@ -817,20 +885,22 @@ static const struct {
     const char *type;
     tvsim__handler fn;
     const char *const *fields;
+    int role; /* the least role that may send it (viewer: watch only) */
 } tvsim__handlers[] = {
-    {"create", tvsim__on_create, tvsim__f_create},
-    {"attach", tvsim__on_attach, tvsim__f_attach},
-    {"subscribe", tvsim__on_subscribe, tvsim__f_subscribe},
-    {"unsubscribe", tvsim__on_unsubscribe, tvsim__f_unsubscribe},
-    {"control", tvsim__on_control, tvsim__f_control},
-    {"pause", tvsim__on_pause, tvsim__f_session},
-    {"resume", tvsim__on_resume, tvsim__f_session},
-    {"reset", tvsim__on_reset, tvsim__f_session},
-    {"step", tvsim__on_step, tvsim__f_step},
-    {"speed", tvsim__on_speed, tvsim__f_speed},
-    {"share", tvsim__on_share, tvsim__f_share},
-    {"close", tvsim__on_close, tvsim__f_session},
-    {"ping", tvsim__on_ping, tvsim__f_ping},
+    {"create", tvsim__on_create, tvsim__f_create, TVSIM__ROLE_RUNNER},
+    {"attach", tvsim__on_attach, tvsim__f_attach, TVSIM__ROLE_RUNNER},
+    {"subscribe", tvsim__on_subscribe, tvsim__f_subscribe, TVSIM__ROLE_VIEWER},
+    {"unsubscribe", tvsim__on_unsubscribe, tvsim__f_unsubscribe, TVSIM__ROLE_VIEWER},
+    {"control", tvsim__on_control, tvsim__f_control, TVSIM__ROLE_RUNNER},
+    {"pause", tvsim__on_pause, tvsim__f_session, TVSIM__ROLE_RUNNER},
+    {"resume", tvsim__on_resume, tvsim__f_session, TVSIM__ROLE_RUNNER},
+    {"reset", tvsim__on_reset, tvsim__f_session, TVSIM__ROLE_RUNNER},
+    {"step", tvsim__on_step, tvsim__f_step, TVSIM__ROLE_RUNNER},
+    {"speed", tvsim__on_speed, tvsim__f_speed, TVSIM__ROLE_RUNNER},
+    {"share", tvsim__on_share, tvsim__f_share, TVSIM__ROLE_RUNNER},
+    {"close", tvsim__on_close, tvsim__f_session, TVSIM__ROLE_RUNNER},
+    {"ping", tvsim__on_ping, tvsim__f_ping, TVSIM__ROLE_VIEWER},
+    {"hello", tvsim__on_hello, tvsim__f_hello, TVSIM__ROLE_NONE},
 };
 
 #define TVSIM__NHANDLERS (sizeof tvsim__handlers / sizeof tvsim__handlers[0])
@@ -857,6 +927,18 @@ void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size
         return;
     }
     cJSON *msg = tvsim__serve_parse_one(data, len);
+    if (!c->authed) {
+        /* Access control is on and the handshake had no key: hello comes first. */
+        const cJSON *t = cJSON_GetObjectItemCaseSensitive(msg, "type");
+        if (!cJSON_IsString(t) || strcmp(t->valuestring, "hello")) {
+            tvsim__serve_conn_refuse(c, "unauthorized",
+                                     "this server needs an API key: send {\"type\":\"hello\","
+                                     "\"key\":\"KEY\"} first, or the header \"Authorization: "
+                                     "Bearer KEY\" with the handshake");
+            cJSON_Delete(msg);
+            return;
+        }
+    }
     if (!msg) {
         tvsim__serve_reply_error(&r, NULL, "bad_json", "",
                                  "the message is not one valid JSON value");
@@ -898,6 +980,14 @@ void tvsim__serve_ws_handle_message(tvsim__serve_conn *c, const char *data, size
     for (size_t i = 0; i < TVSIM__NHANDLERS; i++) {
         if (!strcmp(type->valuestring, tvsim__handlers[i].type)) {
             r.type = tvsim__handlers[i].type;
+            if (c->who.role < tvsim__handlers[i].role) {
+                tvsim__serve_reply_error(&r, NULL, "forbidden", "/type",
+                                         "/type: the key \"%s\" has the role %s, which may only "
+                                         "watch; \"%s\" needs the role %s",
+                                         c->who.key, tvsim__auth_role_name(c->who.role), r.type,
+                                         tvsim__auth_role_name(tvsim__handlers[i].role));
+                goto out;
+            }
             if (!tvsim__check_fields(&r, NULL, msg, "", tvsim__handlers[i].fields))
                 tvsim__handlers[i].fn(&r, msg);
             goto out;

@@ -40,8 +40,10 @@ typedef struct tvsim__http {
     int headers_sent;
     tvsim__serve_job *job; /* a POST /runs in the pool */
     int in_use;
-    int want_body;   /* POST/PUT/PATCH: the request is routed once its body is in */
-    int close_after; /* the request was refused before its body: close once answered */
+    int want_body;        /* POST/PUT/PATCH: the request is routed once its body is in */
+    int close_after;      /* the request was refused before its body: close once answered */
+    tvsim__serve_who who; /* the API key the request came with (serve_auth.c) */
+    char remote[64];      /* the client's address, for the audit log */
 } tvsim__http;
 
 #define TVSIM__MAX_URL_BYTES    8192  /* longer request targets get 414 */
@@ -225,6 +227,12 @@ static int tvsim__write_headers(struct lws *wsi, tvsim__serve_server *srv, tvsim
         lws_add_http_header_by_name(wsi, (const unsigned char *)"content-security-policy:",
                                     (const unsigned char *)h->csp, (int)strlen(h->csp), &p, end))
         return -1;
+    if (h->status == 401) { /* RFC 6750 §3: the scheme the client must use */
+        static const char wa[] = "Bearer realm=\"tvsim\"";
+        if (lws_add_http_header_by_name(wsi, (const unsigned char *)"www-authenticate:",
+                                        (const unsigned char *)wa, (int)strlen(wa), &p, end))
+            return -1;
+    }
     /* CORS only when configured, and only for the configured origin (or any). */
     const char *co = srv->opt.cors_origin;
     if (co[0] && h->origin[0] && (!strcmp(co, "*") || !strcmp(co, h->origin))) {
@@ -298,6 +306,10 @@ static void tvsim__on_health(struct lws *wsi, tvsim__serve_server *srv, tvsim__h
                             tvsim_version(), TVSIM__SERVE_PROTOCOL, srv->nsessions, srv->nconns,
                             srv->opt.workers, atomic_load(&srv->batch_queued));
     tvsim__serve_buf_double(&b, tvsim__serve_wall_s() - srv->started_wall_s);
+    /* Whether requests need a key: the dashboard asks for one when they do. */
+    int auth = tvsim__serve_auth_on(srv);
+    tvsim__serve_buf_printf(&b, ",\"auth\":{\"mode\":\"%s\",\"required\":%s}", srv->opt.auth,
+                            auth != 0 ? "true" : "false");
     tvsim__serve_agent_health(srv, &b);
     tvsim__serve_buf_str(&b, "}");
     tvsim__respond(wsi, h, 200, "application/json", b.data);
@@ -401,6 +413,8 @@ static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http
         job->scenario_len = job->scenario_json ? strlen(job->scenario_json) : 0;
         job->options_json = opts ? cJSON_PrintUnformatted(opts) : NULL;
         job->wsi = wsi;
+        snprintf(job->owner, sizeof job->owner, "%s", h->who.key);
+        snprintf(job->remote, sizeof job->remote, "%s", h->remote);
     }
     cJSON_Delete(doc);
     cJSON_Delete(opts);
@@ -421,6 +435,7 @@ static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http
         tvsim__respond_error(wsi, h, 429, "queue_full", "",
                              "%d runs are already waiting for a worker; retry later",
                              srv->opt.max_pending_runs);
+        tvsim__serve_audit(srv, h->who.key, h->remote, "run", NULL, "error:429");
         return;
     }
     h->job = job;                                /* the reply comes with the finished job */
@@ -429,6 +444,12 @@ static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http
 
 void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job *job)
 {
+    char result[24];
+    snprintf(result, sizeof result, job->http_status < 300 ? "ok" : "error:%d", job->http_status);
+    const char *slash = strrchr(job->location, '/');
+    tvsim__serve_audit(srv, job->owner, job->remote, job->submit_batch ? "batch.create" : "run",
+                       job->submit_batch && slash ? slash + 1 : NULL,
+                       job->abandoned && job->http_status < 300 ? "abandoned" : result);
     if (!job->abandoned) {
         tvsim__http *h = lws_wsi_user(job->wsi);
         if (h && h->job == job) {
@@ -492,7 +513,7 @@ static void tvsim__on_batch_get(struct lws *wsi, tvsim__serve_server *srv, tvsim
 {
     tvsim_serve_batch_status st;
     int rc = tvsim_serve_store_status(srv->store, id, &st);
-    if (rc == 1) {
+    if (rc == 1 || (rc == 0 && !tvsim__serve_auth_owns(&h->who, st.owner))) {
         tvsim__respond_error(wsi, h, 404, "not_found", "", "no batch \"%.64s\"", id);
         return;
     }
@@ -685,7 +706,7 @@ static void tvsim__on_sensitivity(struct lws *wsi, tvsim__serve_server *srv, tvs
     }
     tvsim_serve_batch_status st;
     int rc = tvsim_serve_store_status(srv->store, id, &st);
-    if (rc == 1) {
+    if (rc == 1 || (rc == 0 && !tvsim__serve_auth_owns(&h->who, st.owner))) {
         tvsim__respond_error(wsi, h, 404, "not_found", "", "no batch \"%.64s\"", id);
         return;
     }
@@ -741,7 +762,7 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
     }
     tvsim_serve_batch_status st;
     int rc = tvsim_serve_store_status(srv->store, id, &st);
-    if (rc == 1) {
+    if (rc == 1 || (rc == 0 && !tvsim__serve_auth_owns(&h->who, st.owner))) {
         tvsim__respond_error(wsi, h, 404, "not_found", "", "no batch \"%.64s\"", id);
         return;
     }
@@ -814,7 +835,17 @@ out:
 static void tvsim__on_batch_delete(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
                                    const char *id)
 {
-    int rc = tvsim_serve_store_cancel(srv->store, id);
+    tvsim_serve_batch_status st;
+    int rc = tvsim_serve_store_status(srv->store, id, &st);
+    if (rc == 0 && !tvsim__serve_auth_owns(&h->who, st.owner)) rc = 1; /* others': not seen */
+    if (rc == 0) rc = tvsim_serve_store_cancel(srv->store, id);
+    char result[24];
+    snprintf(result, sizeof result,
+             rc == 0   ? "ok"
+             : rc == 1 ? "error:404"
+             : rc == 2 ? "error:409"
+                       : "error:503");
+    tvsim__serve_audit(srv, h->who.key, h->remote, "batch.cancel", id, result);
     if (rc == 1) {
         tvsim__respond_error(wsi, h, 404, "not_found", "", "no batch \"%.64s\"", id);
         return;
@@ -840,7 +871,7 @@ void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job
     char id[TVSIM__SERVE_ID_LEN];
     char *err = NULL;
     int status = tvsim__serve_batch_submit(srv, job->scenario_json ? job->scenario_json : "",
-                                           job->scenario_len, id, sizeof id, &err);
+                                           job->scenario_len, job->owner, id, sizeof id, &err);
     job->http_status = status;
     if (status != 202) {
         job->body = err;
@@ -879,12 +910,15 @@ static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsi
     job->scenario_len = h->body.len;
     memset(&h->body, 0, sizeof h->body);
     job->wsi = wsi;
+    snprintf(job->owner, sizeof job->owner, "%s", h->who.key);
+    snprintf(job->remote, sizeof job->remote, "%s", h->remote);
     if (tvsim__serve_pool_submit(srv->pool, job)) {
         free(job->scenario_json);
         free(job);
         tvsim__respond_error(wsi, h, 429, "queue_full", "",
                              "%d requests are already waiting for a worker; retry later",
                              srv->opt.max_pending_runs);
+        tvsim__serve_audit(srv, h->who.key, h->remote, "batch.create", NULL, "error:429");
         return;
     }
     h->job = job;
@@ -1302,6 +1336,55 @@ static int tvsim__http_refuse(struct lws *wsi, tvsim__serve_server *srv, tvsim__
     return 0;
 }
 
+/* The audit action of a request that changes something, NULL for others. */
+static const char *tvsim__audit_action(const tvsim__http *h)
+{
+    if (h->method == TVSIM__M_POST && !strcmp(h->path, "/api/v1/runs")) return "run";
+    if (h->method == TVSIM__M_POST && !strcmp(h->path, "/api/v1/batches")) return "batch.create";
+    if (h->method == TVSIM__M_DELETE && !strncmp(h->path, "/api/v1/batches/", 16))
+        return "batch.cancel";
+    return NULL;
+}
+
+/* Access control before the body is read (docs/security.md): the dashboard's files
+ * and /api/v1/health are public; every other request needs a key once access
+ * control is on (401), and a role that may do it (403). 1 when answered. */
+static int tvsim__http_authorize(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
+{
+    const char *p = h->path;
+    int is_api = !strncmp(p, "/api/", 5) || !strcmp(p, "/api") || !strcmp(p, "/metrics");
+    if (!is_api || !strcmp(p, "/api/v1/health") || h->method == TVSIM__M_OPTIONS) return 0;
+    char why[300];
+    int rc = tvsim__serve_auth_request(srv, wsi, &h->who, why, sizeof why);
+    int has_body =
+        h->method == TVSIM__M_POST || h->method == TVSIM__M_PUT || h->method == TVSIM__M_PATCH;
+    const char *action = tvsim__audit_action(h);
+    if (rc == 503) {
+        h->close_after = h->body_too_big = has_body;
+        tvsim__respond_error(wsi, h, 503, "store_unavailable", "", "%s; retry later", why);
+        return 1;
+    }
+    if (rc == 401) {
+        h->close_after = h->body_too_big = has_body;
+        tvsim__respond_error(wsi, h, 401, "unauthorized", "", "%s", why);
+        if (action) tvsim__serve_audit(srv, NULL, h->remote, action, NULL, "error:401");
+        return 1;
+    }
+    /* viewer: reads only; runner: also creates and cancels its own; admin: all. */
+    int need = h->method == TVSIM__M_GET ? TVSIM__ROLE_VIEWER : TVSIM__ROLE_RUNNER;
+    if (h->who.role < need) {
+        h->close_after = h->body_too_big = has_body;
+        tvsim__respond_error(wsi, h, 403, "forbidden", "",
+                             "the key \"%s\" has the role %s, which may only read (GET); this "
+                             "request needs the role %s",
+                             h->who.key, tvsim__auth_role_name(h->who.role),
+                             tvsim__auth_role_name(need));
+        if (action) tvsim__serve_audit(srv, h->who.key, h->remote, action, NULL, "error:403");
+        return 1;
+    }
+    return 0;
+}
+
 int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
                                void *in, size_t len)
 {
@@ -1323,6 +1406,8 @@ int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason
         if (lws_hdr_copy(wsi, h->origin, sizeof h->origin, WSI_TOKEN_ORIGIN) < 0)
             h->origin[0] = '\0';
         if (tvsim__http_refuse(wsi, srv, h, url_len)) return 0;
+        tvsim__serve_peer(wsi, h->remote, sizeof h->remote);
+        if (tvsim__http_authorize(wsi, srv, h)) return 0;
         if (h->method == TVSIM__M_POST || h->method == TVSIM__M_PUT ||
             h->method == TVSIM__M_PATCH) {
             char cl[32] = "";
