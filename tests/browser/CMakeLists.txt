@@ -41,6 +41,12 @@ if(TVSIM_NODE)
            COMMAND ${TVSIM_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/compare-modules.test.mjs
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(browser.compare_modules PROPERTIES LABELS "browser" TIMEOUT 60)
+  # The dashboard against a server with an API key (web/js/auth.js).
+  add_test(NAME browser.auth
+           COMMAND ${TVSIM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/auth.test.mjs
+                   --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(browser.auth PROPERTIES LABELS "browser" TIMEOUT 300)
   # The page's pure modules (no browser, no npm packages): node's own test runner.
   add_test(NAME browser.modules
            COMMAND ${TVSIM_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/modules.test.mjs

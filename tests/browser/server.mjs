@@ -6,9 +6,11 @@ import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 
-export function startServer(TVSIM, SOURCE) {
+// setup(dataDir), when given, runs before the server starts (e.g. `tvsim keys add`).
+export function startServer(TVSIM, SOURCE, setup) {
   return new Promise((resolve, reject) => {
     const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'tvsim-browser-'));
+    if (setup) setup(path.join(tmp, 'data'));
     const proc = spawn(TVSIM, ['serve', '--port', '0', '--host', '127.0.0.1', '--data-dir', path.join(tmp, 'data'),
       '--web-dir', path.join(SOURCE, 'web'), '--scenarios-dir', path.join(SOURCE, 'scenarios')], { stdio: ['ignore', 'pipe', 'pipe'] });
     let out = '', err = '';

@@ -3,6 +3,7 @@
 
 import { $ } from './dom.js';
 import { Connection } from './protocol.js';
+import { authKey, askKey, forgetKey } from './auth.js';
 
 // deps: log(session, event), checkSaturation(session), renderBar().
 export function initConnection(app, deps) {
@@ -10,6 +11,15 @@ export function initConnection(app, deps) {
   const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
   const conn = new Connection(`${proto}//${location.host}/ws`);
   app.conn = conn;
+  // Access control: the key goes first on every (re)connect (docs/protocol.md, hello);
+  // a refused one is asked for again, and the reconnect then sends it.
+  let sentKey = '';
+  conn.on('open', () => { sentKey = authKey(); if (sentKey) conn.ws.send(JSON.stringify({ type: 'hello', key: sentKey })); });
+  conn.on('error', (m) => {
+    if (m.code !== 'unauthorized') return;
+    if (sentKey && authKey() === sentKey) forgetKey(); // not a key typed since
+    if (!authKey()) askKey(m.message);
+  });
   const status = (ok, text) => { $('conn-dot').className = `dot ${ok ? 'ok' : 'bad'}`; $('conn-text').textContent = text; };
   conn.on('open', () => status(true, 'connected'));
   conn.on('down', (e) => status(false, e.wasOpen ? 'disconnected, reconnecting…' : 'cannot connect, retrying…'));

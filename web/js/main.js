@@ -23,6 +23,7 @@ import { initBatch } from './batch.js';
 import { initDownloads } from './downloads.js';
 import { initTyres } from './tyres.js';
 import { initValidation } from './validation.js';
+import { initAuth } from './auth.js';
 
 const PLOT_MS = 30; // plots redraw at most this often (data comes at 50 frames/s)
 
@@ -47,6 +48,7 @@ window.addEventListener('error', (e) => app.consoleErrors.push(String(e.message)
 window.addEventListener('unhandledrejection', (e) => app.consoleErrors.push(String(e.reason && e.reason.message || e.reason)));
 
 async function boot() {
+  await initAuth(); // before anything talks to the API (js/auth.js)
   const events = initEventLog(app);
   const layout = initLayout(app);
   app.layout = layout;
