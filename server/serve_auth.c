@@ -7,6 +7,77 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <time.h>
+
+#define TVSIM__USAGE_MINUTES 60 /* the quota's window: one-minute buckets over an hour */
+
+struct tvsim__serve_usage {
+    char key[72];
+    long minute[TVSIM__USAGE_MINUTES]; /* which minute (Unix time / 60) a bucket holds */
+    double cpu_s[TVSIM__USAGE_MINUTES];
+};
+
+static long tvsim__minute_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    return (long)(ts.tv_sec / 60);
+}
+
+void tvsim__serve_usage_add(tvsim__serve_server *srv, const char *key, double cpu_s)
+{
+    if (!key || !key[0] || !(cpu_s > 0)) return;
+    long m = tvsim__minute_now();
+    pthread_mutex_lock(&srv->usage_mu);
+    struct tvsim__serve_usage *u = NULL;
+    for (size_t i = 0; i < srv->nusage && !u; i++)
+        if (!strcmp(srv->usage[i].key, key)) u = &srv->usage[i];
+    if (!u) {
+        struct tvsim__serve_usage *n = realloc(srv->usage, (srv->nusage + 1) * sizeof *n);
+        if (n) {
+            srv->usage = n;
+            u = &n[srv->nusage++];
+            memset(u, 0, sizeof *u);
+            snprintf(u->key, sizeof u->key, "%s", key);
+        }
+    }
+    if (u) {
+        int b = (int)(m % TVSIM__USAGE_MINUTES);
+        if (u->minute[b] != m) {
+            u->minute[b] = m;
+            u->cpu_s[b] = 0;
+        }
+        u->cpu_s[b] += cpu_s;
+    }
+    pthread_mutex_unlock(&srv->usage_mu);
+}
+
+double tvsim__serve_usage_hour(tvsim__serve_server *srv, const char *key)
+{
+    long m = tvsim__minute_now();
+    double sum = 0;
+    pthread_mutex_lock(&srv->usage_mu);
+    for (size_t i = 0; i < srv->nusage; i++) {
+        if (strcmp(srv->usage[i].key, key)) continue;
+        for (int b = 0; b < TVSIM__USAGE_MINUTES; b++)
+            if (m - srv->usage[i].minute[b] < TVSIM__USAGE_MINUTES) sum += srv->usage[i].cpu_s[b];
+    }
+    pthread_mutex_unlock(&srv->usage_mu);
+    return sum;
+}
+
+int tvsim__serve_cpu_quota(tvsim__serve_server *srv, const tvsim__serve_who *who, char *msg,
+                           size_t cap)
+{
+    if (!who->checked) return 0;
+    double used = tvsim__serve_usage_hour(srv, who->key);
+    if (used < srv->opt.key_cpu_per_hour) return 0;
+    snprintf(msg, cap,
+             "quota key-cpu-per-hour: the key \"%s\" used %.1f CPU seconds in the last hour, "
+             "its limit is %g; retry later",
+             who->key, used, srv->opt.key_cpu_per_hour);
+    return 1;
+}
 
 static int tvsim__host_is_loopback(const char *h)
 {
@@ -22,6 +93,7 @@ int tvsim__serve_auth_start(tvsim__serve_server *srv)
                 mode);
         return 2;
     }
+    pthread_mutex_init(&srv->usage_mu, NULL);
     if (srv->opt.audit_log[0]) {
         FILE *f = fopen(srv->opt.audit_log, "a");
         if (!f) {
@@ -54,6 +126,8 @@ void tvsim__serve_auth_stop(tvsim__serve_server *srv)
 {
     if (srv->audit) fclose(srv->audit);
     srv->audit = NULL;
+    free(srv->usage);
+    srv->usage = NULL;
 }
 
 static void tvsim__who_open(tvsim__serve_who *who)

@@ -181,6 +181,7 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
     *result = NULL;
     memset(err, 0, sizeof *err);
     int64_t t_start = tvsim__serve_mono_ns();
+    int64_t cpu_ns = 0; /* the integrator's CPU time (the thread's clock) */
     tvsim_scenario *sc = NULL;
     tvsim_session *sim = NULL;
     tvsim_kpi *kpi = NULL;
@@ -254,7 +255,6 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
             goto out;
         }
     }
-    int64_t cpu_ns = 0;
     for (int guard = 0; guard < 100000000; guard++) {
         double slice = t + TVSIM__RUN_SLICE_S < duration ? t + TVSIM__RUN_SLICE_S : duration;
         int64_t c0 = tvsim__thread_cpu_ns();
@@ -366,6 +366,9 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
         atomic_fetch_add(&srv->metrics.sim_us_runs, (uint64_t)llround(duration * 1e6));
     }
 out:
+    /* Charged to the key whatever the outcome (docs/security.md, key-cpu-per-hour). */
+    if (srv && o->owner && o->owner[0])
+        tvsim__serve_usage_add(srv, o->owner, (double)cpu_ns * 1e-9);
     if (srv) {
         int64_t dt = tvsim__serve_mono_ns() - t_start;
         tvsim__serve_hist_add(&srv->metrics.run_duration, dt);
@@ -792,6 +795,8 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
     if (sr) cJSON_AddItemToObject(opts, "sample_rate", cJSON_Duplicate(sr, 1));
     if (name) cJSON_AddItemToObject(opts, "name", cJSON_Duplicate(name, 1));
     if (sweep_base) cJSON_AddItemToObject(opts, "base", cJSON_Duplicate(sweep_base, 1));
+    /* Who the runs are charged to (the key's CPU quota): read back by the workers. */
+    if (owner && owner[0]) cJSON_AddStringToObject(opts, "owner", owner);
     long queued = atomic_load(&srv->batch_queued);
     if ((long)ex.n > srv->opt.max_queued_runs) {
         snprintf(msg, sizeof msg, "%zu runs can never fit the batch queue of %ld runs", ex.n,
@@ -934,6 +939,10 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
         cJSON *o = c[done].options ? cJSON_Parse(c[done].options) : NULL;
         tvsim__serve_run_opts opts;
         tvsim__serve_run_opts_parse(o, &opts);
+        char owner[72] = "";
+        const cJSON *ow = cJSON_GetObjectItemCaseSensitive(o, "owner");
+        if (cJSON_IsString(ow)) snprintf(owner, sizeof owner, "%s", ow->valuestring);
+        opts.owner = owner;
         char *text = tvsim__serve_batch_scenario(o, c[done].scenario);
         cJSON_Delete(o);
         tvsim_error err;

@@ -362,6 +362,7 @@ typedef struct tvsim__serve_run_opts {
     size_t nchannels;
     double sample_rate_hz; /* <= 0: scenario default */
     atomic_int *cancel;    /* NULL, or set to non-zero to stop the run at its next slice */
+    const char *owner;     /* the API key charged for the run's CPU time, NULL or "" = none */
 } tvsim__serve_run_opts;
 
 /* Server-side error codes of a run, beside the core's negative TVSIM_E* codes. */
@@ -462,6 +463,10 @@ typedef struct tvsim__serve_server {
     struct tvsim__serve_agent *agent;   /* heartbeats and wake-ups (serve_worker.c) */
     struct tvsim__serve_report *report; /* the validation report (serve_report.c), lazily */
     void *audit;                        /* FILE * of --audit-log, NULL = stderr */
+    /* CPU seconds of runs per key and minute, the last hour (usage_mu). */
+    pthread_mutex_t usage_mu;
+    struct tvsim__serve_usage *usage;
+    size_t nusage;
 } tvsim__serve_server;
 
 /* serve_auth.c: access control (docs/security.md). */
@@ -483,6 +488,13 @@ int tvsim__serve_auth_request(tvsim__serve_server *srv, struct lws *wsi, tvsim__
 int tvsim__serve_auth_owns(const tvsim__serve_who *who, const char *owner);
 /* The peer's numeric address. */
 void tvsim__serve_peer(struct lws *wsi, char *out, size_t cap);
+/* Charges cpu_s seconds to key (any thread). */
+void tvsim__serve_usage_add(tvsim__serve_server *srv, const char *key, double cpu_s);
+/* CPU seconds charged to key over the last hour. */
+double tvsim__serve_usage_hour(tvsim__serve_server *srv, const char *key);
+/* 1 when who's key used up --key-cpu-per-hour (msg says so), else 0. */
+int tvsim__serve_cpu_quota(tvsim__serve_server *srv, const tvsim__serve_who *who, char *msg,
+                           size_t cap);
 /* One audit line (serve_auth.h). */
 void tvsim__serve_audit(tvsim__serve_server *srv, const char *key, const char *remote,
                         const char *action, const char *object, const char *result);

@@ -140,6 +140,7 @@ static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
     tvsim__serve_run_opts_parse(o, &opts);
     cJSON_Delete(o);
     opts.cancel = &job->abandoned; /* the client hung up: stop at the next slice */
+    opts.owner = job->owner;
     char *result = NULL;
     tvsim_error err;
     int rc = tvsim__serve_run_scenario(p->srv, job->scenario_json, job->scenario_len, &opts,

@@ -344,8 +344,20 @@ static void tvsim__on_validate(struct lws *wsi, tvsim__serve_server *srv, tvsim_
     tvsim__respond(wsi, h, 200, "application/json", b.data);
 }
 
+/* The key's CPU quota (docs/security.md): 429 naming it. 1 when refused. */
+static int tvsim__over_cpu_quota(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
+                                 const char *action)
+{
+    char msg[300];
+    if (!tvsim__serve_cpu_quota(srv, &h->who, msg, sizeof msg)) return 0;
+    tvsim__respond_error(wsi, h, 429, "quota_exceeded", "", "%s", msg);
+    tvsim__serve_audit(srv, h->who.key, h->remote, action, NULL, "error:429");
+    return 1;
+}
+
 static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
 {
+    if (tvsim__over_cpu_quota(wsi, srv, h, "run")) return;
     const char *body = h->body.data ? h->body.data : "";
     if (!tvsim__serve_utf8_valid((const unsigned char *)body, h->body.len)) {
         tvsim__respond_error(wsi, h, 400, "bad_utf8", "", "the body is not valid UTF-8");
@@ -900,6 +912,7 @@ static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsi
         tvsim__store_failed(wsi, srv, h, TVSIM_SERVE_STORE_EUNAVAIL);
         return;
     }
+    if (tvsim__over_cpu_quota(wsi, srv, h, "batch.create")) return;
     tvsim__serve_job *job = calloc(1, sizeof *job);
     if (!job) {
         tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");

@@ -377,6 +377,7 @@ int tvsim_worker_main(int argc, char **argv)
     srv->opt.quiet = quiet;
     snprintf(srv->opt.store, sizeof srv->opt.store, "%s", store);
     pthread_mutex_init(&srv->mail_mu, NULL);
+    pthread_mutex_init(&srv->usage_mu, NULL); /* CPU charged per key (serve_auth.c) */
     int status = 1;
     char err[600];
     tvsim_serve_store_config cfg = {store,    NULL,  id[0] ? id : NULL,
@@ -423,6 +424,8 @@ int tvsim_worker_main(int argc, char **argv)
 out:
     tvsim_serve_store_close(srv->store);
     pthread_mutex_destroy(&srv->mail_mu);
+    pthread_mutex_destroy(&srv->usage_mu);
+    free(srv->usage);
     free(srv);
     return status;
 }
