@@ -112,6 +112,9 @@ void tvsim__serve_ws_housekeep(tvsim__serve_server *srv)
 {
     int64_t now = tvsim__serve_mono_ns();
     int64_t grace = (int64_t)(srv->opt.grace_s * 1e9);
+    /* Near the session limit (over 80 %), orphans make room sooner: a tenth of the
+     * grace period (docs/security.md, limits per client). */
+    if (srv->nsessions * 10 > (size_t)srv->opt.max_sessions * 8) grace /= 10;
     for (size_t b = 0; b < srv->nbuckets; b++) {
         for (tvsim__serve_session *s = srv->buckets[b], *n; s; s = n) {
             n = s->hash_next;
