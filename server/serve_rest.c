@@ -1366,7 +1366,11 @@ static int tvsim__http_authorize(struct lws *wsi, tvsim__serve_server *srv, tvsi
 {
     const char *p = h->path;
     int is_api = !strncmp(p, "/api/", 5) || !strcmp(p, "/api") || !strcmp(p, "/metrics");
-    if (!is_api || !strcmp(p, "/api/v1/health") || h->method == TVSIM__M_OPTIONS) return 0;
+    /* Public: health, and the API documents (they describe, they hold no data). */
+    if (!is_api || !strcmp(p, "/api/v1/health") || !strcmp(p, "/api/v1/openapi.json") ||
+        !strcmp(p, "/api/v1/asyncapi.json") || !strcmp(p, "/api/v1/schemas/scenario.json") ||
+        h->method == TVSIM__M_OPTIONS)
+        return 0;
     char why[300];
     int rc = tvsim__serve_auth_request(srv, wsi, &h->who, why, sizeof why);
     int has_body =
