@@ -5,6 +5,7 @@ FROM debian:bookworm-slim AS build
 RUN apt-get update && apt-get install -y --no-install-recommends \
         build-essential cmake pkg-config ca-certificates \
         libwebsockets-dev libcjson-dev libsundials-dev libsqlite3-dev libmatio-dev libpq-dev \
+        libssl-dev \
         npm \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
@@ -15,11 +16,12 @@ RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DTVSIM_WERROR=ON \
     && cmake --build build -j"$(nproc)" --target tvsim
 
 FROM debian:bookworm-slim
-# The shared libraries the binary links (libpq5: the PostgreSQL store), and curl
+# The shared libraries the binary links (libpq5: the PostgreSQL store; libssl3:
+# libcrypto's SHA-256 of API keys), and curl
 # for the health check.
 RUN apt-get update && apt-get install -y --no-install-recommends \
         libwebsockets17 libcjson1 libsundials-cvode6 libsundials-nvecserial6 \
-        libsundials-sunlinsol3 libsundials-sunmatrix4 libsqlite3-0 libmatio11 libpq5 \
+        libsundials-sunlinsol3 libsundials-sunmatrix4 libsqlite3-0 libmatio11 libpq5 libssl3 \
         curl ca-certificates \
     && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/build/server/tvsim /usr/local/bin/tvsim
