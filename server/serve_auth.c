@@ -148,7 +148,12 @@ int tvsim__serve_auth_key(tvsim__serve_server *srv, const char *key, tvsim__serv
     long active = 0;
     int rc = tvsim_serve_store_key_find(srv->store, have ? hash : NULL, &k, &active);
     if (rc < 0) {
-        snprintf(why, why_cap, "the job store, which holds the API keys, cannot be reached");
+        /* Fail closed: without the store nobody can tell whether keys exist. */
+        const char *broken = tvsim_serve_store_broken(srv->store);
+        if (broken)
+            snprintf(why, why_cap, "the job store, which holds the API keys, %.380s", broken);
+        else
+            snprintf(why, why_cap, "the job store, which holds the API keys, cannot be reached");
         return 503;
     }
     if (strcmp(srv->opt.auth, "required") && active == 0) return 0; /* auto, no key yet */

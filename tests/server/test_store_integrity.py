@@ -1,5 +1,6 @@
 """A damaged job store (issue 11, finding 7): garbage inside the SQLite file must
-not look like an empty store. The server starts (live sessions need no store),
+not look like an empty store. The server starts (with --auth none its live
+sessions, which need no store, carry on),
 logs the integrity check's verdict, /api/v1/health says degraded and why, and
 every batch request is 503 naming the damage, never 404 for a batch that exists.
 Two kinds of damage: pages overwritten inside the file, and a ruined header.
@@ -60,7 +61,14 @@ async def check_damaged(a, data_dir, bid, what):
         st, _, doc = srv.json("POST", "/api/v1/batches", {"scenarios": [BASE]})
         check(st == 503 and "integrity check" in str(doc),
               "%s: a new batch is 503, not 500: %d %r" % (what, st, doc))
-        # Live sessions do not need the store: they still work.
+    finally:
+        srv.stop()
+        srv.cleanup()
+    # The keys live in the store, so with access control possible (--auth auto) the
+    # server fails closed; with --auth none live sessions, which need no store, work.
+    srv = harness.Server(a.tvsim, a.source, "--auth", "none", data_dir=data_dir, store="sqlite")
+    srv.start()
+    try:
         c = await harness.Client.open(srv)
         created = await c.create(harness.vehicle_scenario(duration=30),
                                  subscribe={"channels": ["t", "yaw_rate"]})
