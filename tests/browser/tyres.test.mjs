@@ -137,6 +137,8 @@ test('a bundled .tir scenario: the server\'s curves, and each wheel moving on th
   for (const w of [1280, 1920]) {
     await page.setViewportSize({ width: w, height: 1000 });
     await waitFor(page, () => [...document.querySelectorAll('#tyre-plots figure')].every((f) => f.dataset.dots === '2'), null, 'the dots after the resize');
+    // The plots relayout after a resize (later on a busy machine): wait for it to settle.
+    await page.waitForFunction(() => document.documentElement.scrollWidth <= document.documentElement.clientWidth, null, { timeout: 30000, polling: 200 }).catch(() => {});
     const sw = await page.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
     if (sw > 0) fail(`horizontal scrolling at ${w} px: ${sw} px`);
     await page.screenshot({ path: path.join(OUT, `tyres-${w}.png`), fullPage: true });
@@ -213,6 +215,8 @@ test('the Validation tab generates the report on the server while a session stre
   if (inner !== `${st.figures_pass} of ${total} figures pass`) fail(`the page's own summary "${inner}"`);
   for (const w of [1280, 1920]) {
     await page.setViewportSize({ width: w, height: 1000 });
+    // The plots relayout after a resize (later on a busy machine): wait for it to settle.
+    await page.waitForFunction(() => document.documentElement.scrollWidth <= document.documentElement.clientWidth, null, { timeout: 30000, polling: 200 }).catch(() => {});
     const sw = await page.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
     if (sw > 0) fail(`horizontal scrolling at ${w} px: ${sw} px`);
     await page.screenshot({ path: path.join(OUT, `validation-${w}.png`) });
