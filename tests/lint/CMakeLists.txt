@@ -21,6 +21,8 @@ set_tests_properties(docs.references_selftest PROPERTIES
   PASS_REGULAR_EXPRESSION "physics.md §3.2: no such section.*physics.md §2: no such section.*fixture_missing\\(\\) is not defined.*4 problem")
 # The Dockerfile against the binary it would hold (no Docker engine runs here to
 # build it): unprivileged user, volume, health check, options, linked libraries.
+# Only in a plain build: the image holds one, and a sanitizer build links more.
+if(NOT TVSIM_SANITIZE AND NOT TVSIM_TSAN AND NOT TVSIM_FUZZ)
 add_test(NAME lint.dockerfile
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_dockerfile.py
                  $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR}/Dockerfile
@@ -31,5 +33,7 @@ add_test(NAME lint.dockerfile_selftest
                  ${PROJECT_SOURCE_DIR}/tests/install-deps.sh)
 set_tests_properties(lint.dockerfile_selftest PROPERTIES
   PASS_REGULAR_EXPRESSION "USER root is root.*no VOLUME.*no HEALTHCHECK.*TVSIM_NO_SUCH_OPTION is not.*")
-set_tests_properties(lint.clang_format docs.references docs.references_selftest lint.dockerfile
-                     lint.dockerfile_selftest PROPERTIES LABELS "lint" TIMEOUT 120)
+set_tests_properties(lint.dockerfile lint.dockerfile_selftest PROPERTIES LABELS "lint" TIMEOUT 120)
+endif()
+set_tests_properties(lint.clang_format docs.references docs.references_selftest
+                     PROPERTIES LABELS "lint" TIMEOUT 120)
