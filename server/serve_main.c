@@ -367,10 +367,17 @@ static int tvsim__parse_options(tvsim_serve_options *o, int argc, char **argv)
         if (nl >= sizeof name) nl = sizeof name - 1;
         memcpy(name, a + 2, nl);
         name[nl] = '\0';
-        int is_flag = 0;
-        for (size_t k = 0; k < TVSIM__NOPTS; k++)
-            if (!strcmp(tvsim__opts[k].name, name) && tvsim__opts[k].type == TVSIM__OPT_FLAG)
-                is_flag = 1;
+        int is_flag = 0, known = !strcmp(name, "config");
+        for (size_t k = 0; k < TVSIM__NOPTS; k++) {
+            if (strcmp(tvsim__opts[k].name, name)) continue;
+            known = 1;
+            if (tvsim__opts[k].type == TVSIM__OPT_FLAG) is_flag = 1;
+        }
+        /* An unknown name is the error, whatever follows it (not "needs a value"). */
+        if (!known) {
+            fprintf(stderr, "tvsim serve: unknown option \"--%s\" (see --help)\n", name);
+            return -1;
+        }
         if (eq) {
             value = eq + 1;
         } else if (is_flag) {

@@ -60,10 +60,15 @@ def test_unknown_options(tvsim, root, has_server):
             p = tv(tvsim, cmd, *rest, bad, timeout=60)
             check(p.returncode == 2, f"tvsim {cmd} {bad}: exit {p.returncode}, wanted 2")
             if cmd == "serve":  # its own parser (docs/rest.md): names the option, exit 2
-                check(name.lstrip("-") in p.stderr, f"tvsim serve {bad}: {p.stderr[:200]!r}")
+                check(name.lstrip("-") in p.stderr and "unknown option" in p.stderr
+                      and "needs a value" not in p.stderr, f"tvsim serve {bad}: {p.stderr[:200]!r}")
                 continue
             check(name in p.stderr and "unknown option" in p.stderr,
                   f"tvsim {cmd} {bad}: error does not name the option: {p.stderr[:200]!r}")
+    if has_server:  # a known option at the end without its value
+        p = tv(tvsim, "serve", "--max-sessions", timeout=60)
+        check(p.returncode == 2 and "--max-sessions" in p.stderr and "needs a value" in p.stderr,
+              f"serve --max-sessions without a value: {p.returncode} {p.stderr[:200]!r}")
     p = tv(tvsim, "run", s, "--rate")
     check(p.returncode == 2 and "--rate" in p.stderr and "needs a value" in p.stderr,
           f"run --rate without a value: {p.returncode} {p.stderr[:200]!r}")
