@@ -260,6 +260,8 @@ static void tvsim__cmd_error(tvsim__outbox *ob, const tvsim__serve_session *s,
     tvsim__serve_buf_init(&b, 0);
     tvsim__serve_buf_str(&b, "{\"type\":\"error\"");
     if (c->req_id[0]) tvsim__serve_buf_printf(&b, ",\"id\":%s", c->req_id);
+    /* Like every error of a request: its type too, not only its id (docs/protocol.md). */
+    if (c->req_type[0]) tvsim__serve_buf_printf(&b, ",\"request\":\"%s\"", c->req_type);
     tvsim__serve_buf_printf(&b, ",\"session\":\"%s\",\"code\":\"%s\",\"path\":", s->id, code);
     tvsim__serve_buf_json_str(&b, path);
     tvsim__serve_buf_str(&b, ",\"message\":");

@@ -17,6 +17,11 @@ async def expect_error(c, msg, code, path, what):
     ok = r.get("type") == "error" and r.get("code") == code and r.get("path") == path \
         and isinstance(r.get("message"), str) and len(r["message"]) > 10
     check(ok, "%s: want %s at %r, got %r" % (what, code, path, r))
+    # An error answering a request names it: its id and its type (also when the
+    # error comes from inside the session, e.g. step while running).
+    if code != "unknown_type":
+        check(r.get("id") is not None and r.get("request") == msg.get("type"),
+              "%s: the error names the request: %r" % (what, r))
     return r
 
 
@@ -29,10 +34,7 @@ async def raw_error(c, payload, code, what, binary=False):
         await c.ws.write_frame(True, 0x1, payload)  # a text frame with these bytes
     else:
         await c.ws.send(payload)
-    for _ in range(200):
-        if len(c.errors) > before:
-            break
-        await asyncio.sleep(0.01)
+    await harness.wait_until(lambda: len(c.errors) > before, 20)
     got = c.errors[before] if len(c.errors) > before else None
     check(got is not None and got["code"] == code and "path" in got and got["message"],
           "%s: want %s, got %r" % (what, code, got))
@@ -89,10 +91,7 @@ async def main(a):
         before = len(bad.replies)
         await bad.ws.send('{"type":"control","id":999,"session":"%s","set":{"steer":1e999}}'
                           % sid)
-        for _ in range(200):
-            if 999 in bad.replies:
-                break
-            await asyncio.sleep(0.01)
+        await harness.wait_until(lambda: 999 in bad.replies, 20)
         r = (bad.replies.get(999) or [{}])[0]
         check(r.get("code") == "bad_value" and r.get("path") == "/set/steer",
               "non-finite value refused: %r" % r)
@@ -116,10 +115,11 @@ async def main(a):
         flood = await harness.Client.open(srv)
         for i in range(300):
             await flood.ws.send(json.dumps({"type": "ping", "id": 10000 + i}))
-        await asyncio.sleep(1.0)
-        limited = [e for e in flood.errors if e["code"] == "rate_limited"]
-        limited += [m for k, v in flood.replies.items() for m in v
-                    if m.get("code") == "rate_limited"]
+        def flood_limited():
+            return [e for e in flood.errors if e["code"] == "rate_limited"] + \
+                [m for k, v in flood.replies.items() for m in v if m.get("code") == "rate_limited"]
+        await harness.wait_until(lambda: len(flood_limited()) > 100, 30)
+        limited = flood_limited()
         check(len(limited) > 100, "rate limit answered %d floods" % len(limited))
         await flood.close()
 
@@ -166,9 +166,14 @@ async def main(a):
                 await fuzz.ws.write_frame(True, 0x1, bytes(text))
             except websockets.ConnectionClosed:
                 break
-            await asyncio.sleep(0.012)  # under the 50/s rate limit: exercise the parser
-        await asyncio.sleep(1.0)
-        answered = len(fuzz.errors) + sum(len(v) for v in fuzz.replies.values())
+            # Paces the sending under the 50/s rate limit (so the parser, not the
+            # limiter, sees the messages); not a wait for anything: load only slows it.
+            await asyncio.sleep(0.012)
+
+        def fuzz_answered():
+            return len(fuzz.errors) + sum(len(v) for v in fuzz.replies.values())
+        await harness.wait_until(lambda: fuzz_answered() >= 190, 30)
+        answered = fuzz_answered()
         check(fuzz.ws.open, "the fuzzing connection is still open")
         limited = sum(1 for e in fuzz.errors if e["code"] == "rate_limited")
         check(answered >= 190 and limited < 20,
@@ -186,7 +191,8 @@ async def main(a):
         st, _, doc = srv.json("GET", "/api/v1/health")
         check(st == 200, "health after the fuzz: %d" % st)
 
-        await asyncio.sleep(0.5)
+        await harness.wait_until(lambda: all(len(good.frames.get(c["session"], [])) > 50
+                                             for c in bystanders), 30)
         for created in bystanders:
             s = created["session"]
             frames = good.frames.get(s, [])
