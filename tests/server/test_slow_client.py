@@ -37,13 +37,25 @@ async def main(a):
                                  subscribe={"channels": ["t", "yaw_rate"], "rate": 50})
         dropper = await stalled_connection(srv, "drop")
         cutter = await stalled_connection(srv, "disconnect")
-        await asyncio.sleep(1.0)
-        rss0 = srv.rss_kib()
-        samples_max = 0
-        for _ in range(10):
-            await asyncio.sleep(0.5)
+        # The stall has taken hold once the server drops frames for one reader and
+        # has cut the other off (events, not a fixed wait).
+        def stalled():
             m = srv.metrics()
-            samples_max = max(samples_max, m.get("tvsim_ring_samples", 0))
+            return m.get("tvsim_frames_dropped_total", 0) > 0 and \
+                m.get("tvsim_ws_slow_disconnects_total", 0) >= 1
+        check(await harness.wait_until(stalled, 60, poll=0.1),
+              "the server dropped frames and cut off the stalled readers")
+        rss0 = srv.rss_kib()
+        # Watch memory while the normal client receives 100 more frames.
+        samples_max = 0
+        target = len(normal.frames.get(ok["session"], [])) + 100
+
+        def watched():
+            nonlocal samples_max
+            samples_max = max(samples_max, srv.metrics().get("tvsim_ring_samples", 0))
+            return len(normal.frames.get(ok["session"], [])) >= target
+        check(await harness.wait_until(watched, 60, poll=0.25),
+              "the normal client received 100 frames while the readers stalled")
         rss1 = srv.rss_kib()
         m = srv.metrics()
         check(m.get("tvsim_frames_dropped_total", 0) > 0,
