@@ -35,9 +35,13 @@ int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **id
                            char *err, size_t err_size);
 
 /* The shortest decimal that reads back with strtod as the same double, so a
- * CSV holds exactly what the simulation computed. Non-finite values are written
- * as 0, as the CLI always did. buf needs 32 bytes. */
-void tvsim__format_double(char *buf, size_t size, double v);
+ * CSV holds exactly what the simulation computed (out_double.c). Non-finite
+ * values are written as 0, as the CLI always did. Returns the length written;
+ * with size >= 32 it always fits. */
+size_t tvsim__format_double(char *buf, size_t size, double v);
+/* The same as digits * 10^exponent (digits 0 for zero, at most 17 digits, the
+ * sign left out); -1 for a NaN or infinity. */
+int tvsim__shortest_decimal(double v, uint64_t *digits, int *exponent);
 
 /* CSV: the header row of names and, with units_row, a second row of units. */
 /* 1 when a spreadsheet would read the cell as a formula: it begins with = + - @,

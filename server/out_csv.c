@@ -116,166 +116,6 @@ int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **id
     return TVSIM_OK;
 }
 
-/* Exact powers of ten as doubles: 10^k for k <= 22 needs at most 53 bits. */
-static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
-                                       1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
-                                       1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
-
-/* d * 10^q as strtod would read it: exact when d < 2^53 and |q| <= 22, because
- * d and 10^|q| are then exact doubles and one IEEE multiply or divide rounds
- * correctly (Clinger's fast path). */
-static double decimal_value(uint64_t d, int q)
-{
-    return q >= 0 ? (double)d * pow10_exact[q] : (double)d / pow10_exact[-q];
-}
-
-#if LDBL_MANT_DIG >= 64
-/* Exact powers of ten as long doubles: 5^27 < 2^64. */
-static long double pow10_long(int k)
-{
-    long double r = 1.0L;
-    for (; k >= 4; k -= 4)
-        r *= 1e4L;
-    for (; k > 0; k--)
-        r *= 10.0L;
-    return r;
-}
-#endif
-
-static void write_decimal(char *out, int negative, uint64_t d, int q);
-
-/* 16 or 17 digits, above 2^53: the candidates are scaled and checked in the
- * 64-bit long double, and accepted only when the decimal lies clearly inside
- * half the smaller gap to v's neighbours, so the long double rounding cannot
- * hide a wrong result. Returns 0 when nothing was accepted. */
-static int long_decimal(char *buf, double v, int p, int q)
-{
-#if LDBL_MANT_DIG >= 64
-    double a = fabs(v);
-    if (p < 16 || q > 27 || q < -27) return 0;
-    long double scale = pow10_long(q < 0 ? -q : q);
-    long double s = q <= 0 ? (long double)a * scale : (long double)a / scale;
-    if (!(s < 1.8e19L)) return 0;
-    uint64_t d = (uint64_t)nearbyintl(s);
-    double gap = fmin(a - nextafter(a, 0.0), nextafter(a, INFINITY) - a);
-    uint64_t cand[3] = {d, d - 1, d + 1};
-    for (int i = 0; i < 3; i++) {
-        if (cand[i] == 0 || cand[i] > 99999999999999999ull) continue;
-        long double x = q >= 0 ? (long double)cand[i] * scale : (long double)cand[i] / scale;
-        if (fabsl(x - (long double)a) < 0.49L * (long double)gap) {
-            write_decimal(buf, v < 0, cand[i], q);
-            return 1;
-        }
-    }
-#else
-    (void)buf;
-    (void)v;
-    (void)p;
-    (void)q;
-#endif
-    return 0;
-}
-
-/* Writes d * 10^q (d > 0) as %.*g would with precision max(digits, 15):
- * fixed for decimal exponents -4 .. precision-1, else d.ddde+XX. */
-static void write_decimal(char *out, int negative, uint64_t d, int q)
-{
-    while (d % 10 == 0) {
-        d /= 10;
-        q++;
-    }
-    char digits[24];
-    int n = 0;
-    for (uint64_t t = d; t; t /= 10)
-        digits[n++] = (char)('0' + t % 10);
-    for (int i = 0; i < n / 2; i++) { /* most significant first */
-        char c = digits[i];
-        digits[i] = digits[n - 1 - i];
-        digits[n - 1 - i] = c;
-    }
-    int x = q + n - 1; /* decimal exponent of the first digit */
-    int precision = n > 15 ? n : 15;
-    char *p = out;
-    if (negative) *p++ = '-';
-    if (x < -4 || x >= precision) {
-        *p++ = digits[0];
-        if (n > 1) {
-            *p++ = '.';
-            memcpy(p, digits + 1, (size_t)(n - 1));
-            p += n - 1;
-        }
-        *p++ = 'e';
-        *p++ = x < 0 ? '-' : '+';
-        int ax = x < 0 ? -x : x;
-        if (ax >= 100) *p++ = (char)('0' + ax / 100);
-        *p++ = (char)('0' + ax / 10 % 10);
-        *p++ = (char)('0' + ax % 10);
-    } else if (x < 0) {
-        *p++ = '0';
-        *p++ = '.';
-        for (int i = -1; i > x; i--)
-            *p++ = '0';
-        memcpy(p, digits, (size_t)n);
-        p += n;
-    } else if (n <= x + 1) {
-        memcpy(p, digits, (size_t)n);
-        p += n;
-        for (int i = n; i <= x; i++)
-            *p++ = '0';
-    } else {
-        memcpy(p, digits, (size_t)(x + 1));
-        p += x + 1;
-        *p++ = '.';
-        memcpy(p, digits + x + 1, (size_t)(n - x - 1));
-        p += n - x - 1;
-    }
-    *p = '\0';
-}
-
-/* The shortest decimal that reads back as v: for each number of digits p from
- * 1, the p-digit neighbours of v (scaled in one correctly rounded operation, so
- * off by at most one unit) are checked exactly with decimal_value(). Values the
- * fast path cannot check exactly (beyond 10^+-22 of scale, or 17 digits above
- * 2^53) fall back to the shortest of %.15g, %.16g, %.17g that reads back. */
-void tvsim__format_double(char *buf, size_t size, double v)
-{
-    if (!isfinite(v)) v = 0.0; /* as the CLI always wrote them */
-    if (v == 0.0) {
-        snprintf(buf, size, "%s", signbit(v) ? "-0" : "0");
-        return;
-    }
-    double a = fabs(v);
-    if (size >= 32 && a >= 1e-22 && a < 1e22) {
-        /* Decimal exponent of the first digit; log10 may be one off near a power
-         * of ten, which only shifts the digit counts tried (every result is checked). */
-        int k = (int)floor(log10(a));
-        if (k + 1 >= 0 && k + 1 <= 22 && a >= pow10_exact[k + 1]) k++;
-        if (k >= 0 && k <= 22 && a < pow10_exact[k]) k--;
-        for (int p = 1; p <= 17; p++) {
-            int q = k - p + 1; /* the last digit's power of ten */
-            if (q > 22 || q < -22) break;
-            double s = q <= 0 ? a * pow10_exact[-q] : a / pow10_exact[q];
-            if (s < 9007199254740992.0) { /* 2^53: checked exactly */
-                uint64_t d = (uint64_t)nearbyint(s);
-                uint64_t cand[3] = {d, d - 1, d + 1};
-                for (int i = 0; i < 3; i++)
-                    if (cand[i] > 0 && cand[i] < 9007199254740992ull &&
-                        decimal_value(cand[i], q) == a) {
-                        write_decimal(buf, v < 0, cand[i], q);
-                        return;
-                    }
-            } else if (long_decimal(buf, v, p, q)) {
-                return;
-            }
-        }
-    }
-    /* Subnormals carry fewer digits, so their shortest form may be under 15. */
-    for (int prec = a < DBL_MIN ? 1 : 15; prec <= 17; prec++) {
-        snprintf(buf, size, "%.*g", prec, v);
-        if (strtod(buf, NULL) == v) return;
-    }
-}
-
 int tvsim__csv_formula(const char *s)
 {
     if (!s[0] || !strchr("=+-@\t\r", s[0])) return 0;
@@ -317,11 +157,17 @@ void tvsim__csv_header(FILE *f, const tvsim__trace *tr, int units_row)
 
 void tvsim__csv_row(FILE *f, const double *row, size_t n)
 {
-    char num[32];
+    /* One write a row: the formatter writes into the line, no stdio per value. */
+    char line[4096];
+    size_t len = 0;
     for (size_t i = 0; i < n; i++) {
-        tvsim__format_double(num, sizeof num, row[i]);
-        if (i) fputc(',', f);
-        fputs(num, f);
+        if (len + 40 > sizeof line) {
+            fwrite(line, 1, len, f);
+            len = 0;
+        }
+        if (i) line[len++] = ',';
+        len += tvsim__format_double(line + len, 32, row[i]);
     }
-    fputc('\n', f);
+    line[len++] = '\n';
+    fwrite(line, 1, len, f);
 }

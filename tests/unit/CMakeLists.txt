@@ -12,7 +12,8 @@ foreach(src ${TVSIM_UNIT_TESTS})
   target_compile_definitions(${name} PRIVATE TVSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              TVSIM_PROJECT_VERSION="${PROJECT_VERSION}")
   if(name STREQUAL "test_format_double") # the CSV formatter lives in the tvsim binary
-    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/server/out_csv.c)
+    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/server/out_csv.c
+                                   ${PROJECT_SOURCE_DIR}/server/out_double.c)
     target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/server)
     target_link_libraries(${name} PRIVATE cjson m)
   endif()

@@ -109,6 +109,16 @@ int main(void)
               edges[i].text);
         CHECK(round_trips(edges[i].v, buf), "%.17g: \"%s\" does not read back", edges[i].v, buf);
     }
+    /* Every power of ten a double holds is one digit, and so is 2^53's neighbourhood. */
+    for (int k = -323; k <= 308; k++) {
+        char text[16];
+        snprintf(text, sizeof text, "1e%d", k);
+        double v = strtod(text, NULL);
+        tvsim__format_double(buf, sizeof buf, v);
+        CHECK(round_trips(v, buf) && significant_digits(buf) == 1, "%s: got \"%s\"", text, buf);
+    }
+    tvsim__format_double(buf, sizeof buf, 9007199254740992.0); /* 2^53 */
+    CHECK(!strcmp(buf, "9007199254740992"), "2^53: got \"%s\"", buf);
     /* Subnormals and the neighbours of the edges round-trip. */
     double around[] = {DBL_MIN, DBL_MAX, 1e-22, 1e22, 9007199254740992.0, 1.0, 0.1, 5e-324};
     for (size_t i = 0; i < sizeof around / sizeof around[0]; i++)
@@ -166,6 +176,54 @@ int main(void)
     }
     CHECK(bad_typical == 0, "%ld of 1000000 values do not read back", bad_typical);
     CHECK(longer_typical == 0, "%ld of 100000 values longer than the shortest", longer_typical);
+    /* A million random decimals of 1 to 17 digits over the whole range
+     * (10^-340 .. 10^310, so subnormals, overflow to inf and underflow to 0 too):
+     * what strtod makes of the text reads back, with no more digits than it was
+     * written with (the text itself rounds to v, so the shortest is no longer). */
+    long bad_decimal = 0, longer_decimal = 0;
+    for (long i = 0; i < 1000000; i++) {
+        uint64_t r = next_random(&state);
+        int n = 1 + (int)(r % 17);
+        uint64_t d = next_random(&state) % 100000000000000000ull;
+        for (int k = n; k < 17; k++)
+            d /= 10;
+        char text[48];
+        snprintf(text, sizeof text, "%s%llue%d", (r >> 8) & 1 ? "-" : "", (unsigned long long)d,
+                 (int)((r >> 16) % 651) - 340);
+        double v = strtod(text, NULL);
+        tvsim__format_double(buf, sizeof buf, v);
+        if (!round_trips(v, buf) && bad_decimal++ < 5)
+            fprintf(stderr, "%s = %a: \"%s\" does not read back\n", text, v, buf);
+        if (isfinite(v) && v != 0.0 && d != 0 &&
+            significant_digits(buf) > significant_digits(text) && longer_decimal++ < 5)
+            fprintf(stderr, "%s: \"%s\" has more digits\n", text, buf);
+    }
+    CHECK(bad_decimal == 0, "%ld of 1000000 random decimals do not read back", bad_decimal);
+    CHECK(longer_decimal == 0, "%ld random decimals came back longer", longer_decimal);
+
+    /* Of the shortest decimals the closest to v: the same digits as %.*e rounds
+     * to (the exact value correctly rounded), except where v is a power of two,
+     * whose interval is lopsided and may hold a shorter decimal on its wide side. */
+    long not_closest = 0, compared = 0;
+    for (long i = 0; i < 200000; i++) {
+        uint64_t b = next_random(&state);
+        double v = from_bits(b);
+        if (!isfinite(v) || v == 0.0 || (b & 0xfffffffffffffull) == 0) continue;
+        tvsim__format_double(buf, sizeof buf, v);
+        int n = significant_digits(buf);
+        char want[48];
+        snprintf(want, sizeof want, "%.*e", n - 1, v);
+        compared++;
+        if (strtod(want, NULL) != strtod(buf, NULL) && not_closest++ < 5)
+            fprintf(stderr, "%a: \"%s\", the closest %d digits are \"%s\"\n", v, buf, n, want);
+    }
+    CHECK(not_closest == 0, "%ld of %ld values not the closest shortest decimal", not_closest,
+          compared);
+    /* A short buffer gets what fits, terminated, and the full length back. */
+    char small[6];
+    size_t len = tvsim__format_double(small, sizeof small, 0.30000000000000004);
+    CHECK(len == 19 && !strcmp(small, "0.300"), "short buffer: %zu \"%s\"", len, small);
+
     /* Short decimals come back as written. */
     for (int d = 1; d < 100000; d += 3) {
         char want[32];
