@@ -260,8 +260,12 @@ static int write_rows(FILE *f, const double *buf, size_t rows, size_t width, con
             tvsim__csv_row(f, row, sel->n_channels);
         } else {
             fputs(*written ? ",\n  [" : "\n  [", f);
-            for (size_t i = 0; i < sel->n_channels; i++)
-                fprintf(f, "%s%.10g", i ? "," : "", isfinite(row[i]) ? row[i] : 0.0);
+            char num[32];
+            for (size_t i = 0; i < sel->n_channels; i++) {
+                size_t len = tvsim__format_double(num, sizeof num, row[i]); /* as the CSV */
+                if (i) fputc(',', f);
+                fwrite(num, 1, len, f);
+            }
             fputs("]", f);
         }
         (*written)++;

@@ -6,6 +6,7 @@ compared with the CSV values exactly.
 usage: test_outputs.py TVSIM SOURCE_DIR WITH_MATIO(ON|OFF)
 Exits 77 (skipped) after the CSV checks when the build has no libmatio."""
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -60,6 +61,19 @@ check(fnames[0] == "t" and "units" not in fnames, "no units row without --units-
 r = run("run", sc, "--channels", "t,no_such_channel")
 check(r.returncode == 2 and 'no channel "no_such_channel"' in r.stderr,
       f"unknown channel exits 2 naming it: {r.returncode} {r.stderr}")
+r = run("run", sc, "--channels", "t,yaw_rat")
+check(r.returncode == 2 and 'no channel "yaw_rat"' in r.stderr
+      and 'did you mean "yaw_rate"' in r.stderr, f"a near miss gets a suggestion: {r.stderr}")
+r = run("run", sc, "--channels", "t,zzzzzzzz")
+check(r.returncode == 2 and "did you mean" not in r.stderr, f"no suggestion far off: {r.stderr}")
+# JSON rows carry the same round-trip numbers as the CSV, bit for bit.
+r = run("run", sc, "--rate", "50", "--format", "json")
+check(r.returncode == 0, f"--format json exits 0: {r.stderr[:200]}")
+if r.returncode == 0:
+    doc = json.loads(r.stdout)
+    jcols = {n: [row[i] for row in doc["data"]] for i, n in enumerate(doc["channels"])}
+    check(doc["channels"] == fnames and all(jcols[n] == fcols[n] for n in fnames),
+          "JSON rows hold the CSV's values exactly")
 r = run("run", sc, "--format", "json", "--units-row")
 check(r.returncode == 2 and "--units-row" in r.stderr, "--units-row only with CSV")
 # Round-trip precision: a value printed with %.10g would not survive.
