@@ -30,7 +30,11 @@ void tvsim__trace_free(tvsim__trace *tr);
 
 /* The channels of a session named in a comma-separated list (NULL or "" means
  * every channel), as indices into the session's sample rows. On an unknown name
- * returns TVSIM_EINVAL and writes the reason into err. *idx is malloc'd. */
+ * returns TVSIM_EINVAL and writes the reason (with a suggestion) into err. *idx
+ * is malloc'd. */
+/* The session's channel name closest to name within two edits, for a "did you
+ * mean" (it points into the session), or NULL. */
+const char *tvsim__channel_suggest(const tvsim_session *s, const char *name);
 int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **idx, size_t *n,
                            char *err, size_t err_size);
 

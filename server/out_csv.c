@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "out.h"
+#include "tvsim/json.h"
 
 static char *dup_str(const char *s)
 {
@@ -66,6 +67,19 @@ void tvsim__trace_free(tvsim__trace *tr)
     memset(tr, 0, sizeof *tr);
 }
 
+const char *tvsim__channel_suggest(const tvsim_session *s, const char *name)
+{
+    size_t total = tvsim_session_channel_count(s);
+    const char **known = malloc(sizeof(char *) * (total + 1));
+    if (!known) return NULL;
+    for (size_t i = 0; i < total; i++)
+        known[i] = tvsim_session_channel_name(s, i);
+    known[total] = NULL;
+    const char *best = tvsim_json_suggest(name, known); /* within two edits */
+    free(known);
+    return best;
+}
+
 int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **idx, size_t *n,
                            char *err, size_t err_size)
 {
@@ -100,7 +114,9 @@ int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **id
         name[len] = '\0';
         int c = tvsim_session_channel_index(s, name);
         if (c < 0) {
-            snprintf(err, err_size, "--channels: no channel \"%s\" in this scenario", name);
+            const char *best = tvsim__channel_suggest(s, name);
+            snprintf(err, err_size, "--channels: no channel \"%s\" in this scenario%s%s%s", name,
+                     best ? " (did you mean \"" : "", best ? best : "", best ? "\"?)" : "");
             free(v);
             return TVSIM_EINVAL;
         }

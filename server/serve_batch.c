@@ -2,6 +2,7 @@
  * sweep expansion (full factorial grid or an explicit list) and storage. */
 #include "serve_internal.h"
 #include "serve_design.h"
+#include "out.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -225,7 +226,12 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
                 char p[64];
                 snprintf(p, sizeof p, "/channels/%zu", i);
                 rc = TVSIM_EINVAL;
-                tvsim__err(err, rc, p, "no channel named \"%s\" in this scenario", o->channels[i]);
+                const char *best = tvsim__channel_suggest(sim, o->channels[i]);
+                char what[200];
+                snprintf(what, sizeof what, "no channel named \"%.63s\" in this scenario%s%s%s",
+                         o->channels[i], best ? " (did you mean \"" : "", best ? best : "",
+                         best ? "\"?)" : "");
+                tvsim__err(err, rc, p, "%s", what);
                 goto out;
             }
         }

@@ -86,6 +86,12 @@ async def main(a):
         st, _, doc = srv.json("POST", "/api/v1/runs", {"scenario": base(), "channels": ["zz"]})
         check(error_ok(st, doc, 400, "bad_scenario", "/channels/0"),
               "run with an unknown channel: %r %r" % (st, doc))
+        st, _, doc = srv.json("POST", "/api/v1/runs",
+                              {"scenario": base(), "channels": ["t", "yaw_rat"]})
+        msg = ((doc or {}).get("error") or {}).get("message", "")
+        check(error_ok(st, doc, 400, "bad_scenario", "/channels/1") and '"yaw_rat"' in msg
+              and 'did you mean "yaw_rate"' in msg,
+              "an unknown channel gets a suggestion: %r %r" % (st, doc))
         st, _, doc = srv.json("POST", "/api/v1/runs", {"scenario": base(), "speed": 3})
         check(error_ok(st, doc, 400, "unknown_field", "/speed"), "run unknown field: %r" % doc)
 
