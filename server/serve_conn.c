@@ -33,9 +33,15 @@ void tvsim__serve_conn_kill(tvsim__serve_conn *c, int code, const char *reason)
     if (c->close_code) return;
     c->close_code = code;
     snprintf(c->close_reason, sizeof c->close_reason, "%s", reason);
+    if (!c->wsi) return; /* an in-process connection (the fuzz harnesses) */
     lws_callback_on_writable(c->wsi);
     /* A client that does not read never gets the close frame: cut it off soon. */
     lws_set_timeout(c->wsi, PENDING_TIMEOUT_USER_OK, 2);
+}
+
+void tvsim__serve_conn_wake(tvsim__serve_conn *c)
+{
+    if (c->wsi) lws_callback_on_writable(c->wsi);
 }
 
 void tvsim__serve_conn_queue(tvsim__serve_conn *c, tvsim__serve_msg *m)
@@ -58,7 +64,7 @@ void tvsim__serve_conn_queue(tvsim__serve_conn *c, tvsim__serve_msg *m)
         c->out_head = m;
     c->out_tail = m;
     c->nout++;
-    lws_callback_on_writable(c->wsi);
+    tvsim__serve_conn_wake(c);
 }
 
 void tvsim__serve_conn_send_buf(tvsim__serve_conn *c, tvsim__serve_buf *b)
@@ -156,7 +162,7 @@ tvsim__serve_conn *tvsim__serve_conn_by_serial(tvsim__serve_server *srv, tvsim__
     return NULL;
 }
 
-static void tvsim__conn_closed(tvsim__serve_server *srv, tvsim__serve_conn *c)
+void tvsim__serve_conn_closed(tvsim__serve_server *srv, tvsim__serve_conn *c)
 {
     while (c->subs)
         tvsim__serve_sub_free(c->subs);
@@ -202,6 +208,23 @@ void tvsim__serve_conn_refuse(tvsim__serve_conn *c, const char *code, const char
     tvsim__serve_conn_kill(c, LWS_CLOSE_STATUS_POLICY_VIOLATION, code);
 }
 
+tvsim__serve_conn *tvsim__serve_conn_open(tvsim__serve_server *srv, struct lws *wsi)
+{
+    tvsim__serve_conn *c = calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->wsi = wsi;
+    c->srv = srv;
+    c->serial = ++srv->next_serial;
+    c->tokens = srv->opt.msg_burst;
+    c->tokens_ns = tvsim__serve_mono_ns();
+    c->next = srv->conns;
+    if (srv->conns) srv->conns->prev = c;
+    srv->conns = c;
+    srv->nconns++;
+    atomic_fetch_add(&srv->metrics.ws_connections_total, 1);
+    return c;
+}
+
 /* A new connection: its address's connection limit, and its key when the handshake
  * carried one (docs/security.md); without one, its first message must be hello. */
 static void tvsim__conn_admit(tvsim__serve_server *srv, tvsim__serve_conn *c)
@@ -243,19 +266,9 @@ int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, 
             return 1;
         return 0;
     case LWS_CALLBACK_ESTABLISHED:
-        c = calloc(1, sizeof *c);
+        c = tvsim__serve_conn_open(srv, wsi);
         if (!c) return -1;
-        c->wsi = wsi;
-        c->srv = srv;
-        c->serial = ++srv->next_serial;
-        c->tokens = srv->opt.msg_burst;
-        c->tokens_ns = tvsim__serve_mono_ns();
-        c->next = srv->conns;
-        if (srv->conns) srv->conns->prev = c;
-        srv->conns = c;
-        srv->nconns++;
         *pc = c;
-        atomic_fetch_add(&srv->metrics.ws_connections_total, 1);
         tvsim__conn_admit(srv, c);
         return 0;
     case LWS_CALLBACK_RECEIVE:
@@ -296,7 +309,7 @@ int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, 
         return 0;
     case LWS_CALLBACK_CLOSED:
         if (c) {
-            tvsim__conn_closed(srv, c);
+            tvsim__serve_conn_closed(srv, c);
             *pc = NULL;
         }
         return 0;

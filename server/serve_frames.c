@@ -257,7 +257,7 @@ static void tvsim__deliver(tvsim__serve_server *srv, tvsim__serve_session *s)
             u->cursor = tail;
         }
         tvsim__serve_sub_ready(u);
-        lws_callback_on_writable(u->c->wsi);
+        tvsim__serve_conn_wake(u->c);
     }
 }
 

@@ -332,6 +332,8 @@ typedef struct tvsim__serve_job {
 
 typedef struct tvsim__serve_pool tvsim__serve_pool;
 
+/* workers 0: no threads; the caller ticks with tvsim__serve_pool_service_due (the
+ * fuzz harnesses, tests/fuzz). */
 int tvsim__serve_pool_start(struct tvsim__serve_server *srv, int workers, tvsim__serve_pool **out);
 /* Stops claiming, finishes in-flight runs, joins the workers. */
 void tvsim__serve_pool_stop(tvsim__serve_pool *p);
@@ -500,6 +502,8 @@ void tvsim__serve_audit(tvsim__serve_server *srv, const char *key, const char *r
                         const char *action, const char *object, const char *result);
 
 /* serve_main.c */
+/* Every option's default (`tvsim serve --help`). */
+void tvsim__serve_default_options(tvsim_serve_options *o);
 /* The run budgets' defaults (docs/security.md), for `tvsim serve` and `tvsim worker`. */
 void tvsim__serve_budget_defaults(tvsim_serve_options *o);
 void tvsim__serve_notify(tvsim__serve_server *srv); /* lws_cancel_service, coalesced */
@@ -538,6 +542,13 @@ void tvsim__serve_session_close(tvsim__serve_server *srv, tvsim__serve_session *
 int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
                              void *in, size_t len);
 void tvsim__serve_ws_close_all(tvsim__serve_server *srv, int code, const char *reason);
+/* A new connection's state, in srv's list (ESTABLISHED; the fuzz harnesses pass a
+ * NULL wsi: replies then stay in out_head for the caller to take). */
+tvsim__serve_conn *tvsim__serve_conn_open(tvsim__serve_server *srv, struct lws *wsi);
+/* The connection went away: orphans the sessions it owns, frees c. */
+void tvsim__serve_conn_closed(tvsim__serve_server *srv, tvsim__serve_conn *c);
+/* Asks for a writeable callback (nothing for a connection without a wsi). */
+void tvsim__serve_conn_wake(tvsim__serve_conn *c);
 /* Closes the connection with code and reason once what is queued is written. */
 void tvsim__serve_conn_kill(tvsim__serve_conn *c, int code, const char *reason);
 /* Queues a message (takes it; NULL is ignored); a connection past its queue limit

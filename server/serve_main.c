@@ -149,7 +149,7 @@ void tvsim__serve_budget_defaults(tvsim_serve_options *o)
     o->max_tick_steps = 5000;
 }
 
-static void tvsim__defaults(tvsim_serve_options *o)
+void tvsim__serve_default_options(tvsim_serve_options *o)
 {
     memset(o, 0, sizeof *o);
     snprintf(o->host, sizeof o->host, "127.0.0.1");
@@ -334,7 +334,7 @@ static int tvsim__check_tls(const tvsim_serve_options *o)
 
 static int tvsim__parse_options(tvsim_serve_options *o, int argc, char **argv)
 {
-    tvsim__defaults(o);
+    tvsim__serve_default_options(o);
     const char *config = getenv("TVSIM_CONFIG");
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
@@ -444,7 +444,7 @@ void tvsim__serve_mark_dirty(tvsim__serve_server *srv, tvsim__serve_session *s)
     }
     tvsim__signal_locked(srv, &sig);
     pthread_mutex_unlock(&srv->mail_mu);
-    if (sig) lws_cancel_service(srv->ctx);
+    if (sig && srv->ctx) lws_cancel_service(srv->ctx);
 }
 
 void tvsim__serve_job_done(tvsim__serve_server *srv, tvsim__serve_job *job)

@@ -226,7 +226,7 @@ int tvsim__serve_pool_start(tvsim__serve_server *srv, int workers, tvsim__serve_
     pthread_cond_init(&p->cv, &ca);
     pthread_condattr_destroy(&ca);
     p->batch_hint = 1; /* recovered batches may be waiting */
-    p->threads = calloc((size_t)workers, sizeof *p->threads);
+    p->threads = calloc(workers > 0 ? (size_t)workers : 1, sizeof *p->threads);
     if (!p->threads) {
         tvsim__serve_pool_free(p);
         return -1;
@@ -236,7 +236,7 @@ int tvsim__serve_pool_start(tvsim__serve_server *srv, int workers, tvsim__serve_
         if (pthread_create(&p->threads[i], NULL, tvsim__worker, p) != 0) break;
         p->nthreads++;
     }
-    if (p->nthreads == 0) {
+    if (p->nthreads == 0 && workers > 0) {
         *out = NULL;
         tvsim__serve_pool_free(p);
         return -1;

@@ -567,7 +567,7 @@ static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, 
     tvsim__serve_buf_printf(&b, ",\"read_only\":%s}", read_only ? "true" : "false");
     tvsim__serve_conn_send_buf(r->c, &b);
     tvsim__serve_sub_ready(u);
-    lws_callback_on_writable(r->c->wsi);
+    tvsim__serve_conn_wake(r->c);
     tvsim__serve_pool_wake(r->c->srv->pool, s);
     return 0;
 }
