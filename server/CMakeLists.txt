@@ -39,3 +39,17 @@ if(NOT TVSIM_HAVE_MATIO)
   message(STATUS "libmatio not found: MAT-file output is left out (install libmatio-dev)")
 endif()
 set(TVSIM_HAVE_MATIO ${TVSIM_HAVE_MATIO} PARENT_SCOPE)
+
+# The fuzz harnesses (tests/fuzz) call the server's handlers in-process: the same
+# sources as tvsim without main.c, with the same definitions and libraries.
+if(TVSIM_FUZZ AND TVSIM_WITH_SERVER)
+  get_target_property(_tvsim_srcs tvsim SOURCES)
+  list(FILTER _tvsim_srcs EXCLUDE REGEX "/main\\.c$")
+  add_library(tvsim_serve_lib STATIC EXCLUDE_FROM_ALL ${_tvsim_srcs})
+  get_target_property(_tvsim_libs tvsim LINK_LIBRARIES)
+  get_target_property(_tvsim_defs tvsim COMPILE_DEFINITIONS)
+  target_compile_definitions(tvsim_serve_lib PRIVATE ${_tvsim_defs})
+  target_include_directories(tvsim_serve_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+                                                    ${PROJECT_SOURCE_DIR}/fmu)
+  target_link_libraries(tvsim_serve_lib PUBLIC ${_tvsim_libs})
+endif()
