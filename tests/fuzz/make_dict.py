@@ -1,7 +1,15 @@
 #!/usr/bin/env python3
-"""Writes tests/fuzz/scenario.dict: every field name and enum value of the
-scenario schema (`tvsim schema`), so the fuzzer builds documents the parser
-accepts far enough to reach the model. Usage: make_dict.py TVSIM_BINARY"""
+"""Writes the fuzzers' dictionaries and generated seeds (tests/fuzz/README.md):
+
+- scenario.dict: every field name and enum value of the scenario schema (`tvsim
+  schema`), so the fuzzer builds documents the parser accepts far enough to reach
+  the model (only when TVSIM_BINARY is given);
+- ws.dict and seeds/ws/: the message types, field names and enum values of the
+  WebSocket protocol (docs/api/asyncapi.json), and its client messages' examples,
+  alone and as one create -> subscribe -> control -> step -> ... -> close sequence
+  (NUL-separated, session ids and tokens written $S0 and $T0: fuzz_ws.c).
+
+Usage: make_dict.py [TVSIM_BINARY]"""
 import json
 import os
 import subprocess
@@ -27,9 +35,105 @@ def words(schema):
     return sorted(keys)
 
 
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SESSION_EXAMPLE = "s_305842fb02a8b6fa670bdd6bb341ef83"
+
+
+def quoted(word):
+    return '"%s"\n' % "".join(
+        "\\x%02x" % ord(c) if c in '"\\' or ord(c) < 32 else c for c in word)
+
+
+def asyncapi_examples(api):
+    """The client messages' example payloads, in the order the channel lists them."""
+    out = []
+    for op in api["operations"].values():
+        if op.get("action") != "receive":
+            continue
+        for ref in op.get("messages", []):
+            name = ref["$ref"].rsplit("/", 1)[-1]
+            msg = api["components"]["messages"].get(name) or {}
+            for ex in msg.get("examples", []):
+                out.append(ex["payload"])
+    return out
+
+
+def placeholders(payload, token_example):
+    """An example with its session id and token as the harness's $S0 and $T0."""
+    text = json.dumps(payload, separators=(",", ":"))
+    text = text.replace(SESSION_EXAMPLE, "$S0")
+    if token_example:
+        text = text.replace(token_example, "$T0")
+    return text
+
+
+def write_ws(api):
+    schemas = api["components"]["schemas"]
+    words = set(words_of(api["components"]))
+    words.update(api["components"]["messages"].keys())
+    with open(os.path.join(HERE, "ws.dict"), "w") as f:
+        f.write("# tvsim.v1 message types, field names and enum values, from\n"
+                "# docs/api/asyncapi.json (regenerate: python3 tests/fuzz/make_dict.py)\n")
+        for k in sorted(words):
+            f.write(quoted('"%s"' % k))
+        for t in ("$S0", "$S1", "$T0", "$T1", "B:", "\0", "1e308", "-1", "0", "[]", "{}",
+                  "null", "true"):
+            f.write(quoted(t))
+    examples = asyncapi_examples(api)
+    token = next((e.get("token") for e in examples if e.get("type") == "attach"), None)
+    seeds = os.path.join(HERE, "seeds", "ws")
+    os.makedirs(seeds, exist_ok=True)
+    for old in os.listdir(seeds):
+        if old.startswith("example-") or old.startswith("sequence-"):
+            os.unlink(os.path.join(seeds, old))
+    texts = []
+    for i, ex in enumerate(examples):
+        text = placeholders(ex, token)
+        texts.append((ex.get("type"), text))
+        with open(os.path.join(seeds, "example-%02d-%s" % (i, ex.get("type"))), "w") as f:
+            f.write(text)
+    # A session's life on one server: every example after the first create, in
+    # order, attach from the second connection, close last.
+    creates = [t for ty, t in texts if ty == "create"]
+    rest = [t for ty, t in texts if ty not in ("create", "close", "attach", "hello")]
+    attach = ["B:" + t for ty, t in texts if ty == "attach"]
+    closes = [t for ty, t in texts if ty == "close"]
+    for i, create in enumerate(creates):
+        seq = [create] + rest + attach + ["B:" + c for c in closes] + closes
+        with open(os.path.join(seeds, "sequence-%02d" % i), "w") as f:
+            f.write("\0".join(seq))
+
+
+def words_of(o):
+    """Field names, enum and const values anywhere in o."""
+    keys = set()
+
+    def walk(v):
+        if isinstance(v, dict):
+            for k, w in v.items():
+                if k == "properties" and isinstance(w, dict):
+                    keys.update(w.keys())
+                if k == "enum" and isinstance(w, list):
+                    keys.update(e for e in w if isinstance(e, str))
+                if k == "const" and isinstance(w, str):
+                    keys.add(w)
+                walk(w)
+        elif isinstance(v, list):
+            for w in v:
+                walk(w)
+
+    walk(o)
+    return keys
+
+
 def main():
+    with open(os.path.join(ROOT, "docs", "api", "asyncapi.json")) as f:
+        write_ws(json.load(f))
+    if len(sys.argv) < 2:
+        return
     schema = json.loads(subprocess.check_output([sys.argv[1], "schema"]))
-    out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "scenario.dict")
+    out = os.path.join(HERE, "scenario.dict")
     with open(out, "w") as f:
         f.write("# Scenario field names and enum values, from `tvsim schema`\n"
                 "# (regenerate: python3 tests/fuzz/make_dict.py build/server/tvsim)\n")
