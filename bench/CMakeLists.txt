@@ -8,3 +8,11 @@ add_test(NAME bench_json_shape
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_json.py
                  $<TARGET_FILE:tvsim_bench> ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(bench_json_shape PROPERTIES LABELS "unit" TIMEOUT 120)
+# bench/soak's JSON has its shape (5 sessions for 3 s against a fresh server; no
+# time or figure asserted).
+if(TVSIM_WITH_SERVER)
+  add_test(NAME bench_soak_shape
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_soak.py
+                   $<TARGET_FILE:tvsim> ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(bench_soak_shape PROPERTIES LABELS "server" TIMEOUT 600)
+endif()
