@@ -4,33 +4,36 @@
 import { $, el } from './dom.js';
 import { PLOT_DEFS, Plot, FRAME_BUDGET_MS, resolveSeries, sliceSession, unitsFor, seriesColor } from './plots.js';
 import { displayUnit, fmt } from './units.js';
-import { KNOWN_INPUTS } from './inputs.js';
+import { inputMeta } from './inputs.js';
 import { drawTopView } from './topview.js';
 
 const READOUT_MS = 100, TOPVIEW_MS = 33;
 
-// [channel, label, display unit, display = SI * k]
+// [channel, label, how]: the unit is the page's choice for the channel's SI unit
+// (units.js). how 'magnitude': the TV brake's transmitted torque is signed by its
+// slip (docs/scenario.md, element channels), while tv_brake commands a
+// magnitude: the readout shows |T| so it reads as the command does.
 const READOUTS = [
-  ['t', 'Time', 's', 1],
-  ['vx', 'Speed', 'km/h', 3.6],
-  ['yaw_rate', 'Yaw rate', 'deg/s', 180 / Math.PI],
-  ['yaw_rate_ref', 'Yaw rate reference', 'deg/s', 180 / Math.PI],
-  ['beta', 'Sideslip', 'deg', 180 / Math.PI],
-  ['ay', 'Lateral acc.', 'm/s²', 1],
-  ['steer', 'Steering (road wheel)', 'deg', 180 / Math.PI],
-  ['torque_fl', 'Torque FL', 'N·m', 1],
-  ['torque_fr', 'Torque FR', 'N·m', 1],
-  ['torque_rl', 'Torque RL', 'N·m', 1],
-  ['torque_rr', 'Torque RR', 'N·m', 1],
-  ['yaw_moment', 'Yaw moment', 'N·m', 1],
-  ['split_rear', 'Rear split (right)', '–', 1],
-  ['brake_tv', 'TV brake', 'N·m', 1],
-  ['power_drive', 'Drive power', 'kW', 1e-3],
-  ['energy', 'Energy', 'kJ', 1e-3],
-  ['omega_left', 'Rig ω left', 'rad/s', 1],
-  ['omega_right', 'Rig ω right', 'rad/s', 1],
-  ['torque_left', 'Rig torque left', 'N·m', 1],
-  ['torque_right', 'Rig torque right', 'N·m', 1],
+  ['t', 'Time'],
+  ['vx', 'Speed'],
+  ['yaw_rate', 'Yaw rate'],
+  ['yaw_rate_ref', 'Yaw rate reference'],
+  ['beta', 'Sideslip'],
+  ['ay', 'Lateral acc.'],
+  ['steer', 'Steering (road wheel)'],
+  ['torque_fl', 'Torque FL'],
+  ['torque_fr', 'Torque FR'],
+  ['torque_rl', 'Torque RL'],
+  ['torque_rr', 'Torque RR'],
+  ['yaw_moment', 'Yaw moment'],
+  ['split_rear', 'Rear split (right)'],
+  ['brake_tv', 'TV brake |T| (as tv_brake)', 'magnitude'],
+  ['power_drive', 'Drive power'],
+  ['energy', 'Energy'],
+  ['omega_left', 'Rig ω left'],
+  ['omega_right', 'Rig ω right'],
+  ['torque_left', 'Rig torque left'],
+  ['torque_right', 'Rig torque right'],
 ];
 
 export function initLive(app) {
@@ -53,7 +56,7 @@ export function initLive(app) {
       const series = resolveSeries(def, chans);
       if (!series.length) continue;
       if (def.rigOnly && !rig) continue;
-      const p = new Plot(box, { id: def.id, title: def.title, view: app.liveView, syncKey: 'live', minSpan: def.minSpan, fixed: def.fixed });
+      const p = new Plot(box, { id: def.id, title: def.title, view: app.liveView, syncKey: 'live', minSpan: def.minSpan, fixed: def.fixed, yLabel: def.yLabel });
       const names = series.map((x) => x.name);
       const units = unitsFor(s, names);
       p.ensure(series.map((x, i) => ({ label: x.label, color: seriesColor(x.name, i), unit: units[i].unit, axis: x.axis })));
@@ -114,8 +117,9 @@ export function initLive(app) {
     dl.textContent = '';
     const s = app.focus;
     if (!s) return;
-    for (const [ch, label, unit] of READOUTS) {
+    for (const [ch, label] of READOUTS) {
       if (!s.store.has(ch)) continue;
+      const unit = displayUnit(ch, s.unit(ch)).unit;
       dl.append(el('dt', { id: `ro-l-${ch}`, text: label }), el('dd', { id: `ro-${ch}`, 'data-channel': ch, 'aria-labelledby': `ro-l-${ch}` }, el('span', { class: 'v', text: '–' }), el('span', { class: 'u', text: unit })));
     }
   }
@@ -127,20 +131,21 @@ export function initLive(app) {
     // session has a channel of that name (the steering of a manoeuvre).
     for (const r of document.querySelectorAll('#drive-controls input[type=range][data-input]')) {
       const name = r.dataset.input;
-      if (s.values[name] !== undefined || !s.store.has(name)) continue;
-      const m = KNOWN_INPUTS[name];
+      if (s.touched.has(name) || !s.store.has(name)) continue;
+      const m = inputMeta(name, s.inputInfo && s.inputInfo.find((i) => i.name === name));
       const v = s.store.last(name);
-      if (!m || v === undefined) continue;
+      if (!m || m.generic || !Number.isFinite(v)) continue;
       r.value = String(v * m.k);
       const out = document.getElementById(`${r.id}-out`);
       if (out) out.textContent = `scenario's ${(v * m.k).toFixed(2)} ${m.unit}`;
+      r.setAttribute('aria-valuetext', `as the scenario sets it: ${(v * m.k).toFixed(2)} ${m.unit}`);
     }
-    for (const [ch, , , k] of READOUTS) {
+    for (const [ch, , how] of READOUTS) {
       const dd = document.getElementById(`ro-${ch}`);
       if (!dd) continue;
       const v = s.store.last(ch);
       if (v === undefined) continue;
-      const d = v * k;
+      const d = (how === 'magnitude' ? Math.abs(v) : v) * displayUnit(ch, s.unit(ch)).k;
       const text = fmt(d, 3, false);
       dd.dataset.value = String(d);
       dd.firstChild.textContent = text;

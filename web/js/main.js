@@ -24,6 +24,7 @@ import { initDownloads } from './downloads.js';
 import { initTyres } from './tyres.js';
 import { initValidation } from './validation.js';
 import { initAuth } from './auth.js';
+import { UNIT_SYSTEMS, loadUnitSystem, setUnitSystem, onUnitSystem } from './units.js';
 
 const PLOT_MS = 30; // plots redraw at most this often (data comes at 50 frames/s)
 
@@ -47,11 +48,21 @@ window.tvsim = app;
 window.addEventListener('error', (e) => app.consoleErrors.push(String(e.message)));
 window.addEventListener('unhandledrejection', (e) => app.consoleErrors.push(String(e.reason && e.reason.message || e.reason)));
 
+// The Units menu: one choice for plots, readouts, sliders and the KPI table.
+function initUnits() {
+  const sel = document.getElementById('unit-system');
+  for (const [k, label] of Object.entries(UNIT_SYSTEMS)) sel.append(Object.assign(document.createElement('option'), { value: k, textContent: label }));
+  sel.value = loadUnitSystem();
+  sel.addEventListener('change', () => setUnitSystem(sel.value));
+}
+
 async function boot() {
   await initAuth(); // before anything talks to the API (js/auth.js)
+  initUnits();
   const events = initEventLog(app);
   const layout = initLayout(app);
   app.layout = layout;
+  let batch = null;
   const live = initLive(app);
   const compare = initCompare(app);
   const tyres = initTyres(app);
@@ -63,21 +74,23 @@ async function boot() {
       if (name === 'compare') compare.rebuild(true);
       if (name === 'tyres') tyres.shown();
       if (name === 'validation') validation.shown();
+      if (name === 'batch' && batch) batch.describeBase();
     },
   });
   const bar = initSessionBar(app, {
     log: events.log,
-    onFocus: () => { drive.build(); live.rebuild(true); events.render(); tyres.focusChanged(); },
+    onFocus: () => { drive.build(); live.rebuild(true); events.render(); tyres.focusChanged(); if (app.activeTab === 'batch' && batch) batch.describeBase(); },
     onRemoved: () => compare.rebuild(true),
   });
   const drive = initDrive(app, { log: events.log, renderBar: bar.render, closeSession: bar.close });
   initDownloads(app);
-  initConnection(app, { log: events.log, checkSaturation: events.checkSaturation, renderBar: bar.render });
+  initConnection(app, { log: events.log, checkSaturation: events.checkSaturation, renderBar: () => { bar.render(); drive.syncEnded(); } });
   await loadCatalogue(app);
   const builder = initBuilder(app);
   const editor = initEditor();
   const start = initStart(app, { builder, editor, createSession: bar.create, setFocus: bar.setFocus, selectTab: tabs.select });
-  initBatch(app, { builderDoc: builder.doc, editorText: editor.text, bundledDoc: start.bundledDoc, bundledName: start.bundledName });
+  batch = initBatch(app, { builderDoc: builder.doc, editorText: editor.text, bundledDoc: start.bundledDoc, bundledName: start.bundledName, viewScenario: start.viewScenario });
+  onUnitSystem(() => { drive.build(); live.rebuild(true); compare.rebuild(true); });
   bar.setFocus(null);
   app.onLayoutReset = () => live.rebuild(true);
   // The tab the page showed before the reload (js/layout.js).
