@@ -2,7 +2,7 @@
 // and a grid of one or two JSON pointers, poll its progress, show the KPI table
 // (filled in as runs finish), plot a KPI over the swept parameter, offer the CSV.
 
-import { prettyUnit, fmt } from './units.js';
+import { fmt, unitScale, onUnitSystem } from './units.js';
 import { PALETTE } from './plots.js';
 import { addExportButtons, uplotFigure, svgElementFigure } from './plotexport.js';
 
@@ -37,6 +37,54 @@ export function parseDesignParam(text) {
   const values = parseValues(s);
   if (!values.length) throw new Error('give a range min..max, or values');
   return { values };
+}
+
+// Pass/fail KPIs and the KPIs they are decided from (docs/kpi.md): when one of
+// those could not be computed, the verdict was not reached either, even where the
+// core reports false (an older core) rather than "not evaluated".
+const KPI_PREREQUISITES = {
+  swd_stability_pass: ['swd_yaw_rate_ratio_1s', 'swd_yaw_rate_ratio_1_75s'],
+  swd_responsiveness_pass: ['swd_lateral_displacement'],
+  swd_pass: ['swd_yaw_rate_ratio_1s', 'swd_yaw_rate_ratio_1_75s', 'swd_lateral_displacement'],
+};
+
+// Why a KPI of a run's KPI object could not be computed, or null when it was.
+// The core writes such a KPI as {"value": null, "not_evaluated": "why"}, or (older)
+// as a null value or not at all.
+export function kpiNotEvaluated(kpis, name, seen = new Set()) {
+  const v = kpis ? kpis[name] : undefined;
+  if (v && typeof v === 'object' && typeof v.not_evaluated === 'string') return v.not_evaluated || 'not evaluated';
+  if (v === undefined || v === null) return 'the core did not compute it for this run';
+  if (typeof v === 'object' && (v.value === null || v.value === undefined)) return 'the core could not compute it from this run';
+  seen.add(name);
+  for (const dep of KPI_PREREQUISITES[name] || []) {
+    if (seen.has(dep) || !kpis || !(dep in kpis)) continue;
+    const why = kpiNotEvaluated(kpis, dep, seen);
+    if (why) return `${dep} not evaluated: ${why}`;
+  }
+  return null;
+}
+
+// A KPI cell: {text, title, state: 'value' | 'pass' | 'fail' | 'not-evaluated'};
+// numbers in the page's unit choice (units.js), verdicts as pass/fail.
+export function kpiCell(kpis, name) {
+  const why = kpiNotEvaluated(kpis, name);
+  if (why) return { text: 'not evaluated', title: why, state: 'not-evaluated' };
+  const v = kpis[name];
+  const value = v && typeof v === 'object' ? v.value : v;
+  if (typeof value === 'boolean') return { text: value ? 'pass' : 'fail', title: '', state: value ? 'pass' : 'fail' };
+  if (typeof value !== 'number') return { text: String(value), title: '', state: 'value' };
+  const u = unitScale(v && v.unit, name);
+  return { text: fmt(value * u.k), title: '', state: 'value' };
+}
+
+// The value a KPI contributes to a plot (display units), or null.
+export function kpiPlotValue(kpis, name) {
+  if (kpiNotEvaluated(kpis, name)) return null;
+  const v = kpis[name];
+  const value = v && typeof v === 'object' ? v.value : v;
+  if (typeof value === 'boolean') return value ? 1 : 0;
+  return typeof value === 'number' ? value * unitScale(v && v.unit, name).k : null;
 }
 
 // Whether a JSON pointer names an existing member of a document.
@@ -75,6 +123,11 @@ export function initBatch(app, src) {
 
   async function baseDoc() {
     const which = $('batch-base').value;
+    if (which === 'view') {
+      const v = await src.viewScenario();
+      if (!v.doc) throw new Error(v.why);
+      return v.doc;
+    }
     if (which === 'builder') return src.builderDoc();
     if (which === 'json') {
       try { return JSON.parse(src.editorText()); } catch (e) { throw new Error(`the JSON editor's scenario is not valid JSON: ${e.message}`, { cause: e }); }
@@ -83,6 +136,26 @@ export function initBatch(app, src) {
     if (!doc) throw new Error(`the server cannot send the bundled scenario "${src.bundledName()}" (GET /api/v1/scenarios/{name}); use the builder or the JSON editor as the base`);
     return doc;
   }
+
+  // What the base is and how long its runs last (the duration field's default).
+  async function describeBase() {
+    const box = $('batch-base-desc');
+    let doc = null, label;
+    try {
+      const which = $('batch-base').value;
+      if (which === 'view') { const v = await src.viewScenario(); doc = v.doc; label = v.doc ? v.label : v.why; } else {
+        doc = await baseDoc();
+        label = which === 'bundled' ? src.bundledName() : (doc && doc.name) || which;
+      }
+    } catch (x) { label = x.message; }
+    const dur = doc && typeof doc.duration === 'number' ? doc.duration : null;
+    box.textContent = doc ? `Base: ${label}; its own duration ${dur === null ? 'is not set' : `${fmt(dur)} s`}${$('batch-duration').value.trim() ? ', overridden below' : ' (used when the duration is empty)'}.` : `Base: ${label}`;
+    box.dataset.duration = dur === null ? '' : String(dur);
+    box.dataset.base = doc ? label : '';
+  }
+  $('batch-base').addEventListener('change', describeBase);
+  $('batch-duration').addEventListener('input', describeBase);
+  state.describeBase = describeBase;
 
   form.addEventListener('submit', async (e) => {
     e.preventDefault();
@@ -173,6 +246,8 @@ export function initBatch(app, src) {
   };
   $('batch-design').addEventListener('change', showDesign);
   showDesign();
+  // The unit choice changed: the table and the plot again, in the new units.
+  onUnitSystem(() => { if (state.results) { renderTable(state.results); renderKpiPlot(); } });
 
   async function poll() {
     clearTimeout(state.timer);
@@ -266,7 +341,7 @@ export function initBatch(app, src) {
 
   function kpiNames(res) {
     const names = new Map();
-    for (const row of res.results) if (row.kpis) for (const [k, v] of Object.entries(row.kpis)) if (!names.has(k)) names.set(k, v && v.unit);
+    for (const row of res.results) if (row.kpis) for (const [k, v] of Object.entries(row.kpis)) if (!names.has(k) || (!names.get(k) && v && v.unit)) names.set(k, v && v.unit);
     return names;
   }
 
@@ -283,12 +358,12 @@ export function initBatch(app, src) {
       const c = document.createElement('th');
       c.scope = 'col';
       c.textContent = text;
-      if (unit) { const u = document.createElement('span'); u.className = 'u'; u.textContent = ` [${prettyUnit(unit)}]`; c.append(u); }
+      if (unit) { const u = document.createElement('span'); u.className = 'u'; u.textContent = ` [${unit}]`; c.append(u); }
       hr.append(c);
     };
     th('#'); th('status');
     for (const p of params) th(p);
-    for (const [k, u] of kpis) th(k, u);
+    for (const [k, u] of kpis) th(k, u ? unitScale(u, k).unit : '');
     th('error');
     thead.append(hr);
     const rows = res.results.slice().sort((a, b) => a.index - b.index);
@@ -299,14 +374,21 @@ export function initBatch(app, src) {
       td(String(row.index));
       td(row.status, `status ${row.status}`);
       for (const p of params) td(row.params && row.params[p] !== undefined ? String(row.params[p]) : '');
-      for (const [k] of kpis) { const v = row.kpis && row.kpis[k]; td(v ? fmt(typeof v === 'object' ? v.value : v) : ''); }
+      for (const [k] of kpis) {
+        if (!row.kpis) { td(''); continue; }
+        const c = kpiCell(row.kpis, k);
+        td(c.text, `kpi ${c.state}`);
+        const cell = tr.lastElementChild;
+        cell.dataset.kpi = k;
+        if (c.title) cell.title = c.title;
+      }
       td(row.error || '', row.error ? 'failed' : '');
       tbody.append(tr);
     }
     const sel = $('kpi-select');
     const keep = sel.value;
     sel.textContent = '';
-    for (const [k, u] of kpis) { const o = document.createElement('option'); o.value = k; o.textContent = `${k}${u ? ` (${prettyUnit(u)})` : ''}`; sel.append(o); }
+    for (const [k, u] of kpis) { const o = document.createElement('option'); o.value = k; o.textContent = `${k}${u ? ` (${unitScale(u, k).unit})` : ''}`; sel.append(o); }
     sel.value = kpis.has(keep) ? keep : kpis.has('max_yaw_rate') ? 'max_yaw_rate' : sel.options[0] ? sel.options[0].value : '';
   }
 
@@ -327,8 +409,7 @@ export function initBatch(app, src) {
     const unit = (res.results.find((r) => r.kpis && r.kpis[k]) || { kpis: { [k]: {} } }).kpis[k].unit;
     const data = [xs, ...groups.map((g) => xs.map((x) => {
       const row = res.results.find((r) => r.params && r.params[p1] === x && (!grouped || r.params[p2] === g));
-      const v = row && row.kpis && row.kpis[k];
-      return v ? (typeof v === 'object' ? v.value : v) : null;
+      return row && row.kpis ? kpiPlotValue(row.kpis, k) : null;
     }))];
     const h = document.createElement('h3');
     h.textContent = `${k} over ${p1}`;
@@ -339,7 +420,7 @@ export function initBatch(app, src) {
     state.plot = new uPlot({
       width, height: 260,
       scales: { x: { time: false } },
-      axes: [{ label: p1, labelSize: 16 }, { label: prettyUnit(unit), labelSize: 16, size: 60 }],
+      axes: [{ label: p1, labelSize: 16 }, { label: unit ? unitScale(unit, k).unit : k, labelSize: 16, size: 60 }],
       series: [{ label: p1 }, ...groups.map((g, i) => ({
         label: grouped ? `${p2} = ${g}` : k, stroke: grouped ? PALETTE[i % PALETTE.length] : null, width: grouped ? 2 : 0,
         points: { show: true, size: 7, fill: PALETTE[i % PALETTE.length] }, spanGaps: true,
@@ -349,4 +430,6 @@ export function initBatch(app, src) {
     box.dataset.series = String(groups.length);
     box.dataset.points = String(xs.length);
   }
+
+  return { describeBase };
 }
