@@ -4,7 +4,7 @@
 // appear without page changes).
 
 import { $, el } from './dom.js';
-import { MANOEUVRES, builderDoc, builderPhases, controllerModes, controllerParams, numField } from './scenario.js';
+import { CORE_MANOEUVRES, builderDoc, builderPhases, controllerModes, controllerParams, manoeuvreOptions, numField } from './scenario.js';
 import { prettyUnit } from './units.js';
 
 const FIELDS = { name: 'b-name', vehicle: 'b-vehicle', tire: 'b-tire', mech: 'b-mech', axle: 'b-axle', mu: 'b-mu', speed: 'b-speed', torque: 'b-torque', man: 'b-man', amp: 'b-amp', tstart: 'b-tstart', tvd: 'b-tvd', ctrl: 'b-ctrl', duration: 'b-duration' };
@@ -22,9 +22,8 @@ export function initBuilder(app) {
     B.mech.append(el('option', { value: m, text: d && d.doc ? `${m}: ${d.doc}` : m }));
   }
   B.mech.value = 'ntu' in (p.mechanisms || {}) ? 'ntu' : B.mech.value;
-  const mans = p.manoeuvres ? Object.fromEntries(Object.entries(p.manoeuvres).map(([k, v]) => [k, { label: v.doc || k }])) : null;
-  for (const [k, m] of Object.entries(MANOEUVRES)) B.man.append(el('option', { value: k, text: m.label }));
-  if (mans) for (const [k, m] of Object.entries(mans)) if (!MANOEUVRES[k]) B.man.append(el('option', { value: k, text: `${m.label} (core)`, disabled: true }));
+  const mans = manoeuvreOptions(p);
+  for (const [k, label] of mans) B.man.append(el('option', { value: k, text: label }));
   app.controllerModes = fillControllers(B, p);
   B.ctrlParams = buildControllerParams(p);
   const onCtrl = () => { $('b-ctrl-params').hidden = B.ctrl.value === 'off'; };
@@ -43,8 +42,13 @@ export function initBuilder(app) {
   B.mech.addEventListener('change', onMech);
   onMech();
   const onMan = () => {
-    $('b-man-doc').textContent = (MANOEUVRES[B.man.value] || {}).doc || '';
-    B.amp.disabled = B.tstart.disabled = B.man.value === 'free';
+    const m = mans.find((x) => x[0] === B.man.value);
+    $('b-man-doc').textContent = m ? m[2] : '';
+    const core = CORE_MANOEUVRES[B.man.value];
+    // The fields the manoeuvre reads: a core manoeuvre its own (sine with dwell
+    // sizes its steer from the car; the lane change starts at its gate).
+    B.amp.disabled = B.man.value === 'free' || (!!core && !core.fields.includes('steer')) || (!core && !!(p.manoeuvres || {})[B.man.value]);
+    B.tstart.disabled = B.man.value === 'free' || (!!core && !core.fields.includes('start'));
   };
   B.man.addEventListener('change', onMan);
   onMan();

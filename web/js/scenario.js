@@ -58,6 +58,35 @@ export const MANOEUVRES = {
 
 function round(v) { return Math.round(v * 1e6) / 1e6; }
 
+// The core's own manoeuvres (presets.manoeuvres, driver.manoeuvre in
+// docs/scenario.md) the builder writes, with the builder fields each takes (the
+// scenario schema's manoeuvre_<type>); `replaces`: the page's steer table of the
+// same test, not offered beside it, so each manoeuvre is listed once.
+export const CORE_MANOEUVRES = {
+  step_steer: { label: 'Step steer (ISO 7401)', fields: ['speed', 'start', 'steer'], replaces: 'step' },
+  sine_with_dwell: { label: 'Sine with dwell (FMVSS 126)', fields: ['speed', 'start'], replaces: 'sine_dwell' },
+  double_lane_change: { label: 'Double lane change (ISO 3888-2, path-following driver)', fields: ['speed'], replaces: 'lane_change' },
+  steady_state_circular: { label: 'Steady-state circle (ISO 4138, constant radius)', fields: ['speed', 'start'], replaces: 'circle' },
+  split_mu_acceleration: { label: 'Split-mu acceleration', fields: ['speed', 'start'] },
+};
+
+// The Manoeuvre list: [value, label, doc] once per manoeuvre. The core's own where
+// the server lists them (presets.manoeuvres: name -> description), else the
+// page's steer tables; free driving first.
+export function manoeuvreOptions(presets) {
+  const core = presets && presets.manoeuvres && typeof presets.manoeuvres === 'object' ? presets.manoeuvres : {};
+  const out = [['free', MANOEUVRES.free.label, MANOEUVRES.free.doc]];
+  const replaced = new Set();
+  for (const [k, d] of Object.entries(core)) {
+    const c = CORE_MANOEUVRES[k];
+    const doc = typeof d === 'string' ? d : (d && d.doc) || '';
+    out.push([k, c ? c.label : k.replace(/_/g, ' '), `The core's manoeuvre "${k}" (driver.manoeuvre): ${doc}`]);
+    if (c && c.replaces) replaced.add(c.replaces);
+  }
+  for (const [k, m] of Object.entries(MANOEUVRES)) if (k !== 'free' && !replaced.has(k)) out.push([k, m.label, m.doc]);
+  return out;
+}
+
 // A number field's value for the document: a number, or (when it is not one) the
 // text itself, so that the server's validation names the field.
 export function numField(el) {
@@ -67,9 +96,11 @@ export function numField(el) {
   return Number.isFinite(v) ? v : s;
 }
 
-// The builder's manoeuvre phases [[t, name], ...] for the event log.
+// The builder's manoeuvre phases [[t, name], ...] for the event log (the core's
+// manoeuvres report their own).
 export function builderPhases(f) {
-  const man = MANOEUVRES[f.man.value] || MANOEUVRES.free;
+  if (!MANOEUVRES[f.man.value]) return [];
+  const man = MANOEUVRES[f.man.value];
   const t0 = numField(f.tstart);
   return man.phases(typeof t0 === 'number' ? t0 : 1);
 }
@@ -81,10 +112,11 @@ export function builderDoc(f) {
   const kmh = numField(f.speed);
   const amp = numField(f.amp);
   const t0 = numField(f.tstart) ?? 1;
+  const core = !MANOEUVRES[f.man.value] && f.man.value ? f.man.value : null;
   const man = MANOEUVRES[f.man.value] || MANOEUVRES.free;
   const doc = {
     name: f.name.value || 'dashboard_run',
-    description: `Built in the dashboard: ${man.label}`,
+    description: `Built in the dashboard: ${core ? (CORE_MANOEUVRES[core] || { label: core }).label : man.label}`,
     mode: 'vehicle',
     duration: numField(f.duration),
     vehicle,
@@ -96,6 +128,20 @@ export function builderDoc(f) {
       drive_torque: numField(f.torque),
     },
   };
+  if (core) {
+    // The core's manoeuvre: it steers (and holds the speed) itself.
+    const fields = (CORE_MANOEUVRES[core] || { fields: ['speed'] }).fields;
+    const m = { type: core };
+    // The manoeuvre's speed is the initial speed too (the core refuses both).
+    if (fields.includes('speed')) { m.speed = doc.driver.initial_speed; delete doc.driver.initial_speed; }
+    if (fields.includes('start')) m.start = t0;
+    if (fields.includes('steer') && amp !== undefined) {
+      if (typeof amp === 'number') { m.steer = round(Math.abs(amp) * DEG); if (amp < 0) m.direction = 'right'; } else m.steer = amp;
+    }
+    for (const k of Object.keys(m)) if (m[k] === undefined) delete m[k];
+    doc.driver.manoeuvre = m;
+    delete doc.driver.steer;
+  }
   const tvd = numField(f.tvd);
   if (mech === 'ntu' && tvd !== undefined) doc.actuators = { tv_brake: tvd };
   if (mech === 'in_wheel' && tvd !== undefined) doc.actuators = { k_fl: tvd, k_rl: tvd };
@@ -220,9 +266,32 @@ export function vehicleGeometry(presets, vehicle) {
   };
 }
 
-// The same scenario request with its torque-vectoring command forced on or off
-// (for "TVD on + TVD off" side by side).
-export function withTvd(req, on) {
+// "(vehicle, 6 s)" for a scenario list entry or document: the core's default mode
+// (vehicle, docs/scenario.md) when it has none.
+export function scenarioSummary(s) {
+  const parts = [s && typeof s.mode === 'string' ? s.mode : 'vehicle'];
+  if (s && typeof s.duration === 'number') parts.push(`${s.duration} s`);
+  return parts.join(', ');
+}
+
+// The same scenario request with torque vectoring on or off (for "TVD on + TVD off"
+// side by side). how = 'controller' (the default): the yaw-rate controller on or
+// off, the scenario's own controller or else mode yaw_rate with the core's gains;
+// 'open_loop': a constant actuator command (the scenario's own, else 30 N·m of TV
+// brake or a 0.3 left share) against none.
+export function withTvd(req, on, how = 'controller') {
+  // A rig has no yaw to control: its TVD is the open-loop command.
+  if (how === 'controller' && !(req.kind === 'scenario' && req.doc && req.doc.mode === 'rig')) {
+    const out = { ...req, label: `${req.label} · TVD ${on ? 'on' : 'off'}`, tvdOn: on };
+    if (req.kind === 'scenario') {
+      out.doc = JSON.parse(JSON.stringify(req.doc));
+      const c = out.doc.controller && typeof out.doc.controller === 'object' && out.doc.controller.mode !== 'off' ? out.doc.controller : { mode: 'yaw_rate' };
+      out.doc.controller = { ...c, enabled: on };
+    } else {
+      out.overrides = { ...(req.overrides || {}), controller: { mode: 'yaw_rate', enabled: on } };
+    }
+    return out;
+  }
   const mech = req.kind === 'scenario' ? docMechanism(req.doc) : req.mechanism;
   let act;
   if (mech === 'in_wheel') act = on ? {} : { k_fl: 0.5, k_rl: 0.5 };
@@ -235,16 +304,12 @@ export function withTvd(req, on) {
     const cur = req.doc.actuators && req.doc.actuators.k_fl;
     if (cur === undefined || cur === 0.5) act = { k_fl: 0.3, k_rl: 0.3 };
   }
-  const out = { ...req, label: `${req.label} · TVD ${on ? 'on' : 'off'}`, tvdOn: on };
-  if (req.kind === 'scenario' && req.doc.controller && typeof req.doc.controller === 'object') {
-    // A yaw controller commands the TVD: switch the controller.
-    out.doc = JSON.parse(JSON.stringify(req.doc));
-    out.doc.controller.enabled = on;
-    return out;
-  }
+  const out = { ...req, label: `${req.label} · open-loop TVD ${on ? 'on' : 'off'}`, tvdOn: on };
   if (req.kind === 'scenario') {
     out.doc = JSON.parse(JSON.stringify(req.doc));
     out.doc.actuators = { ...(out.doc.actuators || {}), ...act };
+    // The scenario's own yaw controller would replace the command: off in both runs.
+    if (out.doc.controller && typeof out.doc.controller === 'object') out.doc.controller.enabled = false;
   } else {
     out.overrides = { ...(req.overrides || {}), ...(Object.keys(act).length ? { actuators: act } : {}) };
   }

@@ -4,7 +4,7 @@
 
 import { $, el, clearFieldErrors, showFieldError, showFormError } from './dom.js';
 import { ProtocolError } from './protocol.js';
-import { syntaxLine, withTvd } from './scenario.js';
+import { syntaxLine, withTvd, scenarioSummary } from './scenario.js';
 import { bundledDoc } from './catalogue.js';
 
 // deps: builder (initBuilder), editor (initEditor), createSession(req, speed),
@@ -29,7 +29,7 @@ export function initStart(app, deps) {
   }
   const onBundled = () => {
     const s = app.scenarios.find((x) => x.name === sel.value);
-    if (s) $('bundled-desc').textContent = `${s.description || ''} (${s.mode}, ${s.duration} s)`;
+    if (s) $('bundled-desc').textContent = `${s.description || ''} (${scenarioSummary(s)})`;
   };
   sel.addEventListener('change', onBundled);
   onBundled();
@@ -97,7 +97,8 @@ export function initStart(app, deps) {
     const label = $('start-label').value.trim();
     if (label) req.label = label;
     const speed = Number($('start-speed').value);
-    const reqs = ab ? [withTvd(req, true), withTvd(req, false)] : [req];
+    const how = $('start-tvd-mode').value;
+    const reqs = ab ? [withTvd(req, true, how), withTvd(req, false, how)] : [req];
     $('start-btn').disabled = $('start-ab').disabled = true;
     try {
       let first = null;
@@ -148,6 +149,28 @@ export function initStart(app, deps) {
     showFormError($('start-error'), msg);
   }
 
+  // The scenario in view, for the Batch view's base: the focused session's (as it
+  // was started), else the one the Start form shows. {doc, label} or {why}.
+  async function viewScenario() {
+    const f = app.focus;
+    if (f) {
+      const req = f.request || {};
+      if (f.doc) return { doc: f.doc, label: `${f.label} (the session in Live)` };
+      if (req.kind === 'preset') {
+        const doc = await bundledDoc(app, req.preset);
+        if (doc && !req.overrides) return { doc, label: `${f.label} (the session in Live)` };
+      }
+      return { why: `the session in Live (${f.label}) was started from a preset the server cannot send as a document; choose another base` };
+    }
+    try {
+      const req = await scenarioRequest();
+      if (req.kind === 'scenario') return { doc: req.doc, label: `${req.label} (${currentSource() === 'bundled' ? 'the bundled scenario' : currentSource() === 'builder' ? "the builder's" : "the JSON editor's"} in Start)` };
+      return { why: `the server cannot send the bundled scenario "${req.preset}" (GET /api/v1/scenarios/{name}); use the builder or the JSON editor as the base` };
+    } catch (e) {
+      return { why: e.message };
+    }
+  }
+
   // For the Batch view's base scenario.
-  return { bundledName: () => sel.value, bundledDoc: () => bundledDoc(app, sel.value) };
+  return { bundledName: () => sel.value, bundledDoc: () => bundledDoc(app, sel.value), viewScenario };
 }
