@@ -3,8 +3,9 @@
 // close, the speed factor, and "Apply driving to every session".
 
 import { $, el } from './dom.js';
-import { KNOWN_INPUTS, DRIVE_INPUTS, RIG_INPUTS, inputMeta } from './inputs.js';
+import { DRIVE_INPUTS, RIG_INPUTS, inputMeta } from './inputs.js';
 import { initialInputs } from './scenario.js';
+import { fmt } from './units.js';
 
 const FLUSH_MS = 40; // at most 25 control messages a second per session
 
@@ -14,21 +15,25 @@ export function initDrive(app, deps) {
   const pendingSets = new Map();
   let flushTimer = null;
 
-  // The sessions the controls act on: the focused one, or all open ones.
+  // A session that reached its duration or closed takes no more driving.
+  const ended = (s) => s.closed || s.state === 'finished';
+
+  // The sessions the controls act on: the focused one, or all running ones.
   function targets() {
     if (!app.focus) return [];
-    if ($('drive-all').checked) return [...app.sessions.values()].filter((s) => !s.closed);
-    return app.focus.closed ? [] : [app.focus];
+    if ($('drive-all').checked) return [...app.sessions.values()].filter((s) => !ended(s));
+    return ended(app.focus) ? [] : [app.focus];
   }
 
   function setInput(name, value, sessions = targets()) {
     for (const s of sessions) {
-      if (!s.inputs.includes(name)) continue;
+      if (!s.inputs.includes(name) || ended(s)) continue;
       s.values[name] = value;
+      s.touched.add(name);
       if (!pendingSets.has(s)) pendingSets.set(s, {});
       pendingSets.get(s)[name] = value;
     }
-    if (!flushTimer) flushTimer = setTimeout(flushSets, FLUSH_MS);
+    if (pendingSets.size && !flushTimer) flushTimer = setTimeout(flushSets, FLUSH_MS);
   }
 
   function flushSets() {
@@ -45,9 +50,11 @@ export function initDrive(app, deps) {
   }
 
   function controlFor(name, s, container) {
-    const m = inputMeta(name, s.inputInfo && s.inputInfo.find((i) => i.name === name));
+    const info = s.inputInfo && s.inputInfo.find((i) => i.name === name);
+    const m = inputMeta(name, info);
     const id = `in-${name.replace(/[^a-z0-9_]/gi, '_')}${container.id === 'generic-inputs' ? '-g' : ''}`;
-    const cur = s.values[name];
+    // The value set here, else the session's own at its start (created.input_info).
+    const cur = s.values[name] !== undefined ? s.values[name] : info && typeof info.value === 'number' ? info.value : undefined;
     const box = el('div', { class: 'ctl', 'data-input': name });
     const label = el('label', { for: id, text: m.label });
     if (m.generic) {
@@ -62,7 +69,8 @@ export function initDrive(app, deps) {
     const inp = el('input', { id, type: 'range', min: String(m.min), max: String(m.max), step: String(m.step), value: String(disp), 'data-input': name });
     const dec = Math.max(0, Math.ceil(-Math.log10(m.step) - 1e-9));
     const show = (known) => {
-      const text = known ? `${Number(inp.value).toFixed(dec)} ${m.unit}` : "scenario's";
+      const v = Number(inp.value);
+      const text = known ? `${m.step === 'any' ? fmt(v) : v.toFixed(dec)} ${m.unit}` : "scenario's";
       out.textContent = text;
       inp.setAttribute('aria-valuetext', known ? text : 'as the scenario sets it');
     };
@@ -85,12 +93,19 @@ export function initDrive(app, deps) {
     const t = s.tvd;
     const sw = el('div', { class: 'switch' });
     const btn = el('button', { type: 'button', id: 'tvd-toggle', role: 'switch', 'aria-checked': String(!!s.tvdOn), disabled: !t });
-    const lbl = el('span', { id: 'tvd-label', text: t ? `TVD (${t.inputs.join(', ')})` : 'TVD: this session has no torque-vectoring input' });
+    // "TVD" is the yaw controller when the session has one; otherwise the switch is
+    // what it is: a constant open-loop actuator command (the same torque shift
+    // whichever way the car turns), and says so.
+    const ctrl = t && t.inputs.includes('controller_enable');
+    const lbl = el('span', { id: 'tvd-label', text: !t ? 'TVD: this session has no torque-vectoring input' : ctrl ? `TVD: yaw controller (${t.inputs.join(', ')})` : t.kind === 'enable' ? `TVD (${t.inputs.join(', ')})` : `Open-loop TVD command (${t.inputs.join(', ')}), no controller` });
     btn.setAttribute('aria-labelledby', 'tvd-label');
     btn.textContent = s.tvdOn ? 'On' : s.tvdOn === false ? 'Off' : 'Scenario';
     btn.addEventListener('click', () => toggleTvd());
     sw.append(lbl, btn);
     box.append(sw);
+    if (t && t.kind !== 'enable') {
+      box.append(el('p', { class: 'muted small', id: 'tvd-note', text: 'This session has no yaw controller: "On" applies a fixed command, the same in either turn direction. For closed-loop TVD start it with a Controller (builder) or "TVD on" meaning the yaw-rate controller (Start).' }));
+    }
     if (t && t.amountLabel) {
       const id = 'tvd-amount';
       const inp = el('input', { id, type: 'number', min: String(t.min), max: String(t.max), step: String(t.step), value: String(t.on) });
@@ -123,6 +138,25 @@ export function initDrive(app, deps) {
     }
     for (const name of s.inputs) gen.append(controlFor(name, s, gen));
     $('speed-factor').value = s.pacing === 'max' ? 'max' : String(s.speed);
+    syncEnded();
+  }
+
+  // A session that has ended: its controls disabled, a notice, and Reset.
+  function syncEnded() {
+    const s = app.focus;
+    const over = !!s && ended(s);
+    const notice = $('drive-ended');
+    notice.hidden = !over;
+    if (over) {
+      $('drive-ended-text').textContent = s.closed
+        ? `This session is ${s.state === 'lost' ? 'gone from the server' : 'closed'}: driving no longer reaches it.`
+        : `This session ended at its duration, t = ${s.duration} s: keys and switches no longer act on it. Reset it to run again from t = 0.`;
+      $('drive-ended-reset').hidden = s.closed;
+    }
+    for (const e of document.querySelectorAll('#drive-controls input, #drive-controls button, #drive-controls select, #generic-inputs input')) e.disabled = over || (e.id === 'tvd-toggle' && !(s && s.tvd));
+    const pad = $('drive-pad');
+    if (over) pad.setAttribute('aria-disabled', 'true');
+    else pad.removeAttribute('aria-disabled');
   }
 
   function applyTvd(s, on) {
@@ -132,23 +166,25 @@ export function initDrive(app, deps) {
     for (const n of t.inputs) set[n] = on ? t.on : t.off;
     for (const [n, v] of Object.entries(set)) setInput(n, v, [s]);
     s.tvdOn = on;
-    log(s, { t: s.now(), kind: 'control', text: `TVD ${on ? 'on' : 'off'} (${Object.entries(set).map(([n, v]) => `${n} = ${v}`).join(', ')})` });
+    const what = t.kind === 'enable' ? 'TVD' : 'open-loop TVD';
+    log(s, { t: s.now(), kind: 'control', text: `${what} ${on ? 'on' : 'off'} (${Object.entries(set).map(([n, v]) => `${n} = ${v}`).join(', ')})` });
   }
 
   function toggleTvd() {
     const f = app.focus;
-    if (!f || !f.tvd) return;
+    if (!f || !f.tvd || ended(f)) return;
     const on = !f.tvdOn;
     for (const s of targets()) if (s.tvd) applyTvd(s, s === f ? on : !s.tvdOn);
     build();
     $('tvd-toggle').focus();
   }
 
-  // One key press on an input: its step (KNOWN_INPUTS[name].key) from its value now.
+  // One key press on an input: its key step (inputs.js) from its value now.
   function nudge(name, dir) {
     const f = app.focus;
     if (!f || !f.inputs.includes(name)) return false;
-    const m = KNOWN_INPUTS[name];
+    const m = inputMeta(name, f.inputInfo && f.inputInfo.find((i) => i.name === name));
+    if (!m || m.generic) return false;
     const live = f.store && f.store.has(name) ? f.store.last(name) : undefined;
     const cur = (f.values[name] !== undefined ? f.values[name] : live !== undefined ? live : name === 'mu' ? 1 : 0) * m.k;
     const v = Math.min(m.max, Math.max(m.min, cur + dir * m.key));
@@ -160,7 +196,7 @@ export function initDrive(app, deps) {
 
   async function pauseResume() {
     const f = app.focus;
-    if (!f) return;
+    if (!f || ended(f)) return;
     const type = f.state === 'paused' ? 'resume' : 'pause';
     for (const s of targets()) {
       try {
@@ -188,19 +224,26 @@ export function initDrive(app, deps) {
   });
   pad.addEventListener('keyup', (e) => { if (e.key === 'b' || e.key === 'B') setInput('brake', 0); });
   $('btn-pause').addEventListener('click', pauseResume);
-  $('btn-reset').addEventListener('click', async () => {
-    for (const s of targets()) {
+  // Reset: the focused session (or, driving all, every open one) back to t = 0,
+  // finished ones included.
+  async function reset() {
+    if (!app.focus) return;
+    const all = $('drive-all').checked ? [...app.sessions.values()] : [app.focus];
+    for (const s of all.filter((x) => !x.closed)) {
       try {
         const a = await app.conn.request({ type: 'reset', session: s.id }, 'ack');
         s.state = a.state;
         s.values = initialInputs(s.doc);
+        s.touched.clear();
         s.controls = [];
         log(s, { t: 0, kind: 'session', text: 'reset to t = 0' });
       } catch (e) { log(s, { t: s.now(), kind: 'error', text: e.message }); }
     }
     build();
     deps.renderBar();
-  });
+  }
+  $('btn-reset').addEventListener('click', reset);
+  $('drive-ended-reset').addEventListener('click', reset);
   $('btn-close').addEventListener('click', () => { if (app.focus) deps.closeSession(app.focus); });
   $('speed-factor').addEventListener('change', async () => {
     const v = $('speed-factor').value;
@@ -214,5 +257,7 @@ export function initDrive(app, deps) {
     }
   });
 
-  return { build };
+  // Controls waiting to be sent (for the browser tests: a finished session queues none).
+  app.drivePending = () => pendingSets.size + (flushTimer ? 1 : 0);
+  return { build, syncEnded };
 }

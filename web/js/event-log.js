@@ -6,28 +6,49 @@ import { $, el } from './dom.js';
 
 const KIND_MARK = { control: '#1f5fbf', error: '#b3261e', saturation: '#a05a00', phase: '#5a3bb5', finished: '#2b8a3e' };
 const MAX_LINES = 300;
+// Changes of one input less than this apart (sim time, s) are one burst: one log
+// line and one plot marker (at the burst's start), however many key presses or
+// slider steps it took.
+export const COALESCE_S = 2;
+
+// Folds an input event into the session's running burst of that input, if any:
+// returns the burst's entry (updated) or null when it starts a new one.
+// bursts: Map input name -> entry, per session.
+export function foldInput(bursts, entry) {
+  const m = /^(\S+) = (.*)$/.exec(entry.text);
+  if (!m) return null;
+  const prev = bursts.get(m[1]);
+  if (prev && entry.t >= prev.t && entry.t - prev.tLast < COALESCE_S) {
+    prev.count++;
+    prev.tLast = entry.t;
+    prev.last = m[2];
+    prev.text = `${m[1]} = ${m[2]} (${prev.count} changes, ${prev.t.toFixed(2)}–${entry.t.toFixed(2)} s)`;
+    return prev;
+  }
+  entry.count = 1;
+  entry.tLast = entry.t;
+  bursts.set(m[1], entry);
+  return null;
+}
 
 export function initEventLog(app) {
-  let lastInputEvent = null;
+  const bursts = new WeakMap(); // session -> Map(input -> its burst's entry)
 
   function log(s, ev) {
     const kind = ev.kind || 'other';
     const entry = { t: ev.t || 0, kind, text: ev.text || '', session: s, marker: ev.marker !== undefined ? ev.marker : KIND_MARK[kind] };
-    // Slider drags send many inputs: fold repeats of one input into one line.
-    if (kind === 'input' && lastInputEvent && lastInputEvent.session === s) {
-      const a = /^(\S+) =/.exec(entry.text), b = /^(\S+) =/.exec(lastInputEvent.text);
-      if (a && b && a[1] === b[1] && entry.t - lastInputEvent.t < 2 && s.events[s.events.length - 1] === lastInputEvent) {
-        lastInputEvent.text = entry.text;
-        lastInputEvent.t = entry.t;
-        if (lastInputEvent.li) {
-          lastInputEvent.li.querySelector('.t').textContent = entry.t.toFixed(2);
-          lastInputEvent.li.querySelector('.text').textContent = entry.text;
-        }
+    // Key presses and slider drags send many inputs: one line (and one marker) a burst.
+    if (kind === 'input') {
+      if (!bursts.has(s)) bursts.set(s, new Map());
+      const b = bursts.get(s);
+      const prev = foldInput(b, entry);
+      if (prev && s.events.includes(prev)) {
+        if (prev.li) prev.li.querySelector('.text').textContent = prev.text;
         return;
       }
+      if (prev) { b.delete(/^(\S+) =/.exec(entry.text)[1]); foldInput(b, entry); }
     }
     s.addEvent(entry);
-    if (kind === 'input') lastInputEvent = entry;
     if (app.focus === s || $('drive-all').checked) appendLi(entry);
   }
 
@@ -81,6 +102,6 @@ export function initEventLog(app) {
 
   $('drive-all').addEventListener('change', render);
   $('ev-filter').addEventListener('change', render);
-  $('ev-clear').addEventListener('click', () => { for (const s of app.sessions.values()) s.events = []; render(); });
+  $('ev-clear').addEventListener('click', () => { for (const s of app.sessions.values()) { s.events = []; bursts.delete(s); } render(); });
   return { log, render, checkSaturation };
 }

@@ -36,6 +36,7 @@ export class Session {
     this.events = [];
     this.markers = [];
     this.values = Object.assign({}, meta.initialInputs || {}); // SI values set from here
+    this.touched = new Set();           // inputs the user has set since the start or a reset
     this.request = meta.request || null; // the Start request (a preset's name and overrides)
     this.controls = [];                 // applied controls since the last reset: {t, set} (downloads.js)
     this.sat = {};                      // saturation flags found by the page
