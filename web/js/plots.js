@@ -24,10 +24,13 @@ export const PLOT_DEFS = [
   { id: 'slip', title: 'Sideslip and lateral acceleration', series: [['beta', 'y', 'sideslip β'], ['ay', 'y2', 'lateral acc.']], minSpan: { y: 0.5, y2: 0.5 } },
   { id: 'wspeed', title: 'Wheel speeds', series: [['omega_fl'], ['omega_fr'], ['omega_rl'], ['omega_rr']], minSpan: { y: 1 } },
   { id: 'wtorque', title: 'Wheel torques', series: [['torque_fl'], ['torque_fr'], ['torque_rl'], ['torque_rr']], minSpan: { y: 10 } },
-  { id: 'split', title: 'Torque split per axle (right wheel share)', series: [['split_front'], ['split_rear']], fixed: { y: [0, 1] } },
+  { id: 'split', title: 'Torque split per axle (right wheel share)', series: [['split_front'], ['split_rear']], fixed: { y: [0, 1] }, yLabel: 'right wheel / axle torque' },
   { id: 'act', title: 'Actuators (commands and saturation)', series: [[/^(brake_tv|clutch_.+|motor_.+|tv_.+)$/]], minSpan: { y: 10 } },
   { id: 'ymoment', title: 'Yaw moment from the torque difference', series: [['yaw_moment']], minSpan: { y: 20 } },
-  { id: 'power', title: 'Power and energy', series: [[/^power_.+$/, 'y'], ['energy', 'y2'], ['energy_dissipated', 'y2']], minSpan: { y: 1, y2: 1 } },
+  // Power in two groups: the flow (drive, battery, total loss; energies on y2) and
+  // the losses by where they arise (every other power_* channel).
+  { id: 'power', title: 'Power flow and energy', series: [['power_drive', 'y', 'drive'], ['power_battery', 'y', 'battery'], ['power_loss', 'y', 'losses (total)'], ['energy', 'y2', 'energy'], ['energy_dissipated', 'y2', 'dissipated'], ['energy_battery', 'y2', 'battery energy']], minSpan: { y: 1, y2: 1 } },
+  { id: 'losses', title: 'Power losses by source', series: [[/^power_(?!drive$|battery$|loss$).+$/, 'y']], minSpan: { y: 1 } },
   { id: 'speed', title: 'Speed', series: [['vx', 'y', 'vx']], minSpan: { y: 2 } },
   // Rig mode (a driveline on a bench).
   { id: 'rigw', title: 'Rig: output speeds', series: [['omega_left'], ['omega_right']], minSpan: { y: 1 } },
@@ -126,7 +129,8 @@ function markerPlugin(getMarkers) {
 
 // One plot: a definition shown for one or more sessions.
 export class Plot {
-  constructor(container, { title, id, view, syncKey, height = 190, minSpan = {}, fixed = {} }) {
+  constructor(container, { title, id, view, syncKey, height = 190, minSpan = {}, fixed = {}, yLabel }) {
+    this.yLabel = yLabel; // the y axis's label, when its unit alone says nothing ("–")
     this.minSpan = minSpan;
     this.fixed = fixed;
     this.box = document.createElement('figure');
@@ -218,7 +222,7 @@ export class Plot {
       scales: { x: { time: false }, y: { range: this.yRange('y') }, y2: { range: this.yRange('y2') } },
       axes: [
         { label: 't (s)', labelSize: 16, size: 34 },
-        { label: yUnit, labelSize: 16, size: 52, scale: 'y' },
+        { label: this.yLabel || yUnit, labelSize: 16, size: 52, scale: 'y' },
         ...(y2 ? [{ label: y2.unit, labelSize: 16, size: 52, scale: 'y2', side: 1, grid: { show: false } }] : []),
       ],
       series: [
