@@ -161,7 +161,7 @@ test('steering flips the yaw rate\'s sign in the readout and the plot; the TVD s
   if (await page.$eval('#tvd-toggle', (b) => b.getAttribute('aria-checked')) !== 'false') fail('the TVD switch is not off at the start');
   await page.focus('#drive-pad');
   await page.keyboard.press('t');
-  await waitFor(page, () => [...document.querySelectorAll('#event-log li[data-kind=control] .text')].some((t) => /^TVD on/.test(t.textContent)), null, 'the "TVD on" entry in the event log');
+  await waitFor(page, () => [...document.querySelectorAll('#event-log li[data-kind=control] .text')].some((t) => /^open-loop TVD on/.test(t.textContent)), null, 'the "open-loop TVD on" entry in the event log');
   await waitFor(page, () => [...document.querySelectorAll('#event-log li[data-kind=input] .text')].some((t) => /^tv_brake = 30/.test(t.textContent)), null, 'the server\'s tv_brake input event');
   await waitFor(page, (o) => {
     const p = window.tvsim.livePlots.find((x) => x.id === 'wtorque');
@@ -175,7 +175,7 @@ test('steering flips the yaw rate\'s sign in the readout and the plot; the TVD s
   const on = await diff();
   await page.screenshot({ path: path.join(OUT, 'live.png') });
   await page.click('#tvd-toggle');
-  await waitFor(page, () => [...document.querySelectorAll('#event-log li[data-kind=control] .text')].some((t) => /^TVD off/.test(t.textContent)), null, 'the "TVD off" entry in the event log');
+  await waitFor(page, () => [...document.querySelectorAll('#event-log li[data-kind=control] .text')].some((t) => /^open-loop TVD off/.test(t.textContent)), null, 'the "open-loop TVD off" entry in the event log');
   await waitFor(page, (o) => {
     const p = window.tvsim.livePlots.find((x) => x.id === 'wtorque');
     const d = p.u.data, n = p.names;
@@ -315,8 +315,9 @@ test('with a yaw controller, the TVD switch is its on/off input and its gains ar
 
 test('two sessions side by side overlay in Compare with a legend', async ({ ctx, base }) => {
   const page = await openPage(ctx, base);
-  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-tvd': 0, 'b-mu': 1, 'b-duration': 60, 'b-name': 'ab' });
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step_steer', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-tvd': 0, 'b-mu': 1, 'b-duration': 60, 'b-name': 'ab' });
   await page.selectOption('#start-speed', '2');
+  await page.selectOption('#start-tvd-mode', 'open_loop');
   await page.click('#start-ab');
   await waitFor(page, () => window.tvsim.sessions.size === 2, null, 'two sessions');
   await page.click('#tab-compare');
@@ -336,7 +337,7 @@ test('two sessions side by side overlay in Compare with a legend', async ({ ctx,
 
 test('a small batch runs to completion, and its KPI table has every row', async ({ ctx, base }) => {
   const page = await openPage(ctx, base);
-  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-tvd': 10, 'b-mu': 1, 'b-name': 'batch_test' });
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step_steer', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-tvd': 10, 'b-mu': 1, 'b-name': 'batch_test' });
   await page.click('#tab-batch');
   await page.selectOption('#batch-base', 'builder');
   await page.fill('#batch-duration', '2');
@@ -400,6 +401,174 @@ test('a Sobol design over two parameters plots each one\'s first-order sensitivi
   const speed = bars.find((b) => b[0] === '/driver/initial_speed');
   if (!speed || !(speed[1] > 0.5)) fail(`the initial speed's effect on final_speed is ${speed && speed[1]}`);
   await page.screenshot({ path: path.join(OUT, 'design.png'), fullPage: true });
+  await page.close();
+});
+
+// ------------------------------------------------------------------ issue 14: what misled
+
+const liveReady = (page) => waitFor(page, () => document.querySelector('#ro-yaw_rate') && !Number.isNaN(Number(document.querySelector('#ro-yaw_rate').dataset.value)), null, 'the yaw-rate readout');
+const kpiCells = (page, kpi) => page.$$eval(`#kpi-table tbody td[data-kpi="${kpi}"]`, (c) => c.map((x) => ({ text: x.textContent, title: x.title })));
+
+test('a scenario without mode reads as vehicle; Batch defaults to the scenario in view and its own duration; an uncomputed KPI is "not evaluated"', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await page.selectOption('#bundled-select', 'fmvss126_sine_with_dwell');
+  const desc = await page.$eval('#bundled-desc', (p) => p.textContent);
+  if (/undefined/.test(desc) || !/\(vehicle, 6 s\)$/.test(desc)) fail(`the description ends "${desc.slice(-40)}"`);
+  await page.selectOption('#start-speed', '4');
+  await page.click('#start-btn');
+  await liveReady(page);
+  await page.click('#tab-batch');
+  if (await page.$eval('#batch-base', (s) => s.value) !== 'view') fail('the batch base is not the scenario in view');
+  if (await page.$eval('#batch-duration', (i) => i.value) !== '') fail('the duration per run is not empty (the scenario\'s own)');
+  await waitFor(page, () => /fmvss126_sine_with_dwell/.test(document.getElementById('batch-base-desc').dataset.base || ''), null, 'the base to be the started scenario');
+  if (await page.$eval('#batch-base-desc', (p) => p.dataset.duration) !== '6') fail(`the base's own duration is "${await page.$eval('#batch-base-desc', (p) => p.textContent)}"`);
+  await page.fill('#p1-path', '/road/mu');
+  await page.fill('#p1-values', '1');
+  await page.fill('#p2-path', '');
+  await page.fill('#p2-values', '');
+  // Its own 6 s: the yaw-rate ratios and the verdict are computed.
+  await page.click('#batch-submit');
+  await waitFor(page, () => document.getElementById('batch-state').dataset.state === 'done', null, 'the batch to finish', 120000);
+  const dur = await kpiCells(page, 'duration');
+  if (dur.length !== 1 || Number(dur[0].text) !== 6) fail(`the run lasted ${JSON.stringify(dur)}, not the scenario's 6 s`);
+  const ratio = await kpiCells(page, 'swd_yaw_rate_ratio_1s');
+  if (!Number.isFinite(Number(ratio[0].text))) fail(`swd_yaw_rate_ratio_1s over 6 s is ${JSON.stringify(ratio)}`);
+  const verdict = await kpiCells(page, 'swd_pass');
+  if (!/^(pass|fail)$/.test(verdict[0].text)) fail(`swd_pass over 6 s reads ${JSON.stringify(verdict)}`);
+  // The KPI table is in the page's units: deg/s, then rad/s when switched to SI.
+  const yawHead = () => page.$$eval('#kpi-table thead th', (h) => h.map((x) => x.textContent).find((t) => t.startsWith('max_yaw_rate')));
+  if (!/\[deg\/s\]/.test(await yawHead())) fail(`the KPI table says ${await yawHead()}`);
+  const degs = Number((await kpiCells(page, 'max_yaw_rate'))[0].text);
+  await page.selectOption('#unit-system', 'si');
+  await waitFor(page, () => /\[rad\/s\]/.test([...document.querySelectorAll('#kpi-table thead th')].map((x) => x.textContent).join()), null, 'the KPI table in SI');
+  const rads = Number((await kpiCells(page, 'max_yaw_rate'))[0].text);
+  if (!(Math.abs(rads * 180 / Math.PI - degs) < 0.01 * Math.abs(degs))) fail(`max_yaw_rate ${degs} deg/s is ${rads} rad/s in SI`);
+  await page.selectOption('#unit-system', 'engineering');
+  // Cut to 3 s, the ratios cannot be computed: "not evaluated" with why, not a failure.
+  await page.fill('#batch-duration', '3');
+  await page.click('#batch-submit');
+  await waitFor(page, () => document.getElementById('batch-state').dataset.state === 'done' && document.querySelector('#kpi-table td[data-kpi="duration"]') && document.querySelector('#kpi-table td[data-kpi="duration"]').textContent === '3', null, 'the 3 s batch to finish', 120000);
+  const cut = await kpiCells(page, 'swd_yaw_rate_ratio_1s');
+  const pass = await kpiCells(page, 'swd_pass');
+  if (cut[0].text !== 'not evaluated' || !cut[0].title) fail(`swd_yaw_rate_ratio_1s over 3 s reads ${JSON.stringify(cut)}`);
+  if (pass[0].text !== 'not evaluated' || !/swd_yaw_rate_ratio/.test(pass[0].title)) fail(`swd_pass over 3 s reads ${JSON.stringify(pass)}`);
+  await page.close();
+});
+
+test('"TVD on" is the yaw controller; the open-loop command is an explicit, labelled choice whose readout matches its input', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'free', 'b-speed': 60, 'b-tvd': 0, 'b-mu': 1, 'b-duration': 600, 'b-ctrl': 'off', 'b-name': 'tvd_meaning' });
+  if (await page.$eval('#start-tvd-mode', (s) => s.value) !== 'controller') fail('"TVD on" does not mean the controller by default');
+  await page.click('#start-ab');
+  await waitFor(page, () => window.tvsim.sessions.size === 2, null, 'two sessions');
+  const docs = await page.evaluate(() => [...window.tvsim.sessions.values()].map((s) => [s.label, s.doc.controller, s.inputs.includes('controller_enable')]));
+  const on = docs.find((d) => /TVD on$/.test(d[0])), offd = docs.find((d) => /TVD off$/.test(d[0]));
+  if (!on || !offd || JSON.stringify(on[1]) !== '{"mode":"yaw_rate","enabled":true}' || JSON.stringify(offd[1]) !== '{"mode":"yaw_rate","enabled":false}' || !on[2]) fail(`the two runs: ${JSON.stringify(docs)}`);
+  await waitFor(page, () => /yaw controller \(controller_enable\)/.test((document.getElementById('tvd-label') || {}).textContent || ''), null, 'the switch to name the yaw controller');
+  for (let n = 2; n > 0; n--) {
+    await page.click('.sess-chip button[aria-label^="Close"]');
+    await waitFor(page, (k) => window.tvsim.sessions.size === k - 1, n, 'a session to close');
+  }
+  // One session with no controller: the switch says what it is, and the readout
+  // of the TV brake reads as its command (+30 N·m, not -30).
+  await page.click('#tab-start');
+  await page.click('#start-btn');
+  await liveReady(page);
+  const lbl = await page.$eval('#tvd-label', (l) => l.textContent);
+  if (!/^Open-loop TVD command \(tv_brake\), no controller$/.test(lbl) || !(await page.$('#tvd-note'))) fail(`the switch of a session without a controller says "${lbl}"`);
+  const amount = Number(await page.$eval('#tvd-amount', (i) => i.value));
+  await page.click('#tvd-toggle');
+  await waitFor(page, (a) => Math.abs(Number(document.getElementById('ro-brake_tv').dataset.value) - a) < 0.5, amount, `the TV brake readout to read +${amount} N·m like its input`);
+  await page.close();
+});
+
+test('a finished session takes no keys or switches, says it ended and offers Reset', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base, {
+    beforeLoad: (p) => p.addInitScript(() => {
+      window.__sent = [];
+      const send = WebSocket.prototype.send;
+      WebSocket.prototype.send = function (data) { window.__sent.push(String(data)); return send.call(this, data); };
+    }),
+  });
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'free', 'b-speed': 60, 'b-tvd': 0, 'b-mu': 1, 'b-duration': 1, 'b-ctrl': 'off', 'b-name': 'short' });
+  await page.selectOption('#start-speed', '4');
+  await page.click('#start-btn');
+  await waitFor(page, () => window.tvsim.focus && window.tvsim.focus.state === 'finished', null, 'the session to finish');
+  await waitFor(page, () => !document.getElementById('drive-ended').hidden, null, 'the notice that it ended');
+  const text = await page.$eval('#drive-ended-text', (p) => p.textContent);
+  if (!/ended at its duration, t = 1 s/.test(text)) fail(`the notice says "${text}"`);
+  for (const id of ['#in-steer', '#tvd-toggle', '#tvd-amount']) if (!(await page.$eval(id, (e) => e.disabled))) fail(`${id} is still enabled`);
+  const before = await page.evaluate(() => [window.__sent.length, window.tvsim.focus.events.length]);
+  await page.focus('#drive-pad');
+  for (const k of ['ArrowLeft', 'ArrowUp', 't', 'b']) await page.keyboard.press(k);
+  const after = await page.evaluate(() => [window.__sent.filter((m) => /"type":"control"/.test(m)).length, window.tvsim.focus.events.length, window.tvsim.drivePending()]);
+  if (after[1] !== before[1] || after[2] !== 0) fail(`keys on a finished session were taken: ${after[1] - before[1]} new log entries, ${after[2]} controls pending`);
+  // The reset session runs again (and, 1 s long at 4x, soon ends again: watch for
+  // the moment its controls come back rather than for a state that may be gone).
+  await page.evaluate(() => {
+    window.__reenabled = false;
+    const check = () => { const st = document.getElementById('in-steer'); if (document.getElementById('drive-ended').hidden && st && !st.disabled) window.__reenabled = true; };
+    new MutationObserver(check).observe(document.getElementById('view-live'), { subtree: true, attributes: true, childList: true });
+  });
+  await page.click('#drive-ended-reset');
+  await waitFor(page, () => window.__reenabled && window.tvsim.focus.epoch >= 1, null, 'the reset session to take driving again');
+  if (after[0] !== 0) fail(`control messages were sent to the finished session: ${after[0]}`);
+  await page.close();
+});
+
+test('the steering slider follows the scenario\'s steer; controller inputs start at created.input_info', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step_steer', 'b-amp': 1.4, 'b-tstart': 0.2, 'b-speed': 60, 'b-tvd': 0, 'b-mu': 1, 'b-duration': 600, 'b-ctrl': 'yaw_rate', 'b-name': 'follow' });
+  await page.click('#start-btn');
+  await liveReady(page);
+  await waitFor(page, () => /^scenario's 1\.40 deg$/.test(document.getElementById('in-steer-out').textContent), null, 'the steering slider to show the scenario\'s 1.40 deg');
+  const info = await page.evaluate(() => window.tvsim.focus.inputInfo.find((i) => i.name === 'yaw_kp'));
+  const kp = await page.$eval('#in-yaw_kp', (i) => [Number(i.value), Number(i.min), Number(i.max), document.getElementById('in-yaw_kp-out').textContent]);
+  if (kp[0] !== info.value || kp[1] !== info.min || kp[2] !== info.max || /scenario/.test(kp[3])) fail(`the yaw_kp control shows ${JSON.stringify(kp)}; input_info says ${JSON.stringify(info)}`);
+  await page.close();
+});
+
+test('key presses coalesce into one log line and one plot marker a burst', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'free', 'b-speed': 60, 'b-tvd': 0, 'b-mu': 1, 'b-duration': 600, 'b-ctrl': 'off', 'b-name': 'keys' });
+  await page.click('#start-btn');
+  await liveReady(page);
+  const marks0 = await page.evaluate(() => window.tvsim.focus.markers.length);
+  await page.focus('#drive-pad');
+  for (let i = 0; i < 10; i++) await page.keyboard.press('ArrowLeft');
+  // 10 × 0.25 deg = 2.5 deg: the server's input event for the last press.
+  await waitFor(page, () => [...document.querySelectorAll('#event-log li[data-kind=input] .text')].some((t) => /^steer = 0\.0436332/.test(t.textContent)), null, 'the last steer input in the log');
+  const lines = await page.$$eval('#event-log li[data-kind=input] .text', (l) => l.map((x) => x.textContent).filter((t) => /^steer = /.test(t)));
+  const marks = await page.evaluate(() => window.tvsim.focus.markers.length);
+  if (lines.length !== 1) fail(`ten presses logged ${lines.length} lines: ${lines.join(' | ')}`);
+  if (marks - marks0 !== 1) fail(`ten presses drew ${marks - marks0} markers`);
+  await page.close();
+});
+
+test('each manoeuvre is offered once; the split plot\'s axis is named; the power legend is grouped; SI units switch the live view', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base);
+  const presets = await page.evaluate(async () => (await (await fetch('/api/v1/presets')).json()).manoeuvres);
+  const opts = await page.$$eval('#b-man option', (o) => o.map((x) => [x.value, x.textContent, x.disabled]));
+  const labels = opts.map((o) => o[1].toLowerCase().replace(/\(.*?\)/g, '').replace(/[^a-z]/g, ''));
+  if (new Set(labels).size !== labels.length) fail(`a manoeuvre is listed twice: ${opts.map((o) => o[1]).join(' | ')}`);
+  if (opts.some((o) => o[2])) fail('a manoeuvre is listed but disabled');
+  for (const k of Object.keys(presets || {})) if (!opts.some((o) => o[0] === k)) fail(`the core's manoeuvre ${k} is not offered`);
+  await page.click('#start-btn');
+  await liveReady(page);
+  const splitAxis = await page.$eval('.plot-box[data-plot="split"]', (b) => [...b.querySelectorAll('.u-axis .u-label')].map((l) => l.textContent));
+  if (splitAxis.some((t) => t.trim() === '–' || t.trim() === '-' || !t.trim())) fail(`the split plot's axis labels are ${JSON.stringify(splitAxis)}`);
+  const legend = await page.$$eval('.plot-box[data-plot="power"] .u-legend .u-series', (s) => s.length - 1);
+  if (legend > 7) fail(`the power plot's legend has ${legend} entries`);
+  const all = await page.evaluate(() => window.tvsim.livePlots.flatMap((p) => p.names || []));
+  for (const ch of ['power_drive', 'power_loss', 'power_tire_slip', 'energy']) if (!all.includes(ch)) fail(`${ch} is in no live plot`);
+  const roUnit = () => page.$eval('#ro-yaw_rate .u', (u) => u.textContent);
+  if (await roUnit() !== 'deg/s') fail(`the yaw-rate readout is in ${await roUnit()}`);
+  await page.selectOption('#unit-system', 'si');
+  await waitFor(page, () => document.querySelector('#ro-yaw_rate .u') && document.querySelector('#ro-yaw_rate .u').textContent === 'rad/s', null, 'the readout in rad/s');
+  const yawLabels = await page.$$eval('.plot-box[data-plot="yaw"] .u-legend .u-series .u-label', (l) => l.map((x) => x.textContent));
+  if (!yawLabels.some((t) => /rad\/s/.test(t))) fail(`the yaw plot's legend in SI: ${yawLabels}`);
+  if (!/ rad$/.test(await page.$eval('#in-steer-out', (o) => o.textContent))) fail(`the steering slider in SI says ${await page.$eval('#in-steer-out', (o) => o.textContent)}`);
+  await page.selectOption('#unit-system', 'engineering');
   await page.close();
 });
 

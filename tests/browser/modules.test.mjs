@@ -219,11 +219,89 @@ test('what a document says about its inputs and TVD at t = 0', () => {
   assert.equal(v.steer, undefined); // a table: the scenario's own
   assert.deepEqual([v.drive_torque, v.tv_brake, v.mu, v.brake], [8, 20, 0.8, 0]);
   const req = { kind: 'scenario', doc, label: 'x' };
-  assert.deepEqual(withTvd(req, false).doc.actuators, { tv_brake: 0 });
-  assert.equal(withTvd(req, true).doc.actuators.tv_brake, 20);
-  assert.equal(withTvd({ ...req, doc: { ...doc, actuators: {} } }, true).doc.actuators.tv_brake, 30);
-  const ctrl = withTvd({ kind: 'scenario', doc: { ...doc, controller: { mode: 'yaw_rate' } }, label: 'c' }, false);
-  assert.equal(ctrl.doc.controller.enabled, false);
+  // Open loop, as an explicit choice: a constant command against none.
+  assert.deepEqual(withTvd(req, false, 'open_loop').doc.actuators, { tv_brake: 0 });
+  assert.equal(withTvd(req, true, 'open_loop').doc.actuators.tv_brake, 20);
+  assert.equal(withTvd({ ...req, doc: { ...doc, actuators: {} } }, true, 'open_loop').doc.actuators.tv_brake, 30);
+  assert.equal(withTvd(req, true, 'open_loop').label, 'x · open-loop TVD on');
+  const own = { kind: 'scenario', doc: { ...doc, controller: { mode: 'sideslip', kp: 1 } }, label: 'c' };
+  assert.equal(withTvd(own, true, 'open_loop').doc.controller.enabled, false, 'the scenario\'s controller would override the command');
+  // "TVD on" by default: the yaw controller, the scenario's own or yaw_rate.
+  const ctrl = withTvd(own, false);
+  assert.deepEqual(ctrl.doc.controller, { mode: 'sideslip', kp: 1, enabled: false });
   assert.equal(ctrl.label, 'c · TVD off');
+  assert.deepEqual(withTvd(req, true).doc.controller, { mode: 'yaw_rate', enabled: true });
+  assert.deepEqual(withTvd(req, true).doc.actuators, { tv_brake: 20 }, 'the actuators stay: the controller replaces them while on');
+  assert.deepEqual(withTvd({ kind: 'preset', preset: 'p', label: 'p' }, false).overrides, { controller: { mode: 'yaw_rate', enabled: false } });
+  assert.deepEqual(withTvd({ kind: 'scenario', doc: { mode: 'rig', driveline: { mechanism: 'ntu' } }, label: 'r' }, true).doc.actuators, { tv_brake: 30 }, 'a rig: open loop');
   assert.equal(doc.controller, undefined); // the request's document is not changed
+});
+
+test('a KPI the core could not compute is "not evaluated", in either form the core writes', async () => {
+  const { kpiCell, kpiNotEvaluated, kpiPlotValue } = await import(new URL('batch.js', web));
+  // The core's newer form, an older core's null, and a verdict reached without its inputs.
+  const newer = { swd_yaw_rate_ratio_1s: { value: null, unit: '%', not_evaluated: 'the run ends 1.2 s after COS' }, swd_pass: { value: null, not_evaluated: 'ratios missing' } };
+  assert.deepEqual(kpiCell(newer, 'swd_yaw_rate_ratio_1s'), { text: 'not evaluated', title: 'the run ends 1.2 s after COS', state: 'not-evaluated' });
+  assert.equal(kpiCell(newer, 'swd_pass').title, 'ratios missing');
+  const older = { swd_yaw_rate_ratio_1s: { value: null, unit: '%' }, swd_yaw_rate_ratio_1_75s: { value: 12, unit: '%' }, swd_lateral_displacement: { value: 2.9, unit: 'm' }, swd_stability_pass: false, swd_responsiveness_pass: true, swd_pass: false, max_yaw_rate: { value: 0.5, unit: 'rad/s' } };
+  assert.equal(kpiCell(older, 'swd_pass').text, 'not evaluated');
+  assert.match(kpiCell(older, 'swd_pass').title, /^swd_yaw_rate_ratio_1s not evaluated/);
+  assert.equal(kpiCell(older, 'swd_stability_pass').text, 'not evaluated');
+  assert.equal(kpiCell(older, 'swd_responsiveness_pass').text, 'pass');
+  assert.equal(kpiNotEvaluated(older, 'absent_kpi'), 'the core did not compute it for this run');
+  assert.equal(kpiPlotValue(older, 'swd_pass'), null);
+  assert.equal(kpiPlotValue(older, 'swd_responsiveness_pass'), 1);
+  assert.equal(kpiCell({ ...older, swd_yaw_rate_ratio_1s: { value: 20, unit: '%' } }, 'swd_pass').text, 'fail');
+  assert.equal(kpiCell(older, 'max_yaw_rate').text, fmt(0.5 * 180 / Math.PI));
+});
+
+test('one unit choice: engineering units or SI, for channels, KPIs and sliders', async () => {
+  const { setUnitSystem, unitSystem } = await import(new URL('units.js', web));
+  const { inputMeta } = await import(new URL('inputs.js', web));
+  assert.equal(unitSystem(), 'engineering');
+  assert.deepEqual(displayUnit('max_yaw_rate', 'rad/s').unit, 'deg/s');
+  assert.deepEqual(displayUnit('initial_speed', 'm/s').unit, 'km/h');
+  assert.equal(inputMeta('steer').unit, 'deg');
+  setUnitSystem('si');
+  try {
+    assert.deepEqual(displayUnit('yaw_rate', 'rad/s'), { unit: 'rad/s', k: 1 });
+    assert.deepEqual(displayUnit('power_drive', 'W'), { unit: 'W', k: 1 });
+    const st = inputMeta('steer');
+    assert.equal(st.unit, 'rad');
+    assert.ok(Math.abs(st.max - 12 * Math.PI / 180) < 1e-6 && st.k === 1);
+    assert.equal(inputMeta('drive_torque').unit, 'N·m');
+  } finally { setUnitSystem('engineering'); }
+  // An input the table does not know: its range and a free step from input_info.
+  assert.deepEqual(inputMeta('yaw_kp', { name: 'yaw_kp', unit: 'N*m/(rad/s)', min: 0, max: 1e7, value: 8000 }).step, 'any');
+});
+
+test('driving bursts fold into one log entry', async () => {
+  const { foldInput, COALESCE_S } = await import(new URL('event-log.js', web));
+  const b = new Map();
+  const first = { t: 1, text: 'steer = 0.01 rad' };
+  assert.equal(foldInput(b, first), null);
+  for (let k = 1; k < 10; k++) assert.equal(foldInput(b, { t: 1 + k * 0.1, text: `steer = 0.0${k} rad` }), first);
+  assert.equal(first.count, 10);
+  assert.match(first.text, /^steer = 0\.09 rad \(10 changes, 1\.00–1\.90 s\)$/);
+  assert.equal(foldInput(b, { t: 1.95, text: 'throttle = 0.2' }), null, 'another input: its own burst');
+  assert.equal(foldInput(b, { t: 1.9 + COALESCE_S + 0.01, text: 'steer = 0 rad' }), null, 'a pause ends the burst');
+  assert.equal(foldInput(b, { t: 0.1, text: 'steer = 0.02 rad' }), null, 'after a reset (time went back): a new burst');
+});
+
+test('the builder lists each manoeuvre once and writes the core\'s own', async () => {
+  const { manoeuvreOptions, scenarioSummary } = await import(new URL('scenario.js', web));
+  const presets = { manoeuvres: { step_steer: 'ISO 7401 step steer', sine_with_dwell: 'FMVSS 126', double_lane_change: 'ISO 3888-2', steady_state_circular: 'ISO 4138', split_mu_acceleration: 'split mu' } };
+  const opts = manoeuvreOptions(presets).map((o) => o[0]);
+  assert.deepEqual(opts, ['free', 'step_steer', 'sine_with_dwell', 'double_lane_change', 'steady_state_circular', 'split_mu_acceleration']);
+  assert.deepEqual(manoeuvreOptions(null).map((o) => o[0]), ['free', 'step', 'circle', 'sine_dwell', 'lane_change'], 'an older server: the page\'s tables');
+  const f = (value) => ({ value });
+  const form = { name: f('m'), vehicle: f('toyota_new_ev'), tire: f(''), mech: f('ntu'), axle: f('rear'), mu: f('1'), speed: f('72'), torque: f('8'), man: f('step_steer'), amp: f('-1.5'), tstart: f('0.5'), tvd: f(''), ctrl: f('off'), duration: f('5') };
+  const d = builderDoc(form);
+  assert.deepEqual(d.driver.manoeuvre, { type: 'step_steer', speed: 20, start: 0.5, steer: Math.round(1.5 * Math.PI / 180 * 1e6) / 1e6, direction: 'right' });
+  assert.equal(d.driver.steer, undefined);
+  assert.equal(d.driver.initial_speed, undefined, 'the manoeuvre\'s speed is the initial speed');
+  form.man = f('double_lane_change');
+  assert.deepEqual(builderDoc(form).driver.manoeuvre, { type: 'double_lane_change', speed: 20 });
+  assert.equal(scenarioSummary({ duration: 6 }), 'vehicle, 6 s');
+  assert.equal(scenarioSummary({ mode: 'rig', duration: 0.5 }), 'rig, 0.5 s');
 });
