@@ -1,6 +1,7 @@
 // What the server offers: its presets (GET /api/v1/presets: vehicles, tires,
-// mechanisms, controllers, manoeuvres) and its bundled scenarios
-// (GET /api/v1/scenarios, each document from /api/v1/scenarios/{name}).
+// mechanisms, controllers, manoeuvres), its bundled scenarios
+// (GET /api/v1/scenarios, each document from /api/v1/scenarios/{name}) and the
+// scenario schema (GET /api/v1/schemas/scenario.json).
 
 import { getJSON } from './dom.js';
 
@@ -22,6 +23,12 @@ export async function loadCatalogue(app) {
     app.scenarioDocsSupported = false;
   }
   app.scenarios = list;
+  // The scenario schema, for the editor's checks and completion (null: the editor
+  // leaves validation to the server).
+  try {
+    const r = await getJSON('/api/v1/schemas/scenario.json');
+    app.schema = r.ok && r.body && typeof r.body === 'object' ? r.body : null;
+  } catch { app.schema = null; }
 }
 
 // A bundled scenario's document, fetched once; null when the server cannot send it.

@@ -34,6 +34,7 @@ const app = {
   scenarios: [],              // GET /api/v1/scenarios
   scenarioDocs: new Map(),    // name -> document (when the server sends them)
   scenarioDocsSupported: null,
+  schema: null,               // GET /api/v1/schemas/scenario.json (the editor's checks and completion)
   sessions: new Map(),        // id -> Session (js/sessions.js)
   focus: null,                // the session shown in Live and driven by Drive
   liveView: new TimeView(10),
@@ -87,7 +88,7 @@ async function boot() {
   initConnection(app, { log: events.log, checkSaturation: events.checkSaturation, renderBar: () => { bar.render(); drive.syncEnded(); } });
   await loadCatalogue(app);
   const builder = initBuilder(app);
-  const editor = initEditor();
+  const editor = initEditor(app);
   const start = initStart(app, { builder, editor, createSession: bar.create, setFocus: bar.setFocus, selectTab: tabs.select });
   batch = initBatch(app, { builderDoc: builder.doc, editorText: editor.text, bundledDoc: start.bundledDoc, bundledName: start.bundledName, viewScenario: start.viewScenario });
   onUnitSystem(() => { drive.build(); live.rebuild(true); compare.rebuild(true); });

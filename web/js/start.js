@@ -88,6 +88,9 @@ export function initStart(app, deps) {
       else showFormError($('start-error'), e.message);
       return;
     }
+    // The editor's document against the schema first: its problems at their lines,
+    // nothing sent while there are any.
+    if (currentSource() === 'json' && !editor.checkBeforeSend()) return;
     const dur = $('start-duration').value.trim();
     if (dur) {
       const v = Number(dur);
