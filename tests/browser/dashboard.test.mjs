@@ -572,6 +572,61 @@ test('each manoeuvre is offered once; the split plot\'s axis is named; the power
   await page.close();
 });
 
+// ------------------------------------------------------------------ issue 12: the editor and the schema
+
+test('the JSON editor checks the schema before sending, marks every error at its line, and completes names and values', async ({ ctx, base }) => {
+  const page = await openPage(ctx, base, {
+    beforeLoad: (p) => p.addInitScript(() => {
+      window.__sent = [];
+      const send = WebSocket.prototype.send;
+      WebSocket.prototype.send = function (data) { window.__sent.push(String(data)); return send.call(this, data); };
+    }),
+  });
+  const posts = [];
+  page.on('request', (r) => { if (r.method() === 'POST') posts.push(r.url()); });
+  await waitFor(page, () => window.tvsim.schema && window.tvsim.schema.$defs, null, 'the scenario schema');
+  await page.check('input[name=source][value=json]');
+  const doc = { name: 'two_errors', duration: 5, vehicle: 'toyota_new_ev', road: { muu: 0.8 }, driveline: { mechanism: 'ntu', axle: 'rear', params: { r: 0.032, r3: -0.01 } } };
+  const text = JSON.stringify(doc, null, 2);
+  const lines = text.split('\n');
+  await page.fill('#json-editor', text);
+  await page.click('#start-btn');
+  await page.waitForSelector('.hl-msg[data-path="/road/muu"]', { timeout: 15000 });
+  const msgs = await page.$$eval('.hl-msg', (m) => m.map((x) => [x.dataset.path, Number(x.dataset.line), x.textContent]));
+  const muu = msgs.find((m) => m[0] === '/road/muu'), r3 = msgs.find((m) => m[0] === '/driveline/params/r3');
+  if (!muu || muu[1] !== lines.findIndex((l) => l.includes('"muu"')) || !/unknown field 'muu' \(did you mean 'mu'\?\)/.test(muu[2])) fail(`the unknown field: ${JSON.stringify(muu)}`);
+  if (!r3 || r3[1] !== lines.findIndex((l) => l.includes('"r3"')) || !/must be > 0, got -0\.01/.test(r3[2])) fail(`the bad value: ${JSON.stringify(r3)}`);
+  if (await page.$$eval('#json-gutter .bad', (g) => g.length) !== 2) fail('the gutter does not mark both lines');
+  const status = await page.$eval('#json-status', (p) => p.textContent);
+  if (!/^Not sent: 2 problems/.test(status)) fail(`the status says "${status}"`);
+  const creates = await page.evaluate(() => window.__sent.filter((m) => /"type":"create"/.test(m)).length);
+  if (creates || posts.length) fail(`a document the schema refuses was sent: ${creates} creates, POSTs ${posts}`);
+  // As you type: fixing the field clears its mark (no click needed).
+  await page.fill('#json-editor', text.replace('"muu"', '"mu"').replace('-0.01', '0.04'));
+  await waitFor(page, () => document.getElementById('json-status').textContent === 'Valid against the scenario schema.' && !document.querySelector('.hl-msg'), null, 'the schema check to pass as typed');
+  // Completion of a field name: typing after the opening quote offers the schema's fields.
+  await page.fill('#json-editor', '{\n  "duration": 5,\n  "road": {\n    ');
+  await page.$eval('#json-editor', (t) => { t.focus(); t.setSelectionRange(t.value.length, t.value.length); });
+  await page.keyboard.type('"m');
+  await page.waitForSelector('#json-complete:not([hidden]) li[data-value="mu"]', { timeout: 15000 });
+  if (await page.$eval('#json-editor', (t) => t.getAttribute('aria-expanded')) !== 'true') fail('the editor does not say its list is open');
+  await page.screenshot({ path: path.join(OUT, 'editor-complete.png') });
+  await page.keyboard.press('Enter');
+  const after = await page.$eval('#json-editor', (t) => t.value);
+  if (!after.endsWith('"mu": ')) fail(`accepting "mu" left "${after.slice(-20)}"`);
+  // Completion of a value: the mechanism's names at Ctrl+Space.
+  await page.fill('#json-editor', '{\n  "driveline": {\n    "mechanism": ');
+  await page.$eval('#json-editor', (t) => { t.focus(); t.setSelectionRange(t.value.length, t.value.length); });
+  await page.keyboard.press('Control+Space');
+  await page.waitForSelector('#json-complete:not([hidden]) li[data-value="\\"ntu\\""]', { timeout: 15000 });
+  const values = await page.$$eval('#json-complete li', (l) => l.map((x) => x.dataset.value));
+  for (const m of ['"open"', '"ntu"', '"in_wheel"']) if (!values.includes(m)) fail(`the mechanism completion offers ${values}`);
+  while ((await page.$eval('#json-complete li[aria-selected=true]', (l) => l.dataset.value)) !== '"ntu"') await page.keyboard.press('ArrowDown');
+  await page.keyboard.press('Enter');
+  if (!(await page.$eval('#json-editor', (t) => t.value)).endsWith('"mechanism": "ntu"')) fail('accepting "ntu" did not write it');
+  await page.close();
+});
+
 test('the layout fits laptop and wide screens without horizontal scrolling', async ({ ctx, base }) => {
   const page = await openPage(ctx, base);
   await page.click('#start-btn');

@@ -305,3 +305,59 @@ test('the builder lists each manoeuvre once and writes the core\'s own', async (
   assert.equal(scenarioSummary({ duration: 6 }), 'vehicle, 6 s');
   assert.equal(scenarioSummary({ mode: 'rig', duration: 0.5 }), 'rig, 0.5 s');
 });
+
+test('the page\'s schema validator agrees with python3-jsonschema on the scenario corpus', async () => {
+  const fs = await import('node:fs');
+  const { validate } = await import(new URL('schema.js', web));
+  const src = new URL('../../', import.meta.url);
+  const schema = JSON.parse(fs.readFileSync(new URL('docs/schema/scenario.schema.json', src), 'utf8'));
+  const dir = (d) => fs.readdirSync(new URL(d, src)).filter((f) => f.endsWith('.json')).map((f) => [f, new URL(`${d}${f}`, src)]);
+  for (const [f, u] of [...dir('scenarios/'), ...dir('tests/data/good/')]) {
+    const errs = validate(schema, JSON.parse(fs.readFileSync(u, 'utf8')));
+    assert.deepEqual(errs.map((e) => e.message), [], `${f} is valid`);
+  }
+  // The bad corpus: those a schema can state fail it (tests/data/bad/SEMANTIC lists the rest).
+  const semantic = new Set(fs.readFileSync(new URL('tests/data/bad/SEMANTIC', src), 'utf8').split('\n').filter((l) => l.trim() && !l.startsWith('#')).map((l) => l.split('\t')[0]));
+  let failing = 0;
+  for (const [f, u] of dir('tests/data/bad/')) {
+    let doc;
+    try { doc = JSON.parse(fs.readFileSync(u, 'utf8')); } catch { continue; } // not JSON: the editor's syntax check
+    const errs = validate(schema, doc);
+    if (semantic.has(f)) assert.deepEqual(errs.map((e) => e.message), [], `${f} (SEMANTIC) passes the schema`);
+    else { assert.ok(errs.length, `${f} fails the schema`); failing++; }
+  }
+  assert.ok(failing > 50, `${failing} bad documents fail the schema`);
+  // Messages name the field, the rule and the value.
+  const errs = validate(schema, { duration: 5, road: { muu: 1 }, driveline: { mechanism: 'ntu', params: { r3: -1 } } });
+  assert.ok(errs.some((e) => e.path === '/road/muu' && /unknown field 'muu' \(did you mean 'mu'\?\)/.test(e.message)), JSON.stringify(errs));
+  assert.ok(errs.some((e) => e.path === '/driveline/params/r3' && /must be (>|>=) 0.* got -1/.test(e.message)), JSON.stringify(errs));
+  const rig = validate(schema, { mode: 'rig', duration: 1, driver: {} });
+  assert.ok(rig.some((e) => e.path === '/driver' && /not allowed here when mode is "rig"/.test(e.message)), JSON.stringify(rig));
+});
+
+test('completion: field names and enum values at the cursor, from the schema', async () => {
+  const fs = await import('node:fs');
+  const { contextAt, fieldsAt, valuesAt } = await import(new URL('schema.js', web));
+  const schema = JSON.parse(fs.readFileSync(new URL('../../docs/schema/scenario.schema.json', import.meta.url), 'utf8'));
+  let text = '{\n  "road": { "m';
+  let c = contextAt(text, text.length);
+  assert.deepEqual([c.kind, c.segs, c.prefix, c.from], ['key', ['road'], 'm', text.length - 2]);
+  assert.ok(fieldsAt(schema, {}, ['road']).some((f) => f.name === 'mu' && /\[?1\]?|friction/i.test(f.doc + f.unit)));
+  text = '{ "duration": 5, "driveline": { "mechanism": "';
+  c = contextAt(text, text.length);
+  assert.deepEqual([c.kind, c.segs], ['value', ['driveline', 'mechanism']]);
+  const mechs = valuesAt(schema, { duration: 5, driveline: {} }, ['driveline', 'mechanism']);
+  for (const m of ['open', 'ntu', 'in_wheel']) assert.ok(mechs.includes(m), `${m} in ${mechs}`);
+  // The mechanism chooses the params offered; fields already there are left out.
+  const ntu = fieldsAt(schema, { driveline: { mechanism: 'ntu', params: { r3: 0.04 } } }, ['driveline', 'params']).map((f) => f.name);
+  assert.ok(!ntu.includes('r3') && ntu.length > 0, ntu.join());
+  const top = fieldsAt(schema, { mode: 'rig' }, []).map((f) => f.name);
+  assert.ok(top.includes('rig') && !top.includes('driver'), `rig mode offers ${top}`);
+  text = '{ "mode": ';
+  c = contextAt(text, text.length);
+  assert.deepEqual([c.kind, c.segs], ['value', ['mode']]);
+  assert.deepEqual(valuesAt(schema, {}, ['mode']), ['vehicle', 'rig']);
+  text = '{ "driver": { "steer": [[0, 0], [1, 0.1]], "';
+  c = contextAt(text, text.length);
+  assert.deepEqual([c.kind, c.segs, c.prefix], ['key', ['driver'], '']);
+});
