@@ -145,8 +145,11 @@ test('steering flips the yaw rate\'s sign in the readout and the plot; the TVD s
   await page.$eval('#in-steer', (r) => { r.value = '-2'; r.dispatchEvent(new Event('input')); });
   await waitFor(page, () => Number(document.querySelector('#ro-yaw_rate').dataset.value) < -0.5, null, 'a negative (right) yaw rate in the readout');
   await waitFor(page, () => { const p = window.tvsim.livePlots.find((x) => x.id === 'yaw'); const y = p.u.data[1]; return y.length && y[y.length - 1] < -0.5; }, null, 'a negative yaw rate at the end of the plot');
-  const both = await page.evaluate(() => { const y = Array.from(window.tvsim.livePlots.find((x) => x.id === 'yaw').u.data[1]); return [Math.min(...y), Math.max(...y)]; });
-  if (!(both[0] < -0.5 && both[1] > 0.5)) fail(`the yaw plot does not show both signs: ${both}`);
+  // The whole run kept (a busy machine may have scrolled the left turn out of 10 s).
+  await page.selectOption('#win-select', '0');
+  const bothSigns = () => { const y = Array.from(window.tvsim.livePlots.find((x) => x.id === 'yaw').u.data[1]); return Math.min(...y) < -0.5 && Math.max(...y) > 0.5; };
+  await waitFor(page, bothSigns, null, 'the yaw plot to show both signs over the whole run');
+  await page.selectOption('#win-select', '10');
   const inputs = await page.$$eval('#event-log li[data-kind=input] .text', (l) => l.map((x) => x.textContent));
   if (!inputs.some((t) => /^steer = /.test(t))) fail(`no steer input in the event log: ${inputs}`);
 
