@@ -14,7 +14,7 @@ const test = (name, fn) => tests.push({ name, fn });
 
 // Two finished runs that differ only in the TVD brake command.
 async function twoRuns(page) {
-  const common = { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-mu': 1, 'b-duration': 3 };
+  const common = { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step_steer', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-mu': 1, 'b-duration': 3 };
   await useBuilder(page, { ...common, 'b-tvd': 0, 'b-name': 'run_a' });
   await page.selectOption('#start-speed', '4');
   await page.click('#start-btn');
@@ -204,7 +204,7 @@ test('every plot saves as PNG and SVG: live, compare and batch', async ({ ctx, b
   await checkExport(page, '.plot-box[data-plot="cmp1"]', { series: ['A: ', 'B: '], labels: ['A and B'] });
   // Batch: the KPI over the swept parameter (one point per run) and its buttons.
   await page.click('#tab-start');
-  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-tvd': 10, 'b-mu': 1, 'b-name': 'export_sweep' });
+  await useBuilder(page, { 'b-vehicle': 'toyota_new_ev', 'b-mech': 'ntu', 'b-man': 'step_steer', 'b-amp': 1.7, 'b-tstart': 0.5, 'b-speed': 60, 'b-tvd': 10, 'b-mu': 1, 'b-name': 'export_sweep' });
   await page.click('#tab-batch');
   await page.selectOption('#batch-base', 'builder');
   await page.fill('#batch-duration', '1');

@@ -313,7 +313,7 @@ function stripAt(doc, segs) {
 // prefix, from, to} for a value, or null. from/to: the text range a completion
 // replaces (the partial word, its quotes included).
 export function contextAt(text, pos) {
-  const stack = []; // {type: 'obj' | 'arr', key, index, expect: 'key' | 'colon' | 'value' | 'comma'}
+  const stack = []; // {node: 'obj' | 'arr', key, index, expect: 'key' | 'colon' | 'value' | 'comma'}
   let i = 0;
   const top = () => stack[stack.length - 1];
   const segsOf = (withKey) => {
@@ -321,8 +321,8 @@ export function contextAt(text, pos) {
     for (let k = 0; k < stack.length; k++) {
       const f = stack[k];
       const last = k === stack.length - 1;
-      if (f.type === 'obj' && (!last || withKey) && f.key !== undefined) out.push(f.key);
-      if (f.type === 'arr' && (!last || withKey)) out.push(String(f.index));
+      if (f.node === 'obj' && (!last || withKey) && f.key !== undefined) out.push(f.key);
+      if (f.node === 'arr' && (!last || withKey)) out.push(String(f.index));
     }
     return out;
   };
@@ -342,7 +342,7 @@ export function contextAt(text, pos) {
         let end = pos;
         while (end < text.length && text[end] !== '"' && text[end] !== '\n') end++;
         if (text[end] === '"') end++;
-        if (t && t.type === 'obj' && (t.expect === 'key' || t.expect === 'comma')) {
+        if (t && t.node === 'obj' && (t.expect === 'key' || t.expect === 'comma')) {
           let to = end;
           const m = /^\s*:\s*/.exec(text.slice(to));
           if (m) to += m[0].length;
@@ -352,14 +352,14 @@ export function contextAt(text, pos) {
       }
       i++;
       const str = (() => { try { return JSON.parse(text.slice(s0, i)); } catch { return text.slice(s0 + 1, i - 1); } })();
-      if (t && t.type === 'obj' && t.expect === 'key') { t.key = str; t.keys.push(str); t.expect = 'colon'; } else valueDone();
+      if (t && t.node === 'obj' && t.expect === 'key') { t.key = str; t.keys.push(str); t.expect = 'colon'; } else valueDone();
       continue;
     }
-    if (c === '{') { if (t && t.type === 'arr') t.expect = 'value'; stack.push({ type: 'obj', expect: 'key', keys: [] }); i++; continue; }
-    if (c === '[') { stack.push({ type: 'arr', index: 0, expect: 'value' }); i++; continue; }
+    if (c === '{') { if (t && t.node === 'arr') t.expect = 'value'; stack.push({ node: 'obj', expect: 'key', keys: [] }); i++; continue; }
+    if (c === '[') { stack.push({ node: 'arr', index: 0, expect: 'value' }); i++; continue; }
     if (c === '}' || c === ']') { stack.pop(); valueDone(); i++; continue; }
     if (c === ':') { if (t) t.expect = 'value'; i++; continue; }
-    if (c === ',') { if (t && t.type === 'obj') { t.expect = 'key'; t.key = undefined; } else if (t) { t.index++; t.expect = 'value'; } i++; continue; }
+    if (c === ',') { if (t && t.node === 'obj') { t.expect = 'key'; t.key = undefined; } else if (t) { t.index++; t.expect = 'value'; } i++; continue; }
     // A bare word or number.
     const w0 = i;
     while (i < text.length && !/[\s,\]}:"]/.test(text[i])) i++;
@@ -367,14 +367,14 @@ export function contextAt(text, pos) {
       const prefix = text.slice(w0, pos);
       let end = pos;
       while (end < text.length && !/[\s,\]}]/.test(text[end])) end++;
-      if (t && t.type === 'obj' && t.expect === 'key') return { kind: 'key', segs: segsOf(false), prefix, from: w0, to: end, have: t.keys };
+      if (t && t.node === 'obj' && t.expect === 'key') return { kind: 'key', segs: segsOf(false), prefix, from: w0, to: end, have: t.keys };
       return { kind: 'value', segs: segsOf(true), prefix, from: w0, to: end };
     }
     valueDone();
   }
   const t = top();
   if (!t) return null;
-  if (t.type === 'obj' && t.expect === 'key') return { kind: 'key', segs: segsOf(false), prefix: '', from: pos, to: pos, have: t.keys };
+  if (t.node === 'obj' && t.expect === 'key') return { kind: 'key', segs: segsOf(false), prefix: '', from: pos, to: pos, have: t.keys };
   if (t.expect === 'value') return { kind: 'value', segs: segsOf(true), prefix: '', from: pos, to: pos };
   return null;
 }
