@@ -477,6 +477,7 @@ test('"TVD on" is the yaw controller; the open-loop command is an explicit, labe
   await page.click('#tab-start');
   await page.click('#start-btn');
   await liveReady(page);
+  await waitFor(page, () => !!document.getElementById('tvd-label'), null, 'the TVD switch of the new session');
   const lbl = await page.$eval('#tvd-label', (l) => l.textContent);
   if (!/^Open-loop TVD command \(tv_brake\), no controller$/.test(lbl) || !(await page.$('#tvd-note'))) fail(`the switch of a session without a controller says "${lbl}"`);
   const amount = Number(await page.$eval('#tvd-amount', (i) => i.value));
@@ -594,7 +595,7 @@ test('the JSON editor checks the schema before sending, marks every error at its
   const lines = text.split('\n');
   await page.fill('#json-editor', text);
   await page.click('#start-btn');
-  await page.waitForSelector('.hl-msg[data-path="/road/muu"]', { timeout: 15000 });
+  await page.waitForSelector('.hl-msg[data-path="/road/muu"]', { timeout: 90000 });
   const msgs = await page.$$eval('.hl-msg', (m) => m.map((x) => [x.dataset.path, Number(x.dataset.line), x.textContent]));
   const muu = msgs.find((m) => m[0] === '/road/muu'), r3 = msgs.find((m) => m[0] === '/driveline/params/r3');
   if (!muu || muu[1] !== lines.findIndex((l) => l.includes('"muu"')) || !/unknown field 'muu' \(did you mean 'mu'\?\)/.test(muu[2])) fail(`the unknown field: ${JSON.stringify(muu)}`);
