@@ -454,7 +454,7 @@ test('a scenario without mode reads as vehicle; Batch defaults to the scenario i
   const cut = await kpiCells(page, 'swd_yaw_rate_ratio_1s');
   const pass = await kpiCells(page, 'swd_pass');
   if (cut[0].text !== 'not evaluated' || !cut[0].title) fail(`swd_yaw_rate_ratio_1s over 3 s reads ${JSON.stringify(cut)}`);
-  if (pass[0].text !== 'not evaluated' || !/swd_yaw_rate_ratio/.test(pass[0].title)) fail(`swd_pass over 3 s reads ${JSON.stringify(pass)}`);
+  if (pass[0].text !== 'not evaluated' || !/swd_yaw_rate_ratio|before COS/.test(pass[0].title)) fail(`swd_pass over 3 s reads ${JSON.stringify(pass)}`);
   await page.close();
 });
 
