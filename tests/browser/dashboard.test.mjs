@@ -590,6 +590,8 @@ test('the JSON editor checks the schema before sending, marks every error at its
   page.on('request', (r) => { if (r.method() === 'POST') posts.push(r.url()); });
   await waitFor(page, () => window.tvsim.schema && window.tvsim.schema.$defs, null, 'the scenario schema');
   await page.check('input[name=source][value=json]');
+  // The editor fills itself from the bundled scenario (a fetch): wait until it is settled.
+  await waitFor(page, () => document.getElementById('src-json').dataset.filled === '1', null, 'the editor to settle');
   const doc = { name: 'two_errors', duration: 5, vehicle: 'toyota_new_ev', road: { muu: 0.8 }, driveline: { mechanism: 'ntu', axle: 'rear', params: { r: 0.032, r3: -0.01 } } };
   const text = JSON.stringify(doc, null, 2);
   const lines = text.split('\n');
@@ -628,6 +630,34 @@ test('the JSON editor checks the schema before sending, marks every error at its
   while ((await page.$eval('#json-complete li[aria-selected=true]', (l) => l.dataset.value)) !== '"ntu"') await page.keyboard.press('ArrowDown');
   await page.keyboard.press('Enter');
   if (!(await page.$eval('#json-editor', (t) => t.value)).endsWith('"mechanism": "ntu"')) fail('accepting "ntu" did not write it');
+  await page.close();
+});
+
+test('the bundled document arriving after the user typed in the editor does not replace their text', async ({ ctx, base }) => {
+  // The editor fills from the bundled scenario over the network; hold that answer
+  // until the user has typed, as a slow server or network would.
+  let release, asked;
+  const gate = new Promise((r) => { release = r; });
+  const hit = new Promise((r) => { asked = r; });
+  const page = await openPage(ctx, base, {
+    beforeLoad: (p) => p.route(/\/api\/v1\/scenarios\/[^/?]+$/, async (route) => { asked(); await gate; await route.continue(); }),
+  });
+  await page.selectOption('#bundled-select', 'ntu_vehicle_brake');
+  await page.check('input[name=source][value=json]');
+  await new Promise((resolve, reject) => { // a generous bound, cleared as soon as the request comes
+    const t = setTimeout(() => reject(new Error('the editor did not ask for the bundled document')), 90000);
+    hit.then(() => { clearTimeout(t); resolve(); });
+  });
+  const mine = JSON.stringify({ name: 'mine', duration: 5, road: { muu: 0.8 } }, null, 2);
+  await page.fill('#json-editor', mine);
+  release();
+  await waitFor(page, (m) => document.getElementById('src-json').dataset.filled === '1' || document.getElementById('json-editor').value !== m, mine, 'the editor to settle');
+  const now = await page.$eval('#json-editor', (t) => t.value);
+  if (now !== mine) fail(`the late bundled document replaced the user's text: it starts ${JSON.stringify(now.slice(0, 60))}`);
+  if (!(await page.isChecked('input[name=source][value=json]'))) fail('the source choice was reset');
+  await page.click('#start-btn');
+  await page.waitForSelector('.hl-msg[data-path="/road/muu"]', { timeout: 90000 });
+  if (await page.$eval('#tab-live', (t) => t.getAttribute('aria-selected')) === 'true') fail('Start sent something other than the editor\'s document');
   await page.close();
 });
 

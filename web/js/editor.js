@@ -17,6 +17,7 @@ export function initEditor(app = {}) {
   const ta = $('json-editor');
   let lastDoc = {};   // the last text that parsed: what completion reads the branches from
   let checkTimer = null;
+  let edits = 0;      // the user's edits (input events): a late fill must not replace them
   const sync = () => {
     const lines = ta.value.split('\n').length;
     const g = $('json-gutter');
@@ -28,7 +29,7 @@ export function initEditor(app = {}) {
     $('json-hl').style.transform = `translate(${-ta.scrollLeft}px, ${-ta.scrollTop}px)`;
     $('json-msg').style.transform = `translate(0, ${-ta.scrollTop}px)`;
   };
-  ta.addEventListener('input', () => { sync(); scheduleCheck(); });
+  ta.addEventListener('input', () => { edits++; sync(); scheduleCheck(); });
   ta.addEventListener('scroll', () => { sync(); closeList(); });
   // Tab leaves the editor (keyboard users must be able to get out); indent with spaces.
   sync();
@@ -243,5 +244,5 @@ export function initEditor(app = {}) {
   ta.addEventListener('click', () => closeList());
 
   $('json-validate').addEventListener('click', validateOnServer);
-  return { text: () => ta.value, set, clearError, showError, showPathError, validate: validateOnServer, checkBeforeSend, check };
+  return { text: () => ta.value, edits: () => edits, set, clearError, showError, showPathError, validate: validateOnServer, checkBeforeSend, check };
 }

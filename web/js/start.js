@@ -40,7 +40,7 @@ export function initStart(app, deps) {
       lastSource = source;
       source = r.value;
       for (const [k, p] of Object.entries(panels)) p.hidden = k !== r.value;
-      if (r.value === 'json' && !editor.text().trim()) await fillJsonFromCurrent();
+      if (r.value === 'json') await fillJsonFromCurrent();
     });
   }
   $('json-from-builder').addEventListener('click', () => editor.set(JSON.stringify(builder.doc(), null, 2)));
@@ -49,9 +49,22 @@ export function initStart(app, deps) {
 
   const currentSource = () => document.querySelector('input[name=source]:checked').value;
 
+  // An empty editor starts from the scenario the form showed. The bundled document
+  // comes over the network: whatever the user typed or pasted meanwhile wins, a
+  // late answer never replaces it. #src-json[data-filled] and the
+  // "tvsim:editor-filled" event say the editor is settled (tests wait on them).
+  let fills = 0;
   async function fillJsonFromCurrent() {
-    const doc = (lastSource === 'bundled' && await bundledDoc(app, sel.value)) || builder.doc();
-    editor.set(JSON.stringify(doc, null, 2));
+    const panel = $('src-json'), fill = ++fills;
+    delete panel.dataset.filled;
+    if (!editor.text().trim()) {
+      const edits = editor.edits();
+      const doc = (lastSource === 'bundled' && await bundledDoc(app, sel.value)) || builder.doc();
+      if (fill !== fills) return; // a newer switch to the editor owns the fill
+      if (editor.edits() === edits && !editor.text().trim()) editor.set(JSON.stringify(doc, null, 2));
+    }
+    panel.dataset.filled = '1';
+    document.dispatchEvent(new CustomEvent('tvsim:editor-filled'));
   }
 
   // The document (or preset) the Start form describes. Throws with .jsonLine set
