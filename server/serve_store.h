@@ -22,7 +22,7 @@
 #define TVSIM_SERVE_STORE_EFAIL    (-1) /* the store refused or failed the operation */
 #define TVSIM_SERVE_STORE_EUNAVAIL (-2) /* the store is unreachable (try again later) */
 
-#define TVSIM_SERVE_STORE_SCHEMA_VERSION 3
+#define TVSIM_SERVE_STORE_SCHEMA_VERSION 4
 
 typedef struct tvsim_serve_store tvsim_serve_store;
 

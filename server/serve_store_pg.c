@@ -250,6 +250,9 @@ static const char *const tvsim__pg_migrations[TVSIM_SERVE_STORE_SCHEMA_VERSION] 
     "CREATE UNIQUE INDEX api_keys_active ON api_keys(name) WHERE revoked_s IS NULL;"
     "ALTER TABLE batches ADD COLUMN owner TEXT;"
     "CREATE INDEX batches_owner ON batches(owner);",
+    /* 4: a batch's progress (GET /batches/ID: counts by state, the failed runs)
+     * from the index alone, not by reading every run's scenario and result. */
+    "CREATE INDEX runs_batch_state ON runs(batch_id, state, idx);",
 };
 
 static int tvsim__pg_migrate(PGconn *c, char *err, size_t err_cap)

@@ -37,6 +37,8 @@ list(APPEND _tvsim_serve_tests test_tyre_curves test_report)
 list(APPEND _tvsim_serve_tests test_api_docs)
 # Issue 14: `tvsim sweep` gives the rows of the same REST batch.
 list(APPEND _tvsim_serve_tests test_cli_sweep)
+# Issue 15: a batch's progress from an index (schema 4), and its migration.
+list(APPEND _tvsim_serve_tests test_store_progress)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
 # is listed here as SQLite-only, with the reason in a comment.
