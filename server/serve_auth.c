@@ -128,6 +128,8 @@ void tvsim__serve_auth_stop(tvsim__serve_server *srv)
     srv->audit = NULL;
     free(srv->usage);
     srv->usage = NULL;
+    free(srv->active_keys);
+    srv->active_keys = NULL;
 }
 
 static void tvsim__who_open(tvsim__serve_who *who)
@@ -170,6 +172,7 @@ int tvsim__serve_auth_key(tvsim__serve_server *srv, const char *key, tvsim__serv
     who->role = tvsim__auth_role_parse(k.role);
     who->checked = 1;
     snprintf(who->key, sizeof who->key, "%s", k.name);
+    who->key_created_s = k.created_s;
     if (who->role == TVSIM__ROLE_NONE) {
         snprintf(why, why_cap, "the API key \"%s\" has an unknown role \"%s\"", k.name, k.role);
         return 401;

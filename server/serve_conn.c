@@ -28,6 +28,28 @@ void tvsim__serve_conn_key_limit(tvsim__serve_conn *c)
     }
 }
 
+void tvsim__serve_conn_recheck_keys(tvsim__serve_server *srv, const tvsim__serve_active_key *keys,
+                                    size_t n)
+{
+    for (tvsim__serve_conn *c = srv->conns; c; c = c->next) {
+        if (c->close_code || !c->authed || !c->who.checked) continue;
+        int active = 0;
+        for (size_t i = 0; i < n && !active; i++)
+            active = !strcmp(keys[i].name, c->who.key) && keys[i].created_s == c->who.key_created_s;
+        if (active) continue;
+        /* Its sessions become orphans like on any close (docs/security.md). */
+        tvsim__serve_req r = {c, "", NULL};
+        tvsim__serve_reply_error(&r, NULL, "unauthorized", "",
+                                 "the API key \"%s\" was revoked: this connection is closed",
+                                 c->who.key);
+        c->flush_before_close = 1;
+        tvsim__serve_conn_kill(c, LWS_CLOSE_STATUS_POLICY_VIOLATION, "key revoked");
+        if (!srv->opt.quiet)
+            fprintf(stderr, "tvsim serve: closed a WebSocket from %s: its key \"%s\" was revoked\n",
+                    c->remote, c->who.key);
+    }
+}
+
 void tvsim__serve_conn_kill(tvsim__serve_conn *c, int code, const char *reason)
 {
     if (c->close_code) return;

@@ -280,6 +280,16 @@ void tvsim__serve_ws_drain_mailbox(tvsim__serve_server *srv)
     srv->retired = NULL;
     tvsim__serve_job *jobs = srv->done_jobs;
     srv->done_jobs = NULL;
+    tvsim__serve_active_key *keys = NULL;
+    size_t nkeys = 0;
+    int keys_fresh = srv->active_keys_fresh;
+    if (keys_fresh) {
+        keys = srv->active_keys;
+        nkeys = srv->nactive_keys;
+        srv->active_keys = NULL;
+        srv->nactive_keys = 0;
+        srv->active_keys_fresh = 0;
+    }
     int had = srv->mail_signalled;
     srv->mail_signalled = 0;
     /* Work came in: hold further wake-ups for 1 ms and drain again then. */
@@ -300,4 +310,6 @@ void tvsim__serve_ws_drain_mailbox(tvsim__serve_server *srv)
         nx = j->next;
         tvsim__serve_rest_job_delivered(srv, j);
     }
+    if (keys_fresh && !srv->stopping) tvsim__serve_conn_recheck_keys(srv, keys, nkeys);
+    free(keys);
 }

@@ -80,6 +80,7 @@ typedef struct tvsim_serve_options {
     long key_max_queued_runs;  /* batch runs of one key waiting in the queue */
     double key_cpu_per_hour;   /* CPU seconds one key's runs may use in an hour */
     int key_max_conns;         /* WebSocket connections of one key */
+    double key_recheck_s;      /* open WebSockets' keys are checked against the store this often */
     int max_conns_per_addr;    /* WebSocket connections from one remote address */
     int max_sessions_per_addr; /* live sessions owned from one remote address */
     char tls_cert[1024];       /* PEM certificate chain: https:// and wss:// (docs/security.md) */
@@ -131,9 +132,10 @@ const char *tvsim__serve_check_fields(const cJSON *obj, const char *path, const 
 
 /* Who a request or connection acts for (docs/security.md, access control). */
 typedef struct tvsim__serve_who {
-    int role;     /* TVSIM__ROLE_*; ADMIN when access control is off */
-    int checked;  /* 1: access control was on and the key was checked */
-    char key[72]; /* the key's name, "" when access control is off */
+    int role;             /* TVSIM__ROLE_*; ADMIN when access control is off */
+    int checked;          /* 1: access control was on and the key was checked */
+    char key[72];         /* the key's name, "" when access control is off */
+    double key_created_s; /* with the name, which key it was (a rotated key is another) */
 } tvsim__serve_who;
 
 /* ---------------------------------------------------------------- metrics */
@@ -469,7 +471,17 @@ typedef struct tvsim__serve_server {
     pthread_mutex_t usage_mu;
     struct tvsim__serve_usage *usage;
     size_t nusage;
+    /* The active API keys as the agent last read them (mail_mu), for the service
+     * thread to close the WebSockets of revoked keys (tvsim__serve_conn_recheck_keys). */
+    struct tvsim__serve_active_key *active_keys;
+    size_t nactive_keys;
+    int active_keys_fresh;
 } tvsim__serve_server;
+
+typedef struct tvsim__serve_active_key {
+    char name[72];
+    double created_s;
+} tvsim__serve_active_key;
 
 /* serve_auth.c: access control (docs/security.md). */
 /* Checks the options at start: a non-loopback --host needs a key or --auth none.
@@ -559,6 +571,10 @@ void tvsim__serve_conn_send_buf(tvsim__serve_conn *c, tvsim__serve_buf *b);
 /* Sends an error (no request id), then closes with 1008 (policy violation). */
 void tvsim__serve_conn_refuse(tvsim__serve_conn *c, const char *code, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
+/* Closes (1008, "key revoked") every WebSocket whose key is not among the active
+ * ones (n of them): revoked in the store, perhaps by another process. */
+void tvsim__serve_conn_recheck_keys(tvsim__serve_server *srv, const tvsim__serve_active_key *keys,
+                                    size_t n);
 /* Cuts c off when its key has --key-max-conns other connections already. */
 void tvsim__serve_conn_key_limit(tvsim__serve_conn *c);
 /* The connection with this serial (s's owner and watchers first), or NULL. */

@@ -132,6 +132,9 @@ static const tvsim__opt tvsim__opts[] = {
      "CPU seconds one API key's runs may use per hour, 429 beyond (default 7200)"},
     {"key-max-conns", TVSIM__OPT_INT, TVSIM__O(key_max_conns), 0, 1, 1000000,
      "WebSocket connections of one API key (default 64)"},
+    {"key-recheck", TVSIM__OPT_DBL, TVSIM__O(key_recheck_s), 0, 0.05, 3600,
+     "seconds between checks of open WebSockets' API keys: revoked ones are closed "
+     "(default 2)"},
     {"max-conns-per-addr", TVSIM__OPT_INT, TVSIM__O(max_conns_per_addr), 0, 1, 1000000,
      "WebSocket connections from one remote address (default 64)"},
     {"max-sessions-per-addr", TVSIM__OPT_INT, TVSIM__O(max_sessions_per_addr), 0, 1, 1000000,
@@ -187,6 +190,7 @@ void tvsim__serve_default_options(tvsim_serve_options *o)
     o->key_max_queued_runs = 100000;
     o->key_cpu_per_hour = 7200;
     o->key_max_conns = 64;
+    o->key_recheck_s = 2;
     o->max_conns_per_addr = 64;
     o->max_sessions_per_addr = 250;
     tvsim__serve_budget_defaults(o);

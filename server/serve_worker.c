@@ -47,7 +47,54 @@ struct tvsim__serve_agent {
     /* Agent thread only. */
     uint64_t last_runs;
     int64_t last_ns;
+    int serving; /* tvsim serve (it has WebSockets whose keys to recheck), not tvsim worker */
 };
+
+typedef struct tvsim__key_list {
+    tvsim__serve_active_key *k;
+    size_t n, cap;
+    int oom;
+} tvsim__key_list;
+
+static void tvsim__collect_active(void *ctx, const tvsim_serve_key *k)
+{
+    tvsim__key_list *l = ctx;
+    if (k->revoked_s > 0 || l->oom) return;
+    if (l->n == l->cap) {
+        size_t cap = l->cap ? 2 * l->cap : 16;
+        tvsim__serve_active_key *nk = realloc(l->k, cap * sizeof *nk);
+        if (!nk) {
+            l->oom = 1;
+            return;
+        }
+        l->k = nk;
+        l->cap = cap;
+    }
+    snprintf(l->k[l->n].name, sizeof l->k[l->n].name, "%s", k->name);
+    l->k[l->n].created_s = k->created_s;
+    l->n++;
+}
+
+/* Reads the active keys (here, off the service thread) and hands them to the
+ * service thread, which closes the WebSockets of keys no longer among them. A store
+ * that cannot be read changes nothing: the next look tries again. */
+static void tvsim__recheck_keys(tvsim__serve_agent *a)
+{
+    tvsim__serve_server *srv = a->srv;
+    if (!strcmp(srv->opt.auth, "none")) return;
+    tvsim__key_list l = {0};
+    if (tvsim_serve_store_keys(srv->store, tvsim__collect_active, &l) != 0 || l.oom) {
+        free(l.k);
+        return;
+    }
+    pthread_mutex_lock(&srv->mail_mu);
+    free(srv->active_keys);
+    srv->active_keys = l.k;
+    srv->nactive_keys = l.n;
+    srv->active_keys_fresh = 1;
+    pthread_mutex_unlock(&srv->mail_mu);
+    tvsim__serve_notify(srv);
+}
 
 static void tvsim__collect_seen(void *ctx, const char *id, const char *host, const char *kind,
                                 int threads, long long runs_done, double runs_per_s, double age_s)
@@ -103,14 +150,20 @@ static void *tvsim__agent_main(void *arg)
     tvsim__serve_server *srv = a->srv;
     double lease = srv->opt.lease_s > 0 ? srv->opt.lease_s : 30.0;
     int64_t beat_ns = (int64_t)(fmin(1.0, lease / 3.0) * 1e9);
-    int64_t next_beat = 0;
+    int64_t next_beat = 0, next_keys = 0;
+    int64_t keys_ns = (int64_t)(srv->opt.key_recheck_s * 1e9);
     while (!atomic_load(&a->stop)) {
         int64_t now = tvsim__serve_mono_ns();
         if (now >= next_beat) {
             tvsim__beat(a);
             next_beat = now + beat_ns;
         }
-        int64_t left_ms = (next_beat - tvsim__serve_mono_ns()) / 1000000;
+        if (a->serving && keys_ns > 0 && now >= next_keys) {
+            tvsim__recheck_keys(a);
+            next_keys = now + keys_ns;
+        }
+        int64_t due = a->serving && keys_ns > 0 && next_keys < next_beat ? next_keys : next_beat;
+        int64_t left_ms = (due - tvsim__serve_mono_ns()) / 1000000;
         int wait_ms = left_ms < TVSIM__AGENT_WAIT_MS ? (int)(left_ms > 1 ? left_ms : 1)
                                                      : TVSIM__AGENT_WAIT_MS;
         int w = tvsim_serve_store_wait(srv->store, wait_ms);
@@ -125,6 +178,7 @@ int tvsim__serve_agent_start(tvsim__serve_server *srv)
     tvsim__serve_agent *a = calloc(1, sizeof *a);
     if (!a) return -1;
     a->srv = srv;
+    a->serving = srv->ctx != NULL;
     pthread_mutex_init(&a->mu, NULL);
     if (gethostname(a->host, sizeof a->host - 1) != 0) snprintf(a->host, sizeof a->host, "?");
     a->reachable = 1;
