@@ -2,9 +2,12 @@
 # SQLite job store, and the PostgreSQL job store when libpq is found (pkg-config
 # libpq; Debian's libpq-dev). Included from server/CMakeLists.txt.
 find_package(SQLite3 REQUIRED)
-# libcrypto (Debian's libssl-dev): SHA-256 of API keys (docs/security.md).
-find_package(OpenSSL REQUIRED COMPONENTS Crypto)
-target_link_libraries(tvsim PRIVATE websockets_shared SQLite::SQLite3 OpenSSL::Crypto)
+# libcrypto (Debian's libssl-dev): SHA-256 of API keys (docs/security.md); libssl:
+# SSL_get_fd in serve_wsmask.c (the mask check of client frames over TLS); libdl:
+# dlsym(RTLD_NEXT) there.
+find_package(OpenSSL REQUIRED COMPONENTS Crypto SSL)
+target_link_libraries(tvsim PRIVATE websockets_shared SQLite::SQLite3 OpenSSL::Crypto OpenSSL::SSL
+                                    ${CMAKE_DL_LIBS})
 target_compile_definitions(tvsim PRIVATE TVSIM_HAVE_SERVER=1)
 option(TVSIM_WITH_PG "Build the PostgreSQL job store when libpq is found" ON)
 set(TVSIM_HAVE_LIBPQ OFF)

@@ -50,6 +50,15 @@ void tvsim__serve_conn_recheck_keys(tvsim__serve_server *srv, const tvsim__serve
     }
 }
 
+void tvsim__serve_conn_check_masks(tvsim__serve_server *srv)
+{
+    /* An unmasked control frame (ping, close) reaches no callback: close here. */
+    for (tvsim__serve_conn *c = srv->conns; c; c = c->next)
+        if (c->wsi && !c->close_code && tvsim__serve_wsmask_unmasked(lws_get_socket_fd(c->wsi)))
+            tvsim__serve_conn_kill(c, LWS_CLOSE_STATUS_PROTOCOL_ERR,
+                                   "client frames must be masked (RFC 6455 5.1)");
+}
+
 void tvsim__serve_conn_kill(tvsim__serve_conn *c, int code, const char *reason)
 {
     if (c->close_code) return;
@@ -291,10 +300,18 @@ int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, 
         c = tvsim__serve_conn_open(srv, wsi);
         if (!c) return -1;
         *pc = c;
+        tvsim__serve_wsmask_track(lws_get_socket_fd(wsi), 1);
         tvsim__conn_admit(srv, c);
         return 0;
     case LWS_CALLBACK_RECEIVE:
         if (!c) return -1;
+        if (tvsim__serve_wsmask_unmasked(lws_get_socket_fd(wsi))) {
+            /* RFC 6455 §5.1: the message is not read; 1002 protocol error. */
+            static const char why[] = "client frames must be masked (RFC 6455 5.1)";
+            lws_close_reason(wsi, LWS_CLOSE_STATUS_PROTOCOL_ERR, (unsigned char *)why,
+                             sizeof why - 1);
+            return -1;
+        }
         if (lws_frame_is_binary(wsi)) {
             if (lws_is_final_fragment(wsi)) {
                 tvsim__serve_req r = {c, "", NULL};
@@ -330,6 +347,7 @@ int tvsim__serve_ws_callback(struct lws *wsi, enum lws_callback_reasons reason, 
         }
         return 0;
     case LWS_CALLBACK_CLOSED:
+        tvsim__serve_wsmask_track(lws_get_socket_fd(wsi), 0);
         if (c) {
             tvsim__serve_conn_closed(srv, c);
             *pc = NULL;

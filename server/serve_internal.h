@@ -571,6 +571,13 @@ void tvsim__serve_conn_send_buf(tvsim__serve_conn *c, tvsim__serve_buf *b);
 /* Sends an error (no request id), then closes with 1008 (policy violation). */
 void tvsim__serve_conn_refuse(tvsim__serve_conn *c, const char *code, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
+/* serve_wsmask.c: follows the frame headers of a WebSocket's socket (on: from the
+ * handshake on; off: stop, before the socket closes); 1 once a client frame came
+ * without the mask bit (RFC 6455 §5.1). */
+void tvsim__serve_wsmask_track(int fd, int on);
+int tvsim__serve_wsmask_unmasked(int fd);
+/* Closes with 1002 every WebSocket that sent an unmasked frame (housekeeping). */
+void tvsim__serve_conn_check_masks(tvsim__serve_server *srv);
 /* Closes (1008, "key revoked") every WebSocket whose key is not among the active
  * ones (n of them): revoked in the store, perhaps by another process. */
 void tvsim__serve_conn_recheck_keys(tvsim__serve_server *srv, const tvsim__serve_active_key *keys,

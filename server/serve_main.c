@@ -501,6 +501,7 @@ static void tvsim__housekeep(lws_sorted_usec_list_t *sul)
 {
     tvsim__serve_server *srv = lws_container_of(sul, tvsim__serve_server, sul_housekeep);
     tvsim__serve_ws_housekeep(srv);
+    tvsim__serve_conn_check_masks(srv);
     tvsim__serve_metrics_sample_rtf(srv);
     lws_sul_schedule(srv->ctx, 0, &srv->sul_housekeep, tvsim__housekeep, TVSIM__HOUSEKEEP_US);
 }
