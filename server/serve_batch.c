@@ -203,6 +203,7 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
         tvsim__prefix_scenario(err);
         goto out;
     }
+    if (o->parsed) o->parsed(o->parsed_ctx);
     size_t nch = tvsim_session_channel_count(sim);
     kpi = tvsim_kpi_create(sim);
     buf = malloc(sizeof(double) * TVSIM_SAMPLE_BUFFER * (nch ? nch : 1));

@@ -314,8 +314,17 @@ int tvsim__serve_session_channel(const tvsim__serve_session *s, const char *name
 /* ------------------------------------------------------------------- pool */
 
 /* A synchronous run for POST /runs, finished on a worker and delivered back. */
+/* What a REST job's scenario_json holds when a worker takes it. */
+enum {
+    TVSIM__JOB_SCENARIO = 0, /* a scenario ready to run */
+    TVSIM__JOB_RUN = 1,      /* a POST /runs body: parse and check it, then run */
+    TVSIM__JOB_VALIDATE = 2  /* a POST /validate body: parse and check it, no run */
+};
+
 typedef struct tvsim__serve_job {
     struct tvsim__serve_job *next;
+    int kind;           /* TVSIM__JOB_* (submit_batch aside) */
+    int holds_parse;    /* worker side: the job holds one of the pool's parse slots */
     int submit_batch;   /* 1: scenario_json is a POST /batches body to validate and store */
     char location[128]; /* the batch's URL, for the 202 */
     char *scenario_json;
@@ -364,9 +373,11 @@ typedef struct tvsim__serve_run_opts {
     int traces;      /* 0: KPIs only */
     char **channels; /* traces of these channels; NULL = all */
     size_t nchannels;
-    double sample_rate_hz; /* <= 0: scenario default */
-    atomic_int *cancel;    /* NULL, or set to non-zero to stop the run at its next slice */
-    const char *owner;     /* the API key charged for the run's CPU time, NULL or "" = none */
+    double sample_rate_hz;     /* <= 0: scenario default */
+    atomic_int *cancel;        /* NULL, or set to non-zero to stop the run at its next slice */
+    const char *owner;         /* the API key charged for the run's CPU time, NULL or "" = none */
+    void (*parsed)(void *ctx); /* NULL, or called once the scenario is parsed and checked */
+    void *parsed_ctx;
 } tvsim__serve_run_opts;
 
 /* Server-side error codes of a run, beside the core's negative TVSIM_E* codes. */
@@ -625,6 +636,11 @@ size_t tvsim__serve_http_pss_size(void);
 void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job *job);
 /* POST /batches on a worker: fills job's status, body and location. */
 void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job);
+/* POST /validate on a worker: fills job's status and body. */
+void tvsim__serve_rest_validate_job(tvsim__serve_server *srv, tvsim__serve_job *job);
+/* POST /runs on a worker, before the run: 0 when job now holds the scenario to run
+ * and its options, 1 when refused (job's status and body filled). */
+int tvsim__serve_rest_run_parse(tvsim__serve_server *srv, tvsim__serve_job *job);
 
 /* Cross-site checks (serve_rest.c): the Host header names this server (DNS
  * rebinding), and a browser's Origin is the server's own or an allowed one. */

@@ -26,6 +26,7 @@ struct tvsim__serve_pool {
     int stop;
     int busy;
     int batch_busy; /* workers in a batch run (at most opt.batch_workers) */
+    int parse_busy; /* workers parsing a REST body (at most tvsim__parse_cap) */
     pthread_t *threads;
     int nthreads;
 };
@@ -128,11 +129,57 @@ void tvsim__serve_pool_service_due(tvsim__serve_pool *p)
     pthread_mutex_unlock(&p->mu);
 }
 
+/* A REST body (POST /runs, /validate, /batches) is parsed in one go, which for a
+ * body near the limit takes seconds; with more than one worker, one is always left
+ * for the live sessions' ticks (docs/security.md). */
+static int tvsim__parse_cap(const tvsim__serve_pool *p)
+{
+    return p->nthreads > 1 ? p->nthreads - 1 : 1;
+}
+
+static int tvsim__job_parses(const tvsim__serve_job *job)
+{
+    return job->submit_batch || job->kind == TVSIM__JOB_RUN || job->kind == TVSIM__JOB_VALIDATE;
+}
+
+typedef struct tvsim__parse_slot {
+    tvsim__serve_pool *p;
+    tvsim__serve_job *job;
+} tvsim__parse_slot;
+
+/* Gives the job's parse slot back (before the job is handed on: it is freed then). */
+static void tvsim__parse_release(void *ctx)
+{
+    tvsim__parse_slot *ps = ctx;
+    if (!ps->job->holds_parse) return;
+    pthread_mutex_lock(&ps->p->mu);
+    ps->job->holds_parse = 0;
+    ps->p->parse_busy--;
+    pthread_cond_broadcast(&ps->p->cv);
+    pthread_mutex_unlock(&ps->p->mu);
+}
+
+static void tvsim__job_done(tvsim__parse_slot *ps)
+{
+    tvsim__parse_release(ps);
+    tvsim__serve_job_done(ps->p->srv, ps->job);
+}
+
 static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
 {
+    tvsim__parse_slot ps = {p, job};
     if (job->submit_batch) {
         tvsim__serve_rest_batch_job(p->srv, job);
-        tvsim__serve_job_done(p->srv, job);
+        tvsim__job_done(&ps);
+        return;
+    }
+    if (job->kind == TVSIM__JOB_VALIDATE) {
+        tvsim__serve_rest_validate_job(p->srv, job);
+        tvsim__job_done(&ps);
+        return;
+    }
+    if (job->kind == TVSIM__JOB_RUN && tvsim__serve_rest_run_parse(p->srv, job)) {
+        tvsim__job_done(&ps);
         return;
     }
     cJSON *o = job->options_json ? cJSON_Parse(job->options_json) : NULL;
@@ -141,6 +188,8 @@ static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
     cJSON_Delete(o);
     opts.cancel = &job->abandoned; /* the client hung up: stop at the next slice */
     opts.owner = job->owner;
+    opts.parsed = tvsim__parse_release; /* the run itself ticks due sessions between slices */
+    opts.parsed_ctx = &ps;
     char *result = NULL;
     tvsim_error err;
     int rc = tvsim__serve_run_scenario(p->srv, job->scenario_json, job->scenario_len, &opts,
@@ -162,7 +211,7 @@ static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
         job->http_status = 422; /* the scenario is valid but the simulation failed */
         job->body = tvsim__serve_error_body("simulation_failed", "", err.message);
     }
-    tvsim__serve_job_done(p->srv, job);
+    tvsim__job_done(&ps);
 }
 
 static void *tvsim__worker(void *arg)
@@ -175,12 +224,17 @@ static void *tvsim__worker(void *arg)
             tvsim__tick_one(p, now);
             continue;
         }
-        if (p->jobs_head) {
+        if (p->jobs_head &&
+            (!tvsim__job_parses(p->jobs_head) || p->parse_busy < tvsim__parse_cap(p))) {
             tvsim__serve_job *job = p->jobs_head;
             p->jobs_head = job->next;
             if (!p->jobs_head) p->jobs_tail = NULL;
             p->njobs--;
             p->busy++;
+            if (tvsim__job_parses(job)) {
+                p->parse_busy++;
+                job->holds_parse = 1;
+            }
             pthread_mutex_unlock(&p->mu);
             tvsim__run_job(p, job);
             pthread_mutex_lock(&p->mu);

@@ -315,20 +315,24 @@ static void tvsim__on_health(struct lws *wsi, tvsim__serve_server *srv, tvsim__h
     tvsim__respond(wsi, h, 200, "application/json", b.data);
 }
 
-static void tvsim__on_validate(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
+/* Worker side of POST /validate: a multi-megabyte scenario takes a while to parse
+ * and check, so it never runs on the service thread (docs/security.md). */
+void tvsim__serve_rest_validate_job(tvsim__serve_server *srv, tvsim__serve_job *job)
 {
-    const char *body = h->body.data ? h->body.data : "";
-    if (!tvsim__serve_utf8_valid((const unsigned char *)body, h->body.len)) {
-        tvsim__respond_error(wsi, h, 400, "bad_utf8", "", "the body is not valid UTF-8");
+    (void)srv;
+    const char *body = job->scenario_json ? job->scenario_json : "";
+    if (!tvsim__serve_utf8_valid((const unsigned char *)body, job->scenario_len)) {
+        job->http_status = 400;
+        job->body = tvsim__serve_error_body("bad_utf8", "", "the body is not valid UTF-8");
         return;
     }
     tvsim_scenario *sc = NULL;
     tvsim_error err;
     memset(&err, 0, sizeof err);
-    int rc = tvsim_scenario_parse(body, h->body.len, &sc, &err);
+    int rc = tvsim_scenario_parse(body, job->scenario_len, &sc, &err);
     if (rc < 0) {
-        tvsim__respond(wsi, h, 400, "application/json",
-                       tvsim__serve_error_body("bad_scenario", err.path, err.message));
+        job->http_status = 400;
+        job->body = tvsim__serve_error_body("bad_scenario", err.path, err.message);
         return;
     }
     tvsim__serve_buf b;
@@ -341,7 +345,14 @@ static void tvsim__on_validate(struct lws *wsi, tvsim__serve_server *srv, tvsim_
     tvsim__serve_buf_double(&b, tvsim_scenario_duration(sc));
     tvsim__serve_buf_str(&b, "}");
     tvsim_scenario_free(sc);
-    tvsim__respond(wsi, h, 200, "application/json", b.data);
+    if (b.oom) {
+        tvsim__serve_buf_free(&b);
+        job->http_status = 500;
+        job->body = tvsim__serve_error_body("internal", "", "out of memory");
+        return;
+    }
+    job->http_status = 200;
+    job->body = b.data;
 }
 
 /* The key's CPU quota (docs/security.md): 429 naming it. 1 when refused. */
@@ -355,21 +366,37 @@ static int tvsim__over_cpu_quota(struct lws *wsi, tvsim__serve_server *srv, tvsi
     return 1;
 }
 
-static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
+/* The job's reply when the body is refused: status and error body. Returns 1. */
+static int tvsim__job_error(tvsim__serve_job *job, int status, const char *code, const char *path,
+                            const char *fmt, ...) __attribute__((format(printf, 5, 6)));
+static int tvsim__job_error(tvsim__serve_job *job, int status, const char *code, const char *path,
+                            const char *fmt, ...)
 {
-    if (tvsim__over_cpu_quota(wsi, srv, h, "run")) return;
-    const char *body = h->body.data ? h->body.data : "";
-    if (!tvsim__serve_utf8_valid((const unsigned char *)body, h->body.len)) {
-        tvsim__respond_error(wsi, h, 400, "bad_utf8", "", "the body is not valid UTF-8");
-        return;
-    }
-    cJSON *root = tvsim__serve_parse_one(body, h->body.len);
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    job->http_status = status;
+    job->body = tvsim__serve_error_body(code, path, msg);
+    return 1;
+}
+
+/* Worker side of POST /runs, before the run: the body (job->scenario_json) is
+ * parsed and checked, and replaced by the scenario to run and its options. 0 when
+ * the run can start; 1 with job->http_status and job->body set when refused. */
+int tvsim__serve_rest_run_parse(tvsim__serve_server *srv, tvsim__serve_job *job)
+{
+    char *body = job->scenario_json ? job->scenario_json : "";
+    size_t len = job->scenario_json ? job->scenario_len : 0;
+    if (!tvsim__serve_utf8_valid((const unsigned char *)body, len))
+        return tvsim__job_error(job, 400, "bad_utf8", "", "the body is not valid UTF-8");
+    cJSON *root = tvsim__serve_parse_one(body, len);
     if (!cJSON_IsObject(root)) {
         cJSON_Delete(root);
-        tvsim__respond_error(wsi, h, 400, root ? "bad_request" : "bad_json", "",
-                             root ? "the body must be a JSON object"
-                                  : "the body is not one valid JSON value");
-        return;
+        return tvsim__job_error(job, 400, root ? "bad_request" : "bad_json", "", "%s",
+                                root ? "the body must be a JSON object"
+                                     : "the body is not one valid JSON value");
     }
     static const char *const fields[] = {"scenario", "preset",      "overrides", "traces",
                                          "channels", "sample_rate", NULL};
@@ -377,81 +404,103 @@ static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http
     tvsim_error ferr;
     const char *fcode = tvsim__serve_check_fields(root, "", fields, &ferr);
     if (fcode) {
-        tvsim__respond_error(wsi, h, 400, fcode, ferr.path, "%s", ferr.message);
         cJSON_Delete(root);
-        return;
+        return tvsim__job_error(job, 400, fcode, ferr.path, "%s", ferr.message);
     }
     if (tvsim__serve_check_run_opts(root, "", path, sizeof path, msg, sizeof msg)) {
-        tvsim__respond_error(wsi, h, 400, "bad_value", path, "%s", msg);
         cJSON_Delete(root);
-        return;
+        return tvsim__job_error(job, 400, "bad_value", path, "%s", msg);
     }
     const cJSON *sc = cJSON_GetObjectItemCaseSensitive(root, "scenario");
     const cJSON *preset = cJSON_GetObjectItemCaseSensitive(root, "preset");
     const cJSON *ov = cJSON_GetObjectItemCaseSensitive(root, "overrides");
     cJSON *doc = NULL;
     if ((sc != NULL) == (preset != NULL)) {
-        tvsim__respond_error(wsi, h, 400, "missing_field", "/scenario",
-                             "/scenario: give exactly one of \"scenario\" or \"preset\"");
+        tvsim__job_error(job, 400, "missing_field", "/scenario",
+                         "/scenario: give exactly one of \"scenario\" or \"preset\"");
     } else if (ov && !cJSON_IsObject(ov)) {
-        tvsim__respond_error(wsi, h, 400, "bad_type", "/overrides",
-                             "/overrides: must be an object (a JSON merge patch)");
+        tvsim__job_error(job, 400, "bad_type", "/overrides",
+                         "/overrides: must be an object (a JSON merge patch)");
     } else if (sc && !cJSON_IsObject(sc)) {
-        tvsim__respond_error(wsi, h, 400, "bad_type", "/scenario",
-                             "/scenario: must be a scenario object");
+        tvsim__job_error(job, 400, "bad_type", "/scenario", "/scenario: must be a scenario object");
     } else if (preset && !cJSON_IsString(preset)) {
-        tvsim__respond_error(wsi, h, 400, "bad_type", "/preset", "/preset: must be a string");
+        tvsim__job_error(job, 400, "bad_type", "/preset", "/preset: must be a string");
     } else if (sc) {
         doc = cJSON_Duplicate(sc, 1);
+        if (!doc) tvsim__job_error(job, 500, "internal", "", "out of memory");
     } else {
         char why[300];
         doc = tvsim__serve_load_preset(srv, preset->valuestring, why, sizeof why);
-        if (!doc) tvsim__respond_error(wsi, h, 400, "bad_value", "/preset", "/preset: %s", why);
+        if (!doc) tvsim__job_error(job, 400, "bad_value", "/preset", "/preset: %s", why);
     }
     if (!doc) {
         cJSON_Delete(root);
-        return;
+        return 1;
     }
     if (ov) tvsim__serve_merge_patch(doc, ov);
-    tvsim__serve_job *job = calloc(1, sizeof *job);
     cJSON *opts = cJSON_CreateObject();
     static const char *const okeys[] = {"traces", "channels", "sample_rate", NULL};
     for (int i = 0; opts && okeys[i]; i++) {
         const cJSON *o = cJSON_GetObjectItemCaseSensitive(root, okeys[i]);
         if (o) cJSON_AddItemToObject(opts, okeys[i], cJSON_Duplicate(o, 1));
     }
-    if (job) {
-        job->scenario_json = cJSON_PrintUnformatted(doc);
-        job->scenario_len = job->scenario_json ? strlen(job->scenario_json) : 0;
-        job->options_json = opts ? cJSON_PrintUnformatted(opts) : NULL;
-        job->wsi = wsi;
-        snprintf(job->owner, sizeof job->owner, "%s", h->who.key);
-        snprintf(job->remote, sizeof job->remote, "%s", h->remote);
-    }
+    char *scenario = cJSON_PrintUnformatted(doc);
+    char *options = opts ? cJSON_PrintUnformatted(opts) : NULL;
     cJSON_Delete(doc);
     cJSON_Delete(opts);
     cJSON_Delete(root);
-    if (!job || !job->scenario_json) {
-        if (job) {
-            free(job->scenario_json);
-            free(job->options_json);
-            free(job);
-        }
+    if (!scenario || !options) {
+        free(scenario);
+        free(options);
+        return tvsim__job_error(job, 500, "internal", "", "out of memory");
+    }
+    free(job->scenario_json);
+    job->scenario_json = scenario;
+    job->scenario_len = strlen(scenario);
+    free(job->options_json);
+    job->options_json = options;
+    return 0;
+}
+
+/* POST /runs and POST /validate: the body moves to a job, parsed and checked on a
+ * worker (kind says what for); the reply comes when the worker is done. */
+static void tvsim__submit_body(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h, int kind)
+{
+    tvsim__serve_job *job = calloc(1, sizeof *job);
+    if (!job) {
         tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
         return;
     }
+    job->kind = kind;
+    job->scenario_json = h->body.data; /* the body moves to the job */
+    job->scenario_len = h->body.len;
+    memset(&h->body, 0, sizeof h->body);
+    job->wsi = wsi;
+    snprintf(job->owner, sizeof job->owner, "%s", h->who.key);
+    snprintf(job->remote, sizeof job->remote, "%s", h->remote);
     if (tvsim__serve_pool_submit(srv->pool, job)) {
         free(job->scenario_json);
-        free(job->options_json);
         free(job);
         tvsim__respond_error(wsi, h, 429, "queue_full", "",
-                             "%d runs are already waiting for a worker; retry later",
+                             "%d requests are already waiting for a worker; retry later",
                              srv->opt.max_pending_runs);
-        tvsim__serve_audit(srv, h->who.key, h->remote, "run", NULL, "error:429");
+        if (kind == TVSIM__JOB_RUN)
+            tvsim__serve_audit(srv, h->who.key, h->remote, "run", NULL, "error:429");
         return;
     }
     h->job = job;                                /* the reply comes with the finished job */
     lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0); /* a long run must not time the request out */
+}
+
+static void tvsim__on_validate(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
+{
+    tvsim__submit_body(wsi, srv, h, TVSIM__JOB_VALIDATE);
+}
+
+static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
+{
+    if (tvsim__over_cpu_quota(wsi, srv, h, "run")) return;
+    tvsim__submit_body(wsi, srv, h, TVSIM__JOB_RUN);
 }
 
 void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job *job)
@@ -459,9 +508,10 @@ void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job 
     char result[24];
     snprintf(result, sizeof result, job->http_status < 300 ? "ok" : "error:%d", job->http_status);
     const char *slash = strrchr(job->location, '/');
-    tvsim__serve_audit(srv, job->owner, job->remote, job->submit_batch ? "batch.create" : "run",
-                       job->submit_batch && slash ? slash + 1 : NULL,
-                       job->abandoned && job->http_status < 300 ? "abandoned" : result);
+    if (job->kind != TVSIM__JOB_VALIDATE) /* validation creates nothing to audit */
+        tvsim__serve_audit(srv, job->owner, job->remote, job->submit_batch ? "batch.create" : "run",
+                           job->submit_batch && slash ? slash + 1 : NULL,
+                           job->abandoned && job->http_status < 300 ? "abandoned" : result);
     if (!job->abandoned) {
         tvsim__http *h = lws_wsi_user(job->wsi);
         if (h && h->job == job) {

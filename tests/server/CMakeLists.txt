@@ -30,7 +30,7 @@ set(_tvsim_serve_tests
 # Issue 11: budgets, strict protocols, cross-site checks, access control.
 list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict test_step_budget
      test_tls test_store_integrity test_auth test_quotas test_limits test_key_revoke
-     test_ws_mask)
+     test_ws_mask test_big_bodies)
 # Issue 9: a scenario's tyre curves (POST /api/v1/tyres/curves), the validation
 # report served (POST/GET /api/v1/report).
 list(APPEND _tvsim_serve_tests test_tyre_curves test_report)
@@ -54,6 +54,8 @@ set(_tvsim_serve_sqlite_only
   test_step_budget
   # Framing on the socket: no store is involved.
   test_ws_mask
+  # POST /validate and /runs bodies on the workers: REST runs are not stored.
+  test_big_bodies
   # The damaged SQLite file's test: it makes its own SQLite stores whatever the
   # backend option says.
   test_store_integrity
