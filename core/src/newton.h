@@ -1,0 +1,63 @@
+/* The linear algebra of CVODE's Newton iteration (newton.c): the Jacobian by
+ * difference quotients, skipping the columns of states no equation reads,
+ * and a direct solver for M = I - gamma J that first peels off the states no
+ * other state's equation reads (positions, heading, energy accumulators, link
+ * speeds the constraints fix) and LU-factors only the coupled core
+ * (docs/scenario.md "Newton matrix"). */
+#ifndef TVSIM_NEWTON_H
+#define TVSIM_NEWTON_H
+
+#include <cvode/cvode.h>
+#include <sundials/sundials_linearsolver.h>
+
+/* M = I - gamma J, factored block-triangularly: J's core block LU-factored,
+ * the peeled variables solved by substitution in order. */
+typedef struct tvsim__block_lu {
+    int n, n_core, n_leaf;
+    int *core;         /* [n] core variables, increasing */
+    int *leaf;         /* [n] peeled variables in the order they are solved */
+    int *piv;          /* [n] row pivots of the core LU */
+    double *jcc;       /* [n * n] J of the core, row-major n_core x n_core */
+    double *lu;        /* [n * n] LU of M's core, row-major */
+    double *leaf_jjj;  /* [n] J_jj of each peeled variable */
+    double *leaf_diag; /* [n] 1 - gamma J_jj */
+    int *row_start;    /* [n + 1] each peeled row's off-diagonal entries of J in ... */
+    int *row_col;      /* [n * n] ... row_col / row_val */
+    double *row_val;   /* [n * n] */
+    double gamma;
+    double *work;          /* [2 n] */
+    unsigned char *active; /* [n] */
+} tvsim__block_lu;
+
+int tvsim__block_lu_init(tvsim__block_lu *f, int n);
+void tvsim__block_lu_release(tvsim__block_lu *f);
+/* Find the core and the peel order from J's off-diagonal zeros (j column-major,
+ * leading dimension n, as SUNDIALS stores it) and keep the entries needed. */
+void tvsim__block_lu_analyze(tvsim__block_lu *f, const double *j);
+/* Factor M = I - gamma J for the J last analysed; 0, or 1 + the index of
+ * the variable whose pivot is zero (M singular). */
+int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma);
+/* x = M^-1 b; x and b may be the same array. */
+void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x);
+
+/* A SUNLinearSolver of type DIRECT built on tvsim__block_lu; NULL when out
+ * of memory. With tvsim__newton_linsys installed (CVodeSetLinSysFn) it keeps
+ * its own Jacobian and ignores the SUNMatrix; without, its setup factors the
+ * dense SUNMatrix it is given as M. */
+SUNLinearSolver tvsim__newton_solver(int n, SUNContext ctx);
+/* The right-hand side the difference quotients call. */
+void tvsim__newton_set_rhs(SUNLinearSolver ls, CVRhsFn f, void *user_data);
+/* State i is read by no equation: its column of J is zero, not computed. */
+void tvsim__newton_set_passive(SUNLinearSolver ls, int i);
+/* The body of a CVLsLinSysFn: J by CVODE's difference-quotient rule when
+ * !jok (else the saved one), then M = I - gamma J factored. 0, > 0
+ * recoverable (a right-hand side or pivot failure), < 0 unrecoverable. */
+int tvsim__newton_linsys(SUNLinearSolver ls, void *cvode_mem, double t, N_Vector y, N_Vector fy,
+                         int jok, int *jcur, double gamma, N_Vector tmp1, N_Vector tmp2);
+/* Jacobians computed and right-hand sides they took since the last reset. */
+void tvsim__newton_counts(SUNLinearSolver ls, long *jac_evals, long *rhs_evals);
+void tvsim__newton_reset_counts(SUNLinearSolver ls);
+/* Size of the core last factored (tests, the benchmark); -1 if none. */
+int tvsim__newton_core_size(SUNLinearSolver ls);
+
+#endif
