@@ -9,6 +9,7 @@
 
 #include <cvode/cvode.h>
 
+#include "newton.h"
 #include "session.h"
 
 static int rhs_fn(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
@@ -20,6 +21,20 @@ static int rhs_fn(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
     for (int i = 0; i < s->n_state; i++)
         if (!isfinite(yd[i])) return 1; /* recoverable: CVODE retries with a smaller step */
     return 0;
+}
+
+/* CVODE's Newton matrix through newton.c: its own Jacobian and factor. */
+static int linsys_fn(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix a, sunbooleantype jok,
+                     sunbooleantype *jcur, sunrealtype gamma, void *user, N_Vector tmp1,
+                     N_Vector tmp2, N_Vector tmp3)
+{
+    (void)a;
+    (void)tmp3;
+    tvsim_session *s = user;
+    int cur = 0;
+    int rc = tvsim__newton_linsys(s->ls, s->cvode, t, y, fy, jok, &cur, gamma, tmp1, tmp2);
+    *jcur = cur ? SUNTRUE : SUNFALSE;
+    return rc;
 }
 
 static int root_fn(sunrealtype t, N_Vector y, sunrealtype *g, void *user)
@@ -248,6 +263,7 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     s->failed = 0;
     s->error[0] = '\0';
     memset(&s->stats_done, 0, sizeof s->stats_done);
+    tvsim__newton_reset_counts(s->ls);
     tvsim__model_initial_state(s, y);
     memset(s->in.auto_on, 0, sizeof s->in.auto_on);
     s->ctrl.speed_torque = 0.0;
@@ -284,7 +300,12 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         if (!s->samples || !s->y || !s->abstol || !s->jac) rc = TVSIM_ENOMEM;
     }
     if (rc == TVSIM_OK) {
-        s->ls = SUNLinSol_Dense(s->y, s->jac, s->ctx);
+        s->ls = tvsim__newton_solver(s->n_state, s->ctx); /* newton.c */
+        if (s->ls) {
+            tvsim__newton_set_rhs(s->ls, rhs_fn, s);
+            for (int k = 0; k < 3; k++) /* no equation reads an energy (model.c) */
+                tvsim__newton_set_passive(s->ls, s->i_work + k);
+        }
         s->cvode = CVodeCreate(s->sc.solver.adams ? CV_ADAMS : CV_BDF, s->ctx);
         if (!s->ls || !s->cvode) rc = TVSIM_ENOMEM;
     }
@@ -296,6 +317,7 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         f = f ? f : CVodeSetErrHandlerFn(s->cvode, cvode_error_handler, s);
         f = f ? f : CVodeSVtolerances(s->cvode, s->sc.solver.rtol, s->abstol);
         f = f ? f : CVodeSetLinearSolver(s->cvode, s->ls, s->jac);
+        f = f ? f : CVodeSetLinSysFn(s->cvode, linsys_fn);
         f = f ? f : CVodeSetMaxNumSteps(s->cvode, s->sc.solver.max_steps);
         if (!f && s->sc.solver.max_step > 0) f = CVodeSetMaxStep(s->cvode, s->sc.solver.max_step);
         if (!f && s->dl.n_friction + s->dl.n_lossy > 0) {
@@ -534,6 +556,11 @@ void tvsim_session_stats(const tvsim_session *s, tvsim_solver_stats *stats)
     if (!s || !stats) return;
     *stats = s->stats_done; /* finished CVODE runs, plus the current one */
     add_cvode_stats(s->cvode, stats);
+    /* CVODE counts the Jacobians (jok false) but not newton.c's difference
+     * quotients' right-hand sides; those are counted over the whole run. */
+    long jac_evals, dq_rhs_evals;
+    tvsim__newton_counts(s->ls, &jac_evals, &dq_rhs_evals);
+    stats->rhs_evals += dq_rhs_evals;
 }
 
 void tvsim_session_energy(const tvsim_session *s, tvsim_energy *energy)
