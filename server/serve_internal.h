@@ -654,6 +654,10 @@ cJSON *tvsim__serve_parse_one(const char *data, size_t len);
 int tvsim__serve_static_resolve(const tvsim__serve_server *srv, const char *url_path, char *out,
                                 size_t out_cap);
 const char *tvsim__serve_static_mime(const char *path);
+/* A compiled-in document for a URL path under /docs/ ("/docs/physics.md"): 200 with
+ * its text (NUL-terminated) and length, 404 for any other name under /docs/, 0 when
+ * the path is not under /docs/. */
+int tvsim__serve_doc_lookup(const char *url_path, const unsigned char **text, size_t *len);
 
 /* serve_metrics.c */
 char *tvsim__serve_metrics_text(tvsim__serve_server *srv);

@@ -35,7 +35,8 @@ typedef struct tvsim__http {
     const char *ctype;
     char location[128];
     char allow[64];
-    const char *csp; /* a Content-Security-Policy for this answer (the report page), or NULL */
+    const char *csp;  /* a Content-Security-Policy for this answer (the report page), or NULL */
+    int page_headers; /* the dashboard's security headers, as its static files get */
     char origin[256];
     int headers_sent;
     tvsim__serve_job *job; /* a POST /runs in the pool */
@@ -223,6 +224,15 @@ static int tvsim__write_headers(struct lws *wsi, tvsim__serve_server *srv, tvsim
         lws_add_http_header_by_name(wsi, (const unsigned char *)"x-content-type-options:",
                                     (const unsigned char *)"nosniff", 7, &p, end))
         return -1;
+    for (size_t i = 0; h->page_headers &&
+                       i < sizeof tvsim__dashboard_headers / sizeof tvsim__dashboard_headers[0];
+         i++) {
+        const char *k = tvsim__dashboard_headers[i][0], *v = tvsim__dashboard_headers[i][1];
+        if (strcmp(k, "x-content-type-options:") && /* added above, for every answer */
+            lws_add_http_header_by_name(wsi, (const unsigned char *)k, (const unsigned char *)v,
+                                        (int)strlen(v), &p, end))
+            return -1;
+    }
     if (h->csp &&
         lws_add_http_header_by_name(wsi, (const unsigned char *)"content-security-policy:",
                                     (const unsigned char *)h->csp, (int)strlen(h->csp), &p, end))
@@ -1154,6 +1164,28 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
         return;
     }
     if (tvsim__route_api_doc(wsi, h, p, m)) return;
+    if (!strcmp(p, "/docs") || !strncmp(p, "/docs/", 6)) {
+        /* The compiled-in documentation (docs/rest.md "Documentation"): GET only. */
+        if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");
+        const unsigned char *text = NULL;
+        size_t len = 0;
+        if (tvsim__serve_doc_lookup(p, &text, &len) != 200) {
+            tvsim__respond_error(wsi, h, 404, "not_found", "",
+                                 "no document %.200s; the documents are /docs/NAME.md, "
+                                 "listed in /docs/README.md",
+                                 p);
+            return;
+        }
+        char *body = malloc(len + 1);
+        if (!body) {
+            tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");
+            return;
+        }
+        memcpy(body, text, len + 1);
+        h->page_headers = 1;
+        tvsim__respond(wsi, h, 200, "text/markdown; charset=utf-8", body);
+        return;
+    }
     if (strncmp(p, "/api/", 5) && strcmp(p, "/api")) {
         /* Static files: GET only. */
         if (m != TVSIM__M_GET) return tvsim__not_allowed(wsi, h, "GET");

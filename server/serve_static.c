@@ -1,6 +1,8 @@
 /* The dashboard's static files under the web root. Refuses anything that leaves
  * the root: ".." segments (lws has already percent-decoded the path, so encoded
- * forms arrive here decoded) and symlinks that resolve outside it (realpath). */
+ * forms arrive here decoded) and symlinks that resolve outside it (realpath).
+ * And the compiled-in documentation at /docs/NAME.md. */
+#include "serve_docs.h"
 #include "serve_internal.h"
 
 #include <stdio.h>
@@ -81,4 +83,19 @@ const char *tvsim__serve_static_mime(const char *path)
         if (pl > el && !strcmp(path + pl - el, types[i].ext)) return types[i].mime;
     }
     return "application/octet-stream";
+}
+
+int tvsim__serve_doc_lookup(const char *url_path, const unsigned char **text, size_t *len)
+{
+    if (strncmp(url_path, "/docs/", 6)) return 0;
+    /* A name from the compiled-in table, exactly: nothing is read from the disk, so
+     * no path can leave the documents. */
+    const char *name = url_path + 6;
+    for (size_t i = 0; i < tvsim__docs_count; i++) {
+        if (strcmp(name, tvsim__docs[i].name)) continue;
+        *text = tvsim__docs[i].text;
+        *len = *tvsim__docs[i].len;
+        return 200;
+    }
+    return 404;
 }

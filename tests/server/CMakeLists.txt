@@ -36,8 +36,9 @@ list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict
 list(APPEND _tvsim_serve_tests test_tyre_curves test_report)
 # Issue 12: the API documents are served.
 list(APPEND _tvsim_serve_tests test_api_docs)
-# Issue 14: `tvsim sweep` gives the rows of the same REST batch.
-list(APPEND _tvsim_serve_tests test_cli_sweep)
+# Issue 14: `tvsim sweep` gives the rows of the same REST batch; the documentation
+# served at /docs/NAME.md.
+list(APPEND _tvsim_serve_tests test_cli_sweep test_docs)
 # Issue 15: a batch's progress from an index (schema 4), and its migration.
 list(APPEND _tvsim_serve_tests test_store_progress)
 # Every server test runs against both job store backends: server.NAME with SQLite
@@ -61,7 +62,9 @@ set(_tvsim_serve_sqlite_only
   test_store_integrity
   # `tvsim sweep` has no store; its REST side is the batch path that test_batches
   # covers on both backends.
-  test_cli_sweep)
+  test_cli_sweep
+  # Compiled-in documents: no store is involved.
+  test_docs)
 set(_tvsim_serve_pg_tests ${_tvsim_serve_tests})
 list(REMOVE_ITEM _tvsim_serve_pg_tests ${_tvsim_serve_sqlite_only})
 foreach(t ${_tvsim_serve_tests})
