@@ -3,7 +3,7 @@
 // from the server's presets (so mechanisms and controllers added to the core
 // appear without page changes).
 
-import { $, el } from './dom.js';
+import { $, el, setTextWithDocLinks } from './dom.js';
 import { CORE_MANOEUVRES, builderDoc, builderPhases, controllerModes, controllerParams, manoeuvreOptions, numField } from './scenario.js';
 import { prettyUnit } from './units.js';
 
@@ -38,12 +38,14 @@ export function initBuilder(app) {
     if (m === 'ntu' && Number(B.tvd.value) > 0 && Number(B.tvd.value) <= 1) B.tvd.value = '0';
     B.axle.disabled = m === 'in_wheel';
     if (m === 'in_wheel' && B.torque.value === '8') B.torque.value = '40';
+    const d = (p.mechanisms || {})[m];
+    setTextWithDocLinks($('b-mech-doc'), d && d.doc ? `${m}: ${d.doc}` : '');
   };
   B.mech.addEventListener('change', onMech);
   onMech();
   const onMan = () => {
     const m = mans.find((x) => x[0] === B.man.value);
-    $('b-man-doc').textContent = m ? m[2] : '';
+    setTextWithDocLinks($('b-man-doc'), m ? m[2] : '');
     const core = CORE_MANOEUVRES[B.man.value];
     // The fields the manoeuvre reads: a core manoeuvre its own (sine with dwell
     // sizes its steer from the car; the lane change starts at its gate).

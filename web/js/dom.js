@@ -1,5 +1,7 @@
 // Small DOM and fetch helpers shared by the dashboard's views.
 
+import { docRefs, docHref } from './docs.js';
+
 export const $ = (id) => document.getElementById(id);
 
 // fetch() that also parses the body: {ok, status, body} (body: JSON, text or null).
@@ -48,4 +50,15 @@ export function showFieldError(input, message, path) {
 export function showFormError(box, message) {
   box.textContent = message;
   box.hidden = !message;
+}
+
+// Puts text in parent with its references to the served documentation
+// ("physics.md §3.3") as links to docs.html (js/docs.js), opening in a new tab so
+// the dashboard's state stays.
+export function setTextWithDocLinks(parent, text) {
+  parent.textContent = '';
+  for (const p of docRefs(text)) {
+    if (p.doc) parent.append(el('a', { href: docHref(p.doc, p.section), target: '_blank', class: 'doc-ref', text: p.text }));
+    else parent.append(document.createTextNode(p.text));
+  }
 }

@@ -2,7 +2,7 @@
 // JSON editor), starting one session or TVD on + TVD off side by side, and the
 // server's validation error shown at the field it names.
 
-import { $, el, clearFieldErrors, showFieldError, showFormError } from './dom.js';
+import { $, el, clearFieldErrors, showFieldError, showFormError, setTextWithDocLinks } from './dom.js';
 import { ProtocolError } from './protocol.js';
 import { syntaxLine, withTvd, scenarioSummary } from './scenario.js';
 import { bundledDoc } from './catalogue.js';
@@ -29,7 +29,7 @@ export function initStart(app, deps) {
   }
   const onBundled = () => {
     const s = app.scenarios.find((x) => x.name === sel.value);
-    if (s) $('bundled-desc').textContent = `${s.description || ''} (${scenarioSummary(s)})`;
+    if (s) setTextWithDocLinks($('bundled-desc'), `${s.description || ''} (${scenarioSummary(s)})`);
   };
   sel.addEventListener('change', onBundled);
   onBundled();
