@@ -22,6 +22,14 @@ if(TVSIM_NODE)
                    --out ${CMAKE_BINARY_DIR}/screenshots
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(browser.tyres PROPERTIES LABELS "browser" TIMEOUT 600)
+  # The documentation the server serves, as docs.html renders it (js/docs.js), and
+  # every link to it the dashboard makes; screenshots docs-1280.png, docs-1920.png.
+  add_test(NAME browser.docs
+           COMMAND ${TVSIM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/docs.test.mjs
+                   --tvsim $<TARGET_FILE:tvsim> --source ${PROJECT_SOURCE_DIR}
+                   --out ${CMAKE_BINARY_DIR}/screenshots
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(browser.docs PROPERTIES LABELS "browser" TIMEOUT 300)
   # Firefox (Debian's firefox-esr over WebDriver BiDi): skipped (77) when absent.
   add_test(NAME browser.firefox
            COMMAND ${TVSIM_NODE} --experimental-websocket ${CMAKE_CURRENT_SOURCE_DIR}/firefox.test.mjs

@@ -361,3 +361,42 @@ test('completion: field names and enum values at the cursor, from the schema', a
   c = contextAt(text, text.length);
   assert.deepEqual([c.kind, c.segs, c.prefix], ['key', ['driver'], '']);
 });
+
+const docsJs = await import(new URL('docs.js', web));
+
+test('the docs list is docs/*.md, and references link only to it, by section', async () => {
+  const fs = await import('node:fs');
+  const onDisk = fs.readdirSync(new URL('../../docs/', import.meta.url)).filter((f) => f.endsWith('.md')).sort();
+  assert.deepEqual([...docsJs.DOCS].sort(), onDisk);
+  const refs = docsJs.docRefs('Ankinovich et al. 2020 §5 (physics.md §2.4): see physics.md §1, §1b and §3.6; scenario.md, CONTRIBUTING.md §2');
+  const links = refs.filter((r) => r.doc).map((r) => [r.text, r.doc, r.section]);
+  assert.deepEqual(links, [['physics.md §2.4', 'physics.md', '2.4'], ['physics.md §1', 'physics.md', '1'], ['§1b', 'physics.md', '1b'], ['§3.6', 'physics.md', '3.6'], ['scenario.md', 'scenario.md', null]]);
+  assert.equal(refs.map((r) => r.text).join(''), 'Ankinovich et al. 2020 §5 (physics.md §2.4): see physics.md §1, §1b and §3.6; scenario.md, CONTRIBUTING.md §2');
+  assert.equal(docsJs.docHref('physics.md', '3.3'), 'docs.html?doc=physics.md#sec-3-3');
+});
+
+test('the Markdown reader: headings with anchors, blocks, and no raw HTML or script links', () => {
+  const b = docsJs.parseMarkdown('# Top\n\n## 3.3 Reduced form (null space)\n\ntext with `code` and **bold**, *em*, [ok](physics.md#sec-1) [bad](javascript:alert(1)) [up](../README.md) <https://example.org>\n\n- one\n  - nested\n- two\n\n1. first\n2. second\n\n| a | b |\n|---|--:|\n| `x|y` | <b>2</b> |\n\n```c\nint <x>;\n```\n\n> quoted\n\n## Top\n');
+  const h = docsJs.headings(b);
+  assert.deepEqual(h.map((x) => [x.id, x.alt]), [['top', null], ['33-reduced-form-null-space', 'sec-3-3'], ['top-1', null]]);
+  assert.deepEqual(b.map((x) => x.t), ['h', 'h', 'p', 'ul', 'ol', 'table', 'code', 'quote', 'h']);
+  const links = [];
+  const walk = (nodes) => { for (const n of nodes) { if (n.t === 'link') links.push(n.href); if (n.c) walk(n.c); } };
+  walk(b[2].inl);
+  assert.deepEqual(links, ['docs.html?doc=physics.md#sec-1', 'https://example.org']);
+  assert.equal(docsJs.plainText(b[2].inl).includes('bad'), true); // the refused link's text stays
+  assert.equal(b[3].items.length, 2);
+  assert.equal(b[3].items[0][1].t, 'ul');
+  assert.deepEqual(b[5].align, ['', 'right']);
+  assert.equal(docsJs.plainText(b[5].rows[0][0]), 'x|y');
+  assert.equal(docsJs.plainText(b[5].rows[0][1]), '<b>2</b>'); // HTML is text
+  assert.equal(b[6].text, 'int <x>;');
+  assert.equal(docsJs.linkTarget('javascript:alert(1)'), null);
+  assert.equal(docsJs.linkTarget('nope.md'), null);
+  // Every bundled document parses and its numbered sections have their anchors.
+  const fsm = process.getBuiltinModule ? process.getBuiltinModule('node:fs') : null;
+  if (fsm) {
+    const phys = docsJs.headings(docsJs.parseMarkdown(fsm.readFileSync(new URL('../../docs/physics.md', import.meta.url), 'utf8')));
+    for (const s of ['sec-1', 'sec-1b', 'sec-2-4', 'sec-3-3', 'sec-4-6', 'sec-5']) assert.ok(phys.some((x) => x.alt === s), s);
+  }
+});
