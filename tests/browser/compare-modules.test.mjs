@@ -7,6 +7,7 @@ import assert from 'node:assert/strict';
 
 const web = new URL('../../web/js/', import.meta.url);
 const { differenceOnA, kpiRows, kpiValue, kpiUnit } = await import(new URL('compare.js', web));
+const { setUnitSystem } = await import(new URL('units.js', web));
 const { plotSVG, niceTicks } = await import(new URL('plotexport.js', web));
 const { liveLayout, orderPlots } = await import(new URL('layout.js', web));
 
@@ -33,15 +34,21 @@ test('KPIs: numbers, booleans, null and not evaluated, as the core writes them',
   assert.deepEqual(kpiUnit('max_yaw_rate', 'rad/s'), { unit: 'deg/s', k: 180 / Math.PI });
   assert.deepEqual(kpiUnit('max_wheel_speed_difference', 'rad/s'), { unit: 'rad/s', k: 1 });
   assert.deepEqual(kpiUnit('final_speed', 'm/s'), { unit: 'km/h', k: 3.6 });
+  // The page's one unit choice (js/units.js) holds for the KPIs too.
+  setUnitSystem('si');
+  try {
+    assert.deepEqual(kpiUnit('max_yaw_rate', 'rad/s'), { unit: 'rad/s', k: 1 });
+    assert.deepEqual(kpiUnit('final_speed', 'm/s'), { unit: 'm/s', k: 1 });
+  } finally { setUnitSystem('engineering'); }
 });
 
 test('KPI rows: the change in percent of |A|, the absolute change, and what was not evaluated', () => {
   const a = { max_sideslip: { value: 0.01, unit: 'rad' }, energy: { value: -2000, unit: 'J' }, zero: { value: 0, unit: 'N*m' },
-    swd_pass: false, ratio: null, skipped: { value: null, not_evaluated: 'needs sine_with_dwell' } };
+    tiny: { value: 3e-13, unit: 'N*m' }, small: { value: 1e-6, unit: 'N*m' }, swd_pass: false, ratio: null, skipped: { value: null, not_evaluated: 'needs sine_with_dwell' } };
   const b = { max_sideslip: { value: 0.015, unit: 'rad' }, energy: { value: -1000, unit: 'J' }, zero: { value: 3, unit: 'N*m' },
-    swd_pass: true, ratio: { value: 0.2, unit: '1' }, skipped: { value: null, not_evaluated: 'needs sine_with_dwell' }, only_b: { value: 1, unit: 's' } };
+    tiny: { value: 2, unit: 'N*m' }, small: { value: 2e-6, unit: 'N*m' }, swd_pass: true, ratio: { value: 0.2, unit: '1' }, skipped: { value: null, not_evaluated: 'needs sine_with_dwell' }, only_b: { value: 1, unit: 's' } };
   const rows = Object.fromEntries(kpiRows(a, b).map((r) => [r.name, r]));
-  assert.deepEqual(Object.keys(rows), ['max_sideslip', 'energy', 'zero', 'swd_pass', 'ratio', 'skipped', 'only_b']);
+  assert.deepEqual(Object.keys(rows), ['max_sideslip', 'energy', 'zero', 'tiny', 'small', 'swd_pass', 'ratio', 'skipped', 'only_b']);
   assert.equal(rows.max_sideslip.unit, 'deg');
   assert.ok(Math.abs(rows.max_sideslip.percentValue - 50) < 1e-9);
   assert.ok(Math.abs(rows.max_sideslip.deltaValue - 0.005 * 180 / Math.PI) < 1e-12);
@@ -51,6 +58,10 @@ test('KPI rows: the change in percent of |A|, the absolute change, and what was 
   assert.ok(Math.abs(rows.energy.percentValue - 50) < 1e-9);
   assert.equal(rows.energy.delta, '+1');
   assert.equal(rows.zero.percent, 'A is 0');
+  assert.equal(rows.tiny.percent, 'A ≈ 0'); // round-off: no +1e9 %
+  assert.equal(rows.tiny.percentValue, null);
+  assert.equal(rows.tiny.delta, '+2.000');
+  assert.ok(Math.abs(rows.small.percentValue - 100) < 1e-9); // at the floor: a percent
   assert.equal(rows.zero.percentValue, null);
   assert.equal(rows.zero.delta, '+3');
   assert.equal(rows.swd_pass.a, 'no');

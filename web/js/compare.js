@@ -6,7 +6,7 @@
 
 import { $, el } from './dom.js';
 import { Plot, FRAME_BUDGET_MS, sliceSession, mergeSessions, unitsFor } from './plots.js';
-import { displayUnit, prettyUnit, fmt } from './units.js';
+import { displayUnit, fmt } from './units.js';
 import { replayDoc } from './downloads.js';
 import { loadLayout, saveLayout } from './layout.js';
 
@@ -42,16 +42,14 @@ export function differenceOnA(ax, ay, bx, by) {
   return d;
 }
 
-// A KPI in display units: angles in deg, yaw rates in deg/s, speeds in km/h,
-// energy in kJ, power in kW (as the live view shows them); others as they are.
-export function kpiUnit(name, unit) {
-  if (unit === 'rad') return { unit: 'deg', k: 180 / Math.PI };
-  if (unit === 'rad/s' && /yaw/.test(name)) return { unit: 'deg/s', k: 180 / Math.PI };
-  if (unit === 'm/s' && /speed/.test(name) && !/wheel/.test(name)) return { unit: 'km/h', k: 3.6 };
-  if (unit === 'J') return { unit: 'kJ', k: 1e-3 };
-  if (unit === 'W') return { unit: 'kW', k: 1e-3 };
-  return { unit: prettyUnit(unit), k: 1 };
-}
+// A KPI in display units: the page's one choice (js/units.js), as Live shows it.
+export const kpiUnit = (name, unit) => displayUnit(name, unit);
+
+// Below this |A| (in the KPI's SI unit: 1e-6 rad, N·m, J, s, ...) A is round-off
+// of a quantity that is zero (a yaw moment with the controller off, a slip that
+// never came): a percent of it would be noise, so the change column says "A ≈ 0"
+// and B − A stands (web/README.md, Compare).
+export const PERCENT_FLOOR = 1e-6;
 
 // A KPI as the core writes it: {value, unit}, a plain boolean (pass/fail), null
 // (the run did not reach it) or {value: null, not_evaluated: why}.
@@ -69,7 +67,7 @@ export function kpiValue(v) {
 
 // The rows of the side-by-side table: every KPI of A (in A's order), then those
 // only B has. Each row: name, display unit, A and B as text, the absolute change
-// B − A and the change in percent of |A| (none when A is 0: the absolute change
+// B − A and the change in percent of |A| (none when |A| < PERCENT_FLOOR: the absolute change
 // says it), and why a value was not evaluated.
 export function kpiRows(ka, kb) {
   const names = [...Object.keys(ka || {}), ...Object.keys(kb || {}).filter((k) => !(ka && k in ka))];
@@ -89,10 +87,10 @@ export function kpiRows(ka, kb) {
     if (a.kind === 'num' && b.kind === 'num') {
       row.deltaValue = (b.value - a.value) * u.k;
       row.delta = signed(row.deltaValue);
-      if (a.value !== 0) {
+      if (Math.abs(a.value) >= PERCENT_FLOOR) {
         row.percentValue = (b.value - a.value) / Math.abs(a.value) * 100;
         row.percent = `${signed(row.percentValue)} %`;
-      } else row.percent = 'A is 0';
+      } else row.percent = a.value === 0 ? 'A is 0' : 'A ≈ 0';
     } else if (a.kind === 'bool' && b.kind === 'bool') {
       row.delta = a.value === b.value ? 'same' : 'changed';
     }
