@@ -9,69 +9,9 @@
 // wait for behaviour (a readout's sign, a row count), never for a time.
 // Prints "N passed, M failed" last and exits 1 on any failure.
 
-import { chromium } from 'playwright-core';
-import { startServer, stopServer } from './server.mjs';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
-
-const args = Object.fromEntries(process.argv.slice(2).reduce((acc, a, i, all) => {
-  if (a.startsWith('--')) acc.push([a.slice(2), all[i + 1] && !all[i + 1].startsWith('--') ? all[i + 1] : '1']);
-  return acc;
-}, []));
-const TVSIM = args.tvsim;
-const SOURCE = path.resolve(args.source || '.');
-const OUT = path.resolve(args.out || 'screenshots');
-const CHROMIUM = process.env.TVSIM_CHROMIUM || '/usr/bin/chromium';
-const ONLY = args.only ? new RegExp(args.only) : null;
-
-let passed = 0, failed = 0, skipped = 0;
-
-function fail(msg) { throw new Error(msg); }
-class Skip extends Error {}
-
-async function waitFor(page, fn, arg, what, timeout = 90000) { // generous bound: the machine may be busy
-  try {
-    return await page.waitForFunction(fn, arg, { timeout, polling: 100 });
-  } catch (e) {
-    const detail = await page.evaluate(() => (window.tvsim && window.tvsim.consoleErrors || []).join('; ')).catch(() => '');
-    fail(`timed out waiting for ${what}${detail ? ` (page errors: ${detail})` : ''}`);
-  }
-}
-
-// ------------------------------------------------------------------ page helpers
-
-const consoleProblems = [];
-
-async function openPage(ctx, base, { beforeLoad } = {}) {
-  const page = await ctx.newPage();
-  if (beforeLoad) await beforeLoad(page);
-  page.on('console', (m) => {
-    if (m.type() !== 'error') return;
-    const url = (m.location() && m.location().url) || '';
-    // Chromium logs every 4xx answer as "Failed to load resource". Validation
-    // answers (a refused sweep, an invalid scenario, the probe for the bundled
-    // scenarios list on an older server) are the API working as documented;
-    // anything else (a script error, a missing file) is a failure.
-    if (/Failed to load resource: the server responded with a status of 4\d\d/.test(m.text()) &&
-        /\/api\/v1\/(scenarios(\/|$)|batches$|validate$)/.test(url)) return;
-    consoleProblems.push(`${m.text()} ${url}`);
-  });
-  page.on('pageerror', (e) => consoleProblems.push(`page error: ${e.message}`));
-  await page.goto(base);
-  await page.waitForSelector('body[data-ready="1"]', { timeout: 15000 });
-  await waitFor(page, () => document.getElementById('conn-text').textContent === 'connected', null, 'the WebSocket to connect');
-  return page;
-}
-
-async function useBuilder(page, fields) {
-  await page.check('input[name=source][value=builder]');
-  for (const [id, v] of Object.entries(fields)) {
-    const tag = await page.$eval(`#${id}`, (e) => e.tagName);
-    if (tag === 'SELECT') await page.selectOption(`#${id}`, v);
-    else await page.fill(`#${id}`, String(v));
-  }
-}
+import { runTests, openPage, useBuilder, waitFor, fail, consoleProblems, OUT } from './lib.mjs';
 
 const plotPoints = (page, id) => page.$eval(`.plot-box[data-plot="${id}"]`, (b) => Number(b.dataset.points || 0));
 
@@ -686,61 +626,6 @@ test('the layout fits laptop and wide screens without horizontal scrolling', asy
   await page.close();
 });
 
-test('no console errors during the whole run', async () => {
-  if (consoleProblems.length) fail(consoleProblems.join(' | '));
-});
+// Console errors: lib.mjs fails the test during which one appeared.
 
-// ------------------------------------------------------------------ main
-
-async function main() {
-  const missing = [];
-  if (!TVSIM || !fs.existsSync(TVSIM)) missing.push(`the tvsim binary (--tvsim ${TVSIM})`);
-  if (!fs.existsSync(path.join(SOURCE, 'web/node_modules/uplot/dist/uPlot.iife.min.js'))) missing.push(`uPlot: run "npm ci" in ${path.join(SOURCE, 'web')}`);
-  if (!fs.existsSync(CHROMIUM)) missing.push(`chromium at ${CHROMIUM}: apt-get install chromium`);
-  if (missing.length) {
-    console.log(`cannot run the browser tests; missing: ${missing.join('; ')}`);
-    console.log('0 passed, 1 failed');
-    process.exit(1);
-  }
-  fs.mkdirSync(OUT, { recursive: true });
-  const srv = await startServer(TVSIM, SOURCE);
-  const base = `http://127.0.0.1:${srv.port}/`;
-  const udd = fs.mkdtempSync(path.join(os.tmpdir(), 'tvsim-chromium-'));
-  const ctx = await chromium.launchPersistentContext(udd, {
-    executablePath: CHROMIUM,
-    headless: true,
-    viewport: { width: 1600, height: 1000 },
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-  });
-  for (const p of ctx.pages()) await p.close().catch(() => {});
-  try {
-    for (const t of tests) {
-      if (ONLY && !ONLY.test(t.name)) continue;
-      const t0 = Date.now();
-      try {
-        await t.fn({ ctx, base });
-        passed++;
-        console.log(`ok - ${t.name} (${((Date.now() - t0) / 1000).toFixed(1)} s)`);
-      } catch (e) {
-        if (e instanceof Skip) { skipped++; console.log(`skip - ${t.name}: ${e.message}`); continue; }
-        failed++;
-        console.log(`not ok - ${t.name}: ${e.message}`);
-        for (const p of ctx.pages()) {
-          await p.screenshot({ path: path.join(OUT, `failure-${tests.indexOf(t)}.png`) }).catch(() => {});
-          await p.close().catch(() => {});
-        }
-      }
-    }
-  } finally {
-    await ctx.close().catch(() => {});
-    fs.rmSync(udd, { recursive: true, force: true });
-    const r = await stopServer(srv);
-    if (r && r.code !== 0) { failed++; console.log(`not ok - the server exits cleanly: code ${r.code} signal ${r.sig}\n${srv.stderr()}`); }
-  }
-  console.log(`screenshots in ${OUT}`);
-  console.log(`${passed} passed, ${failed} failed${skipped ? `, ${skipped} skipped` : ''}`);
-  process.exit(failed ? 1 : 0);
-}
-
-main().catch((e) => { console.log(`not ok - the test run: ${e.stack || e}`); console.log(`${passed} passed, ${failed + 1} failed`); process.exit(1); });
+runTests(tests, { acceptDownloads: true });

@@ -1,7 +1,7 @@
-// Shared by the chromium browser tests other than dashboard.test.mjs (which
-// predates it): arguments, waits for behaviour with generous bounds, opening the
-// page with its console watched, and a runner that starts the real server and
-// chromium and prints "N passed, M failed" last.
+// Shared by the chromium browser tests: arguments, waits for behaviour with generous
+// bounds, opening the page with its console watched (a console error fails the
+// test it came in), and a runner that starts the real server and chromium and
+// prints "N passed, M failed" last.
 //
 //   runTests(tests, { viewport, acceptDownloads })   // tests: [{name, fn({ctx, base, OUT})}]
 
@@ -45,7 +45,7 @@ export async function openPage(ctx, base, { beforeLoad } = {}) {
     // Chromium logs every 4xx answer as "Failed to load resource"; a validation
     // answer of the API is the API working as documented.
     if (/Failed to load resource: the server responded with a status of 4\d\d/.test(m.text()) &&
-        /\/api\/v1\/(scenarios(\/|$)|batches$|validate$|runs$)/.test(url)) return;
+        /\/api\/v1\/(scenarios(\/|$)|batches$|validate$|runs$|tyres\/curves$)/.test(url)) return;
     consoleProblems.push(`${m.text()} ${url}`);
   });
   page.on('pageerror', (e) => consoleProblems.push(`page error: ${e.message}`));

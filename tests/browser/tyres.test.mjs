@@ -18,52 +18,12 @@
 // Waits are on behaviour with generous bounds, never on time. Prints
 // "N passed, M failed" last and exits 1 on any failure.
 
-import { chromium } from 'playwright-core';
-import { startServer, stopServer } from './server.mjs';
-import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
+import { runTests, openPage, waitFor as waitForBounded, fail, OUT, TIME_SCALE as SCALE } from './lib.mjs';
 
-const args = Object.fromEntries(process.argv.slice(2).reduce((acc, a, i, all) => {
-  if (a.startsWith('--')) acc.push([a.slice(2), all[i + 1] && !all[i + 1].startsWith('--') ? all[i + 1] : '1']);
-  return acc;
-}, []));
-const TVSIM = args.tvsim;
-const SOURCE = path.resolve(args.source || '.');
-const OUT = path.resolve(args.out || 'screenshots');
-const CHROMIUM = process.env.TVSIM_CHROMIUM || '/usr/bin/chromium';
-const SCALE = Number(process.env.TVSIM_TEST_TIME_SCALE || 1);
-
-let passed = 0, failed = 0;
-function fail(msg) { throw new Error(msg); }
-
-async function waitFor(page, fn, arg, what, timeout = 120000) { // generous: the machine may be busy
-  try {
-    return await page.waitForFunction(fn, arg, { timeout: timeout * SCALE, polling: 100 });
-  } catch {
-    const detail = await page.evaluate(() => (window.tvsim && window.tvsim.consoleErrors || []).join('; ')).catch(() => '');
-    fail(`timed out waiting for ${what}${detail ? ` (page errors: ${detail})` : ''}`);
-  }
-}
-
-const consoleProblems = [];
-
-async function openPage(ctx, base) {
-  const page = await ctx.newPage();
-  page.on('console', (m) => {
-    if (m.type() !== 'error') return;
-    const url = (m.location() && m.location().url) || '';
-    // A 400 from the curves endpoint for a rig is the API working as documented.
-    if (/Failed to load resource: the server responded with a status of 4\d\d/.test(m.text()) &&
-        /\/api\/v1\/(scenarios(\/|$)|tyres\/curves$)/.test(url)) return;
-    consoleProblems.push(`${m.text()} ${url}`);
-  });
-  page.on('pageerror', (e) => consoleProblems.push(`page error: ${e.message}`));
-  await page.goto(base);
-  await page.waitForSelector('body[data-ready="1"]', { timeout: 30000 * SCALE });
-  await waitFor(page, () => document.getElementById('conn-text').textContent === 'connected', null, 'the WebSocket to connect');
-  return page;
-}
+// Generous bounds (scaled by TVSIM_TEST_TIME_SCALE in lib.mjs): the report and the
+// curves take long on a busy machine.
+const waitFor = (page, fn, arg, what, timeout = 120000) => waitForBounded(page, fn, arg, what, timeout);
 
 async function startBundled(page, name, duration) {
   await page.check('input[name=source][value=bundled]');
@@ -225,55 +185,4 @@ test('the Validation tab generates the report on the server while a session stre
   await page.close();
 });
 
-async function main() {
-  const missing = [];
-  if (!TVSIM || !fs.existsSync(TVSIM)) missing.push(`the tvsim binary (--tvsim ${TVSIM})`);
-  if (!fs.existsSync(path.join(SOURCE, 'web/node_modules/uplot/dist/uPlot.iife.min.js'))) missing.push(`uPlot: run "npm ci" in ${path.join(SOURCE, 'web')}`);
-  if (!fs.existsSync(CHROMIUM)) missing.push(`chromium at ${CHROMIUM}: apt-get install chromium`);
-  if (missing.length) {
-    console.log(`cannot run the browser tests; missing: ${missing.join('; ')}`);
-    console.log('0 passed, 1 failed');
-    process.exit(1);
-  }
-  fs.mkdirSync(OUT, { recursive: true });
-  const srv = await startServer(TVSIM, SOURCE);
-  const base = `http://127.0.0.1:${srv.port}/`;
-  const udd = fs.mkdtempSync(path.join(os.tmpdir(), 'tvsim-chromium-'));
-  const ctx = await chromium.launchPersistentContext(udd, {
-    executablePath: CHROMIUM,
-    headless: true,
-    viewport: { width: 1600, height: 1000 },
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-  });
-  for (const p of ctx.pages()) await p.close().catch(() => {});
-  try {
-    for (const t of tests) {
-      const t0 = Date.now();
-      try {
-        await t.fn({ ctx, base });
-        passed++;
-        console.log(`ok - ${t.name} (${((Date.now() - t0) / 1000).toFixed(1)} s)`);
-      } catch (e) {
-        failed++;
-        console.log(`not ok - ${t.name}: ${e.message}`);
-        for (const p of ctx.pages()) {
-          await p.screenshot({ path: path.join(OUT, `tyres-failure-${tests.indexOf(t)}.png`) }).catch(() => {});
-          await p.close().catch(() => {});
-        }
-      }
-    }
-    const t0 = Date.now();
-    if (consoleProblems.length) { failed++; console.log(`not ok - no console errors: ${consoleProblems.join(' | ')}`); } else { passed++; console.log(`ok - no console errors during the whole run (${((Date.now() - t0) / 1000).toFixed(1)} s)`); }
-  } finally {
-    await ctx.close().catch(() => {});
-    fs.rmSync(udd, { recursive: true, force: true });
-    const r = await stopServer(srv);
-    if (r && r.code !== 0) { failed++; console.log(`not ok - the server exits cleanly: code ${r.code} signal ${r.sig}\n${srv.stderr()}`); }
-  }
-  console.log(`screenshots in ${OUT}`);
-  console.log(`${passed} passed, ${failed} failed`);
-  process.exit(failed ? 1 : 0);
-}
-
-main().catch((e) => { console.log(`not ok - the test run: ${e.stack || e}`); console.log(`${passed} passed, ${failed + 1} failed`); process.exit(1); });
+runTests(tests);
