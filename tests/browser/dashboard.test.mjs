@@ -499,8 +499,18 @@ test('each manoeuvre is offered once; the split plot\'s axis is named; the power
   for (const k of Object.keys(presets || {})) if (!opts.some((o) => o[0] === k)) fail(`the core's manoeuvre ${k} is not offered`);
   await page.click('#start-btn');
   await liveReady(page);
-  const splitAxis = await page.$eval('.plot-box[data-plot="split"]', (b) => [...b.querySelectorAll('.u-axis .u-label')].map((l) => l.textContent));
-  if (splitAxis.some((t) => t.trim() === '–' || t.trim() === '-' || !t.trim())) fail(`the split plot's axis labels are ${JSON.stringify(splitAxis)}`);
+  // uPlot draws axis labels on the canvas: read them from the plot, and measure the
+  // y label in its font against the plot's height (a longer one is clipped).
+  await page.$eval('.plot-box[data-plot="split"]', (b) => b.scrollIntoView());
+  await waitFor(page, () => { const p = window.tvsim.livePlots.find((x) => x.id === 'split'); return p && p.u && p.u.data[0].length > 0; }, null, 'the split plot to draw');
+  const split = await page.evaluate(() => {
+    const u = window.tvsim.livePlots.find((x) => x.id === 'split').u;
+    const y = u.axes[1];
+    u.ctx.font = Array.isArray(y.labelFont) ? y.labelFont[0] : y.labelFont;
+    return { labels: u.axes.map((a) => a.label || ''), width: u.ctx.measureText(y.label || '').width, height: u.bbox.height };
+  });
+  if (split.labels.some((t) => t.trim() === '–' || t.trim() === '-' || !t.trim())) fail(`the split plot's axis labels are ${JSON.stringify(split.labels)}`);
+  if (!(split.width <= split.height)) fail(`the split plot's y label "${split.labels[1]}" is ${split.width} px long, the plot ${split.height} px high: it is clipped`);
   const legend = await page.$$eval('.plot-box[data-plot="power"] .u-legend .u-series', (s) => s.length - 1);
   if (legend > 7) fail(`the power plot's legend has ${legend} entries`);
   const all = await page.evaluate(() => window.tvsim.livePlots.flatMap((p) => p.names || []));

@@ -24,7 +24,7 @@ export const PLOT_DEFS = [
   { id: 'slip', title: 'Sideslip and lateral acceleration', series: [['beta', 'y', 'sideslip β'], ['ay', 'y2', 'lateral acc.']], minSpan: { y: 0.5, y2: 0.5 } },
   { id: 'wspeed', title: 'Wheel speeds', series: [['omega_fl'], ['omega_fr'], ['omega_rl'], ['omega_rr']], minSpan: { y: 1 } },
   { id: 'wtorque', title: 'Wheel torques', series: [['torque_fl'], ['torque_fr'], ['torque_rl'], ['torque_rr']], minSpan: { y: 10 } },
-  { id: 'split', title: 'Torque split per axle (right wheel share)', series: [['split_front'], ['split_rear']], fixed: { y: [0, 1] }, yLabel: 'right wheel / axle torque' },
+  { id: 'split', title: 'Torque split per axle (right wheel share)', series: [['split_front'], ['split_rear']], fixed: { y: [0, 1] }, yLabel: 'right share' }, // a short label: it must fit the plot's height
   { id: 'act', title: 'Actuators (commands and saturation)', series: [[/^(brake_tv|clutch_.+|motor_.+|tv_.+)$/]], minSpan: { y: 10 } },
   { id: 'ymoment', title: 'Yaw moment from the torque difference', series: [['yaw_moment']], minSpan: { y: 20 } },
   // Power in two groups: the flow (drive, battery, total loss; energies on y2) and
