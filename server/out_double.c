@@ -1,9 +1,9 @@
 /* The shortest decimal that reads back as the same double (docs/outputs.md
- * "Numbers"), after Ulf Adams, "Ryu: fast float-to-string conversion", PLDI 2018:
+ * "CSV"), after Ulf Adams, "Ryu: fast float-to-string conversion", PLDI 2018:
  * the interval of decimals that round to v is scaled by a 125-bit power of five
  * (out_double_table.h, exact, generated) so that its bounds are known to the
  * digit, then digits are removed while both bounds still differ. No division
- * by a variable, no loop over precisions, no printf: about 40 ns a value. */
+ * by a variable, no loop over precisions, no printf: about 30 ns a value (%.17g: 250-290 ns). */
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -190,25 +190,59 @@ static const char two_digits[201] = "00010203040506070809"
                                     "80818283848586878889"
                                     "90919293949596979899";
 
-/* The decimal digits of d (> 0), most significant first; returns their count. */
-static int digits_of(uint64_t d, char *out)
+/* Decimal digits of d (0 < d < 10^17). */
+static inline int digit_count(uint64_t d)
 {
-    char tmp[20];
-    int n = 0;
-    while (d >= 100) {
-        unsigned r = (unsigned)(d % 100);
-        d /= 100;
-        tmp[19 - n++] = two_digits[2 * r + 1];
-        tmp[19 - n++] = two_digits[2 * r];
+    static const uint64_t pow10[17] = {1ull,
+                                       10ull,
+                                       100ull,
+                                       1000ull,
+                                       10000ull,
+                                       100000ull,
+                                       1000000ull,
+                                       10000000ull,
+                                       100000000ull,
+                                       1000000000ull,
+                                       10000000000ull,
+                                       100000000000ull,
+                                       1000000000000ull,
+                                       10000000000000ull,
+                                       100000000000000ull,
+                                       1000000000000000ull,
+                                       10000000000000000ull};
+    /* bits * 1233 / 4096 is floor(log10(2^bits)), at most one under the count. */
+    int bits = 64 - __builtin_clzll(d);
+    int n = (bits * 1233) >> 12;
+    return n + (n < 17 && d >= pow10[n]);
+}
+
+/* Writes the n digits of d ending at end[-1], two at a time, in 32-bit parts of
+ * eight digits (the 64-bit divisions by a constant are the slow ones). */
+static inline void write_digits(char *end, uint64_t d)
+{
+    while (d >= 100000000ull) {
+        uint32_t lo = (uint32_t)(d % 100000000ull);
+        d /= 100000000ull;
+        for (int k = 0; k < 4; k++) {
+            uint32_t r = lo % 100;
+            lo /= 100;
+            end -= 2;
+            memcpy(end, two_digits + 2 * r, 2);
+        }
     }
-    if (d >= 10) {
-        tmp[19 - n++] = two_digits[2 * d + 1];
-        tmp[19 - n++] = two_digits[2 * d];
+    uint32_t x = (uint32_t)d;
+    while (x >= 100) {
+        uint32_t r = x % 100;
+        x /= 100;
+        end -= 2;
+        memcpy(end, two_digits + 2 * r, 2);
+    }
+    if (x >= 10) {
+        end -= 2;
+        memcpy(end, two_digits + 2 * x, 2);
     } else {
-        tmp[19 - n++] = (char)('0' + d);
+        *--end = (char)('0' + x);
     }
-    memcpy(out, tmp + 20 - n, (size_t)n);
-    return n;
 }
 
 /* Laid out as %.*g would with precision max(digits, 15): fixed for decimal
@@ -216,7 +250,7 @@ static int digits_of(uint64_t d, char *out)
  * before and the text of values that needed 15 or fewer digits is unchanged. */
 size_t tvsim__format_double(char *buf, size_t size, double v)
 {
-    char tmp[32];
+    char tmp[40];
     char *p = size >= 32 ? buf : tmp;
     char *start = p;
     if (!isfinite(v)) v = 0.0; /* as the CLI always wrote them (docs/outputs.md) */
@@ -227,45 +261,45 @@ size_t tvsim__format_double(char *buf, size_t size, double v)
     if (d == 0) {
         *p++ = '0';
     } else {
-        char dig[20];
-        int n = digits_of(d, dig);
-        while (n > 1 && dig[n - 1] == '0') { /* Ryu may leave trailing zeros */
-            n--;
+        while (d % 10 == 0) { /* a rounding up may leave trailing zeros */
+            d /= 10;
             q++;
         }
+        int n = digit_count(d);
         int x = q + n - 1; /* decimal exponent of the first digit */
         int precision = n > 15 ? n : 15;
         if (x < -4 || x >= precision) {
-            *p++ = dig[0];
+            write_digits(p + 1 + n, d); /* d.ddd: the first digit moves before the point */
+            p[0] = p[1];
             if (n > 1) {
-                *p++ = '.';
-                memcpy(p, dig + 1, (size_t)(n - 1));
-                p += n - 1;
+                p[1] = '.';
+                p += n + 1;
+            } else {
+                p += 1;
             }
             *p++ = 'e';
             *p++ = x < 0 ? '-' : '+';
             int ax = x < 0 ? -x : x;
             if (ax >= 100) *p++ = (char)('0' + ax / 100);
-            *p++ = two_digits[2 * (ax % 100)];
-            *p++ = two_digits[2 * (ax % 100) + 1];
+            memcpy(p, two_digits + 2 * (ax % 100), 2);
+            p += 2;
         } else if (x < 0) {
             *p++ = '0';
             *p++ = '.';
             for (int i = -1; i > x; i--)
                 *p++ = '0';
-            memcpy(p, dig, (size_t)n);
+            write_digits(p + n, d);
             p += n;
         } else if (n <= x + 1) {
-            memcpy(p, dig, (size_t)n);
+            write_digits(p + n, d);
             p += n;
             for (int i = n; i <= x; i++)
                 *p++ = '0';
         } else {
-            memcpy(p, dig, (size_t)(x + 1));
-            p += x + 1;
-            *p++ = '.';
-            memcpy(p, dig + x + 1, (size_t)(n - x - 1));
-            p += n - x - 1;
+            write_digits(p + 1 + n, d); /* then the integer part moves left over the point */
+            memmove(p, p + 1, (size_t)(x + 1));
+            p[x + 1] = '.';
+            p += n + 1;
         }
     }
     *p = '\0';
