@@ -20,7 +20,10 @@ tvsim_tire_params tvsim_default_tire_params(void)
 double tvsim_magic_formula(double x, double B, double C, double D, double E)
 {
     double bx = B * x;
-    return D * sin(C * atan(bx - E * (bx - atan(bx))));
+    /* E = 0 (the default longitudinal curve): bx - 0 (bx - atan bx) is bx
+     * exactly, so the inner atan is not needed. */
+    double phi = E == 0.0 ? bx : bx - E * (bx - atan(bx));
+    return D * sin(C * atan(phi));
 }
 
 double tvsim_magic_formula_peak_argument(double C, double E)

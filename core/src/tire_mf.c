@@ -50,16 +50,21 @@ static double sgn(double x)
     return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0);
 }
 
-static double mf_curve(double B, double C, double D, double E, double x)
+/* B x - E (B x - atan B x); E = 0 gives B x exactly without the inner atan. */
+static double mf_phi(double B, double E, double x)
 {
     double bx = B * x;
-    return D * sin(C * atan(bx - E * (bx - atan(bx))));
+    return E == 0.0 ? bx : bx - E * (bx - atan(bx));
+}
+
+static double mf_curve(double B, double C, double D, double E, double x)
+{
+    return D * sin(C * atan(mf_phi(B, E, x)));
 }
 
 static double mf_weight(double B, double C, double E, double x)
 {
-    double bx = B * x;
-    return cos(C * atan(bx - E * (bx - atan(bx))));
+    return cos(C * atan(mf_phi(B, E, x)));
 }
 
 static mf_load mf_load_at(const tvsim_mf_tire *t, double fz, double gamma, double road_mu)
