@@ -67,7 +67,11 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
         const tvsim_tire_params *tp = i < 2 ? &v->tire_front : &v->tire_rear;
         double omega = y[s->i_omega + s->sc.driveline.wheel_link[i]];
         double cx = vx - r * s->wheel_y[i], cy = vy + r * s->wheel_x[i];
-        double cd = cos(ev->steer[i]), sd = sin(ev->steer[i]);
+        double cd = 1.0, sd = 0.0; /* an unsteered wheel: cos 0 and sin 0 exactly */
+        if (ev->steer[i] != 0.0) {
+            cd = cos(ev->steer[i]);
+            sd = sin(ev->steer[i]);
+        }
         double vxw = cd * cx + sd * cy, vyw = -sd * cx + cd * cy;
         double den = fmax(fabs(vxw), TVSIM__V_LOW);
         double kappa = (omega * tp->radius - vxw) / den; /* §1b */
