@@ -34,6 +34,9 @@ typedef struct tvsim__table {
 } tvsim__table;
 
 double tvsim__table_eval(const tvsim__table *table, double t);
+/* tvsim__table_eval() starting from a remembered interval *cursor (any value
+ * is safe; 0 to start), which it updates: O(1) while t moves little. */
+double tvsim__table_eval_cursor(const tvsim__table *table, double t, size_t *cursor);
 int tvsim__table_copy(tvsim__table *dst, const tvsim__table *src);
 void tvsim__table_free(tvsim__table *table);
 int tvsim__table_constant(tvsim__table *table, double value);
