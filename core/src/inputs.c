@@ -11,7 +11,19 @@ double tvsim__signal(const tvsim_session *s, int signal, double t)
     if (in->auto_on[signal] && !(signal == TVSIM__SIG_STEER && in->overridden[signal]))
         return in->auto_value[signal];
     if (in->overridden[signal]) return in->override_value[signal];
+    if (in->table_valid && in->table_t == t) return in->table_value[signal];
     return tvsim__table_eval(&s->sc.signals[signal].table, t);
+}
+
+void tvsim__signals_at(tvsim_session *s, double t)
+{
+    tvsim__inputs *in = &s->in;
+    /* Tables do not change during a session, so a value is valid while t is. */
+    for (int i = 0; i < s->sc.n_signals; i++)
+        in->table_value[i] =
+            tvsim__table_eval_cursor(&s->sc.signals[i].table, t, &in->table_cursor[i]);
+    in->table_t = t;
+    in->table_valid = 1;
 }
 
 /* The driver's drive command for one drive motor: drive_torque plus throttle

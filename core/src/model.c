@@ -19,6 +19,7 @@ void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval 
 {
     int n = s->dl.n;
     memset(ev, 0, sizeof *ev);
+    tvsim__signals_at(s, t); /* every table once, not at each use */
     if (s->sc.body == TVSIM__BODY_SINGLE_TRACK) {
         tvsim__driver_eval(s, &s->driver, &s->in, t, y);
         tvsim__single_track_eval(s, t, y, ev, ydot);

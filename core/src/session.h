@@ -57,6 +57,12 @@ typedef struct tvsim__inputs {
     double auto_value[TVSIM__MAX_SIGNALS];
     int overridden[TVSIM__MAX_SIGNALS]; /* a live set_input holds this value */
     double override_value[TVSIM__MAX_SIGNALS];
+    /* Every time table's value at table_t, looked up once per right-hand side
+     * (tvsim__signals_at), and each table's remembered interval. */
+    int table_valid;
+    double table_t;
+    double table_value[TVSIM__MAX_SIGNALS];
+    size_t table_cursor[TVSIM__MAX_SIGNALS];
 } tvsim__inputs;
 
 /* Controller state (controller.c): set-up, the commands it writes besides
@@ -149,6 +155,8 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
 
 /* inputs.c: signals (time tables), live overrides, commands (physics.md §1). */
 double tvsim__signal(const tvsim_session *s, int signal, double t);
+/* Look every time table up at t once, for the tvsim__signal calls at t. */
+void tvsim__signals_at(tvsim_session *s, double t);
 /* The torque (or capacity) command of an element at t, N*m. */
 double tvsim__element_command(const tvsim_session *s, const tvsim__element_def *e, double t);
 
