@@ -24,6 +24,8 @@
 #define TVSIM__AGENT_WAIT_MS 250  /* longest wait between looks at the stop flag */
 #define TVSIM__WORKER_SEEN_S 60.0 /* the worker list shows processes seen this recently */
 #define TVSIM__WORKERS_SHOWN 64
+#define TVSIM__RATE_WINDOW_S 60.0 /* runs_per_s: over the last minute (or since start) */
+#define TVSIM__RATE_SAMPLES  128  /* heartbeats are at most 1 s apart: 60+ fit */
 
 typedef struct tvsim__seen {
     char id[96], host[64], kind[16];
@@ -44,9 +46,10 @@ struct tvsim__serve_agent {
     tvsim__seen seen[TVSIM__WORKERS_SHOWN];
     int nseen;
     double last_beat_wall_s;
-    /* Agent thread only. */
-    uint64_t last_runs;
-    int64_t last_ns;
+    /* Agent thread only: (time, runs done) at each heartbeat, the last minute's. */
+    int64_t rate_ns[TVSIM__RATE_SAMPLES];
+    uint64_t rate_runs[TVSIM__RATE_SAMPLES];
+    int rate_head, rate_n;
     int serving; /* tvsim serve (it has WebSockets whose keys to recheck), not tvsim worker */
 };
 
@@ -116,11 +119,26 @@ static void tvsim__beat(tvsim__serve_agent *a)
     tvsim__serve_server *srv = a->srv;
     int64_t now = tvsim__serve_mono_ns();
     uint64_t runs = atomic_load(&srv->metrics.batch_runs_done);
+    /* Over the last minute, not the last beat: a worker that just finished a batch
+     * still shows what it did (docs/rest.md, health). */
+    int64_t window_ns = (int64_t)(TVSIM__RATE_WINDOW_S * 1e9);
+    while (a->rate_n > 1) {
+        int oldest = (a->rate_head - a->rate_n + TVSIM__RATE_SAMPLES) % TVSIM__RATE_SAMPLES;
+        int next = (oldest + 1) % TVSIM__RATE_SAMPLES;
+        if (now - a->rate_ns[next] < window_ns) break; /* the next still spans the window */
+        a->rate_n--;
+    }
     double rate = 0;
-    if (a->last_ns && now > a->last_ns)
-        rate = (double)(runs - a->last_runs) * 1e9 / (double)(now - a->last_ns);
-    a->last_runs = runs;
-    a->last_ns = now;
+    if (a->rate_n > 0) {
+        int oldest = (a->rate_head - a->rate_n + TVSIM__RATE_SAMPLES) % TVSIM__RATE_SAMPLES;
+        if (now > a->rate_ns[oldest])
+            rate = (double)(runs - a->rate_runs[oldest]) * 1e9 / (double)(now - a->rate_ns[oldest]);
+    }
+    if (a->rate_n == TVSIM__RATE_SAMPLES) a->rate_n--; /* full: the oldest goes */
+    a->rate_ns[a->rate_head] = now;
+    a->rate_runs[a->rate_head] = runs;
+    a->rate_head = (a->rate_head + 1) % TVSIM__RATE_SAMPLES;
+    a->rate_n++;
     tvsim_serve_beat b = {
         a->host, (long)getpid(), srv->opt.batch_workers, (long long)runs, rate, NULL, 0};
     long requeued = tvsim_serve_store_heartbeat(srv->store, &b);
@@ -301,8 +319,9 @@ void tvsim__serve_agent_metrics(tvsim__serve_server *srv, tvsim__serve_buf *b)
                             "in the last minute.\n# TYPE tvsim_worker_processes gauge\n"
                             "tvsim_worker_processes %d\n",
                             a->nseen);
-    tvsim__serve_buf_str(b, "# HELP tvsim_worker_runs_per_second Batch runs stored per second, "
-                            "per process.\n# TYPE tvsim_worker_runs_per_second gauge\n");
+    tvsim__serve_buf_str(
+        b, "# HELP tvsim_worker_runs_per_second Batch runs stored per second over the "
+           "last minute, per process.\n# TYPE tvsim_worker_runs_per_second gauge\n");
     for (int i = 0; i < a->nseen; i++) {
         tvsim__serve_buf_str(b, "tvsim_worker_runs_per_second{id=\"");
         tvsim__label(b, a->seen[i].id);
