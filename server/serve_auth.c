@@ -66,16 +66,20 @@ double tvsim__serve_usage_hour(tvsim__serve_server *srv, const char *key)
     return sum;
 }
 
-int tvsim__serve_cpu_quota(tvsim__serve_server *srv, const tvsim__serve_who *who, char *msg,
-                           size_t cap)
+int tvsim__serve_cpu_quota(tvsim__serve_server *srv, const char *owner, char *msg, size_t cap)
 {
-    if (!who->checked) return 0;
-    double used = tvsim__serve_usage_hour(srv, who->key);
+    if (!owner || !owner[0]) return 0;
+    /* REST runs are counted by the process that ran them; batch runs, by whichever
+     * process (serve or tvsim worker), in the store with their results. */
+    double used = tvsim__serve_usage_hour(srv, owner), batch = 0;
+    if (srv->store &&
+        tvsim_serve_store_cpu_by(srv->store, owner, tvsim__serve_wall_s() - 3600.0, &batch) == 0)
+        used += batch;
     if (used < srv->opt.key_cpu_per_hour) return 0;
     snprintf(msg, cap,
              "quota key-cpu-per-hour: the key \"%s\" used %.1f CPU seconds in the last hour, "
              "its limit is %g; retry later",
-             who->key, used, srv->opt.key_cpu_per_hour);
+             owner, used, srv->opt.key_cpu_per_hour);
     return 1;
 }
 

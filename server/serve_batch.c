@@ -373,8 +373,11 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
         atomic_fetch_add(&srv->metrics.sim_us_runs, (uint64_t)llround(duration * 1e6));
     }
 out:
-    /* Charged to the key whatever the outcome (docs/security.md, key-cpu-per-hour). */
-    if (srv && o->owner && o->owner[0])
+    /* Charged to the key whatever the outcome (docs/security.md, key-cpu-per-hour):
+     * a batch run's with its result in the store, a REST run's here. */
+    if (o->cpu_used_s)
+        *o->cpu_used_s = (double)cpu_ns * 1e-9;
+    else if (srv && o->owner && o->owner[0])
         tvsim__serve_usage_add(srv, o->owner, (double)cpu_ns * 1e-9);
     if (srv) {
         int64_t dt = tvsim__serve_mono_ns() - t_start;
@@ -950,6 +953,8 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
         const cJSON *ow = cJSON_GetObjectItemCaseSensitive(o, "owner");
         if (cJSON_IsString(ow)) snprintf(owner, sizeof owner, "%s", ow->valuestring);
         opts.owner = owner;
+        double cpu_s = 0;
+        opts.cpu_used_s = &cpu_s; /* stored with the outcome, for every process to count */
         char *text = tvsim__serve_batch_scenario(o, c[done].scenario);
         cJSON_Delete(o);
         tvsim_error err;
@@ -965,6 +970,7 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv)
         out[nout].ok = r == 0;
         out[nout].result = results[nout];
         out[nout].error = errors[nout];
+        out[nout].cpu_s = cpu_s;
         nout++;
     }
     t0 = tvsim__serve_mono_ns();

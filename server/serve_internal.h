@@ -377,6 +377,7 @@ typedef struct tvsim__serve_run_opts {
     atomic_int *cancel;        /* NULL, or set to non-zero to stop the run at its next slice */
     const char *owner;         /* the API key charged for the run's CPU time, NULL or "" = none */
     void (*parsed)(void *ctx); /* NULL, or called once the scenario is parsed and checked */
+    double *cpu_used_s;        /* NULL: charge owner in memory; else the run's CPU s go here */
     void *parsed_ctx;
 } tvsim__serve_run_opts;
 
@@ -517,9 +518,10 @@ void tvsim__serve_peer(struct lws *wsi, char *out, size_t cap);
 void tvsim__serve_usage_add(tvsim__serve_server *srv, const char *key, double cpu_s);
 /* CPU seconds charged to key over the last hour. */
 double tvsim__serve_usage_hour(tvsim__serve_server *srv, const char *key);
-/* 1 when who's key used up --key-cpu-per-hour (msg says so), else 0. */
-int tvsim__serve_cpu_quota(tvsim__serve_server *srv, const tvsim__serve_who *who, char *msg,
-                           size_t cap);
+/* 1 when the key named owner ("" = none) used up --key-cpu-per-hour: its REST runs
+ * in this process and its batch runs in the store, over the last hour (msg says
+ * so); else 0. Reads the store: workers only. */
+int tvsim__serve_cpu_quota(tvsim__serve_server *srv, const char *owner, char *msg, size_t cap);
 /* One audit line (serve_auth.h). */
 void tvsim__serve_audit(tvsim__serve_server *srv, const char *key, const char *remote,
                         const char *action, const char *object, const char *result);

@@ -365,17 +365,6 @@ void tvsim__serve_rest_validate_job(tvsim__serve_server *srv, tvsim__serve_job *
     job->body = b.data;
 }
 
-/* The key's CPU quota (docs/security.md): 429 naming it. 1 when refused. */
-static int tvsim__over_cpu_quota(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h,
-                                 const char *action)
-{
-    char msg[300];
-    if (!tvsim__serve_cpu_quota(srv, &h->who, msg, sizeof msg)) return 0;
-    tvsim__respond_error(wsi, h, 429, "quota_exceeded", "", "%s", msg);
-    tvsim__serve_audit(srv, h->who.key, h->remote, action, NULL, "error:429");
-    return 1;
-}
-
 /* The job's reply when the body is refused: status and error body. Returns 1. */
 static int tvsim__job_error(tvsim__serve_job *job, int status, const char *code, const char *path,
                             const char *fmt, ...) __attribute__((format(printf, 5, 6)));
@@ -397,6 +386,9 @@ static int tvsim__job_error(tvsim__serve_job *job, int status, const char *code,
  * the run can start; 1 with job->http_status and job->body set when refused. */
 int tvsim__serve_rest_run_parse(tvsim__serve_server *srv, tvsim__serve_job *job)
 {
+    char quota[300];
+    if (tvsim__serve_cpu_quota(srv, job->owner, quota, sizeof quota))
+        return tvsim__job_error(job, 429, "quota_exceeded", "", "%s", quota);
     char *body = job->scenario_json ? job->scenario_json : "";
     size_t len = job->scenario_json ? job->scenario_len : 0;
     if (!tvsim__serve_utf8_valid((const unsigned char *)body, len))
@@ -509,8 +501,7 @@ static void tvsim__on_validate(struct lws *wsi, tvsim__serve_server *srv, tvsim_
 
 static void tvsim__on_run(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
 {
-    if (tvsim__over_cpu_quota(wsi, srv, h, "run")) return;
-    tvsim__submit_body(wsi, srv, h, TVSIM__JOB_RUN);
+    tvsim__submit_body(wsi, srv, h, TVSIM__JOB_RUN); /* the CPU quota is checked there */
 }
 
 void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job *job)
@@ -942,6 +933,12 @@ void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job
 {
     char id[TVSIM__SERVE_ID_LEN];
     char *err = NULL;
+    char quota[300];
+    if (tvsim__serve_cpu_quota(srv, job->owner, quota, sizeof quota)) {
+        job->http_status = 429;
+        job->body = tvsim__serve_error_body("quota_exceeded", "", quota);
+        return;
+    }
     int status = tvsim__serve_batch_submit(srv, job->scenario_json ? job->scenario_json : "",
                                            job->scenario_len, job->owner, id, sizeof id, &err);
     job->http_status = status;
@@ -972,7 +969,6 @@ static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsi
         tvsim__store_failed(wsi, srv, h, TVSIM_SERVE_STORE_EUNAVAIL);
         return;
     }
-    if (tvsim__over_cpu_quota(wsi, srv, h, "batch.create")) return;
     tvsim__serve_job *job = calloc(1, sizeof *job);
     if (!job) {
         tvsim__respond_error(wsi, h, 500, "internal", "", "out of memory");

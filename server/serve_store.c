@@ -239,7 +239,7 @@ int tvsim_serve_store_finish_many(tvsim_serve_store *st, const tvsim_serve_outco
 int tvsim_serve_store_finish(tvsim_serve_store *st, long long run_id, int ok, const char *result,
                              const char *error)
 {
-    tvsim_serve_outcome o = {run_id, ok, result, error};
+    tvsim_serve_outcome o = {run_id, ok, result, error, 0};
     return tvsim_serve_store_finish_many(st, &o, 1);
 }
 
@@ -331,6 +331,14 @@ int tvsim_serve_store_ping(tvsim_serve_store *st)
 {
     if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
     return st->ops->ping(st);
+}
+
+int tvsim_serve_store_cpu_by(tvsim_serve_store *st, const char *owner, double since_s,
+                             double *cpu_s)
+{
+    *cpu_s = 0;
+    if (st->broken[0]) return TVSIM_SERVE_STORE_EUNAVAIL;
+    return st->ops->cpu_by(st, owner ? owner : "", since_s, cpu_s);
 }
 
 long tvsim_serve_store_queued_by(tvsim_serve_store *st, const char *owner)

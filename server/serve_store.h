@@ -22,7 +22,7 @@
 #define TVSIM_SERVE_STORE_EFAIL    (-1) /* the store refused or failed the operation */
 #define TVSIM_SERVE_STORE_EUNAVAIL (-2) /* the store is unreachable (try again later) */
 
-#define TVSIM_SERVE_STORE_SCHEMA_VERSION 4
+#define TVSIM_SERVE_STORE_SCHEMA_VERSION 5
 
 typedef struct tvsim_serve_store tvsim_serve_store;
 
@@ -87,6 +87,7 @@ typedef struct tvsim_serve_outcome {
     int ok;
     const char *result; /* JSON, when ok */
     const char *error;  /* sentence, when not */
+    double cpu_s;       /* CPU seconds the run took (charged to its batch's owner) */
 } tvsim_serve_outcome;
 
 /* Records several outcomes in one transaction; a run no longer 'running' keeps what
@@ -129,7 +130,7 @@ typedef struct tvsim_serve_beat {
     long pid;
     int threads;
     long long runs_done; /* since the process started */
-    double runs_per_s;   /* over the last heartbeat interval */
+    double runs_per_s;   /* over the last minute (or since start, when shorter) */
     /* Filled in by the store: the runs this process holds (claimed, not yet finished
      * or put back). Only their leases are extended: a claim whose answer was lost
      * with the connection expires instead of being held forever. */
@@ -167,6 +168,10 @@ int tvsim_serve_store_ping(tvsim_serve_store *st);
 
 /* Runs waiting to be claimed in the batches of one owner (an API key name). */
 long tvsim_serve_store_queued_by(tvsim_serve_store *st, const char *owner);
+/* CPU seconds of the batch runs of one owner that finished at or after since_s (Unix
+ * time), whichever process ran them: 0 with *cpu_s set, < 0 on error. */
+int tvsim_serve_store_cpu_by(tvsim_serve_store *st, const char *owner, double since_s,
+                             double *cpu_s);
 
 /* API keys (docs/security.md): only the SHA-256 of a key is stored, as 64 lowercase
  * hex digits. A name has at most one active key; revoked keys stay listed. */

@@ -28,6 +28,7 @@ typedef struct tvsim__store_ops {
     int (*wait)(tvsim_serve_store *st, int timeout_ms);
     int (*ping)(tvsim_serve_store *st);
     long (*queued_by)(tvsim_serve_store *st, const char *owner);
+    int (*cpu_by)(tvsim_serve_store *st, const char *owner, double since_s, double *cpu_s);
     int (*key_add)(tvsim_serve_store *st, const char *name, const char *role, const char *hash);
     int (*key_revoke)(tvsim_serve_store *st, const char *name);
     int (*keys)(tvsim_serve_store *st, tvsim_serve_key_fn fn, void *ctx);

@@ -253,6 +253,11 @@ static const char *const tvsim__pg_migrations[TVSIM_SERVE_STORE_SCHEMA_VERSION] 
     /* 4: a batch's progress (GET /batches/ID: counts by state, the failed runs)
      * from the index alone, not by reading every run's scenario and result. */
     "CREATE INDEX runs_batch_state ON runs(batch_id, state, idx);",
+    /* 5: each finished run's CPU seconds and when it finished (the per-key CPU quota
+     * across processes, docs/security.md). */
+    "ALTER TABLE runs ADD COLUMN cpu_s DOUBLE PRECISION;"
+    "ALTER TABLE runs ADD COLUMN finished_s DOUBLE PRECISION;"
+    "CREATE INDEX runs_finished ON runs(finished_s) WHERE finished_s IS NOT NULL;",
 };
 
 static int tvsim__pg_migrate(PGconn *c, char *err, size_t err_cap)
@@ -521,12 +526,15 @@ static int tvsim__op_finish(tvsim__pg_store *st, PGconn *c, void *ctx)
     for (int i = 0; i < x->n; i++) {
         char id[32];
         snprintf(id, sizeof id, "%lld", x->o[i].run_id);
+        char cpu[32];
+        snprintf(cpu, sizeof cpu, "%.9g", x->o[i].cpu_s > 0 ? x->o[i].cpu_s : 0.0);
         const char *v[] = {id, x->o[i].ok ? "done" : "failed", x->o[i].ok ? x->o[i].result : NULL,
-                           x->o[i].ok ? NULL : x->o[i].error};
+                           x->o[i].ok ? NULL : x->o[i].error, cpu};
         if (tvsim__pg_cmd(c,
-                          "UPDATE runs SET state=$2, result=$3, error=$4, lease_until=NULL "
-                          "WHERE run_id=$1 AND state='running'",
-                          4, v)) {
+                          "UPDATE runs SET state=$2, result=$3, error=$4, lease_until=NULL, "
+                          "cpu_s=$5, finished_s=" TVSIM__PG_NOW " WHERE run_id=$1 AND "
+                          "state='running'",
+                          5, v)) {
             tvsim__pg_rollback(c);
             return -1;
         }
@@ -924,6 +932,37 @@ static long tvsim__pg_queued_by(tvsim_serve_store *base, const char *owner)
     return rc < 0 ? rc : x.n;
 }
 
+typedef struct tvsim__cpu_by_ctx {
+    const char *owner;
+    double since_s, cpu_s;
+} tvsim__cpu_by_ctx;
+
+static int tvsim__op_cpu_by(tvsim__pg_store *st, PGconn *c, void *ctx)
+{
+    (void)st;
+    tvsim__cpu_by_ctx *x = ctx;
+    char since[40];
+    snprintf(since, sizeof since, "%.17g", x->since_s);
+    const char *v[] = {x->owner, since};
+    PGresult *r = tvsim__pg_q(c,
+                              "SELECT COALESCE(sum(r.cpu_s), 0) FROM runs r JOIN batches b ON "
+                              "b.id=r.batch_id WHERE r.finished_s >= $2::float8 AND b.owner=$1",
+                              2, v, PGRES_TUPLES_OK);
+    if (!r) return -1;
+    x->cpu_s = atof(PQgetvalue(r, 0, 0));
+    PQclear(r);
+    return 0;
+}
+
+static int tvsim__pg_cpu_by(tvsim_serve_store *base, const char *owner, double since_s,
+                            double *cpu_s)
+{
+    tvsim__cpu_by_ctx x = {owner, since_s, 0};
+    int rc = tvsim__pg_run(TVSIM__PG(base), tvsim__op_cpu_by, &x);
+    *cpu_s = x.cpu_s;
+    return rc < 0 ? rc : 0;
+}
+
 typedef struct tvsim__key_ctx {
     const char *name, *role, *hash;
     tvsim_serve_key *out;
@@ -1041,8 +1080,8 @@ static const tvsim__store_ops tvsim__pg_ops = {
     tvsim__pg_claim_many, tvsim__pg_run_check, tvsim__pg_finish_many, tvsim__pg_unclaim,
     tvsim__pg_status,     tvsim__pg_results,   tvsim__pg_cancel,      tvsim__pg_queued,
     tvsim__pg_heartbeat,  tvsim__pg_goodbye,   tvsim__pg_workers,     tvsim__pg_wait,
-    tvsim__pg_ping,       tvsim__pg_queued_by, tvsim__pg_key_add,     tvsim__pg_key_revoke,
-    tvsim__pg_keys,       tvsim__pg_key_find,
+    tvsim__pg_ping,       tvsim__pg_queued_by, tvsim__pg_cpu_by,      tvsim__pg_key_add,
+    tvsim__pg_key_revoke, tvsim__pg_keys,      tvsim__pg_key_find,
 };
 
 int tvsim__store_pg_open(const char *uri, const tvsim_serve_store_config *cfg,

@@ -74,6 +74,11 @@ static const char *const tvsim__sqlite_migrations[TVSIM_SERVE_STORE_SCHEMA_VERSI
     /* 4: a batch's progress (GET /batches/ID: counts by state, the failed runs)
      * from the index alone, not by reading every run's scenario and result. */
     "CREATE INDEX runs_batch_state ON runs(batch_id, state, idx);",
+    /* 5: each finished run's CPU seconds and when it finished, for the per-key CPU
+     * quota across processes (docs/security.md). */
+    "ALTER TABLE runs ADD COLUMN cpu_s REAL;"
+    "ALTER TABLE runs ADD COLUMN finished_s REAL;"
+    "CREATE INDEX runs_finished ON runs(finished_s) WHERE finished_s IS NOT NULL;",
 };
 
 static int tvsim__sqlite_migrate(tvsim__sqlite_store *st, char *err, size_t err_cap)
@@ -287,6 +292,8 @@ static int tvsim__sqlite_finish_many(tvsim_serve_store *base, const tvsim_serve_
             sqlite3_bind_text(st->finish, 4, o[i].error, -1, SQLITE_STATIC);
         else
             sqlite3_bind_null(st->finish, 4);
+        sqlite3_bind_double(st->finish, 5, o[i].cpu_s > 0 ? o[i].cpu_s : 0);
+        sqlite3_bind_double(st->finish, 6, tvsim__store_wall_s());
         if (sqlite3_step(st->finish) != SQLITE_DONE) rc = -1;
         sqlite3_reset(st->finish);
         sqlite3_clear_bindings(st->finish);
@@ -570,6 +577,29 @@ static long tvsim__sqlite_queued_by(tvsim_serve_store *base, const char *owner)
     return n;
 }
 
+static int tvsim__sqlite_cpu_by(tvsim_serve_store *base, const char *owner, double since_s,
+                                double *cpu_s)
+{
+    tvsim__sqlite_store *st = TVSIM__SQ(base);
+    int rc = -1;
+    sqlite3_stmt *q = NULL;
+    pthread_mutex_lock(&st->mu);
+    if (sqlite3_prepare_v2(st->db,
+                           "SELECT COALESCE(sum(r.cpu_s), 0) FROM runs r JOIN batches b ON "
+                           "b.id=r.batch_id WHERE r.finished_s >= ?2 AND b.owner=?1",
+                           -1, &q, NULL) == SQLITE_OK) {
+        sqlite3_bind_text(q, 1, owner, -1, SQLITE_STATIC);
+        sqlite3_bind_double(q, 2, since_s);
+        if (sqlite3_step(q) == SQLITE_ROW) {
+            *cpu_s = sqlite3_column_double(q, 0);
+            rc = 0;
+        }
+    }
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&st->mu);
+    return rc;
+}
+
 static int tvsim__sqlite_key_add(tvsim_serve_store *base, const char *name, const char *role,
                                  const char *hash)
 {
@@ -714,6 +744,7 @@ static const tvsim__store_ops tvsim__sqlite_ops = {
     tvsim__sqlite_wait,
     tvsim__sqlite_ping,
     tvsim__sqlite_queued_by,
+    tvsim__sqlite_cpu_by,
     tvsim__sqlite_key_add,
     tvsim__sqlite_key_revoke,
     tvsim__sqlite_keys,
@@ -802,10 +833,12 @@ int tvsim__store_sqlite_open(const char *path, const tvsim_serve_store_config *c
                              "state='queued' ORDER BY run_id LIMIT ?1) "
                              "RETURNING run_id, batch_id, idx, scenario",
                              &st->claim_many) ||
-        tvsim__store_prepare(st,
-                             "UPDATE runs SET state=?2, result=?3, error=?4, lease_until=NULL "
-                             "WHERE run_id=?1 AND state='running'",
-                             &st->finish) ||
+        tvsim__store_prepare(
+            st,
+            "UPDATE runs SET state=?2, result=?3, error=?4, lease_until=NULL, cpu_s=?5, "
+            "finished_s=?6 "
+            "WHERE run_id=?1 AND state='running'",
+            &st->finish) ||
         tvsim__store_prepare(st,
                              "UPDATE runs SET state='queued', worker_id=NULL, lease_until=NULL "
                              "WHERE run_id=?1 AND state='running'",

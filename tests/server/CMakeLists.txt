@@ -30,7 +30,7 @@ set(_tvsim_serve_tests
 # Issue 11: budgets, strict protocols, cross-site checks, access control.
 list(APPEND _tvsim_serve_tests test_budgets test_csv test_big_sweeps test_strict test_step_budget
      test_tls test_store_integrity test_auth test_quotas test_limits test_key_revoke
-     test_ws_mask test_big_bodies)
+     test_ws_mask test_big_bodies test_worker_quota)
 # Issue 9: a scenario's tyre curves (POST /api/v1/tyres/curves), the validation
 # report served (POST/GET /api/v1/report).
 list(APPEND _tvsim_serve_tests test_tyre_curves test_report)

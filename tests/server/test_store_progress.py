@@ -14,6 +14,9 @@ STATUS_SQL = "SELECT state, count(*) FROM runs WHERE batch_id=?1 GROUP BY state"
 FAILED_SQL = ("SELECT idx, state, params, result, error FROM runs WHERE batch_id=?1 AND "
               "state='failed' ORDER BY idx")
 
+# The current schema (server/serve_store.h): 4 made the index, 5 added runs.cpu_s.
+SCHEMA = "5"
+
 
 def base(duration=1.0):
     return {"mode": "vehicle", "vehicle": "toyota_new_ev", "duration": duration,
@@ -101,14 +104,16 @@ async def main(a):
             finally:
                 db.close()
         version = store_sql(srv, "SELECT version FROM tvsim_schema")
-        check(version and version[0][0].strip() == "4", "schema version: %r" % version)
+        check(version and version[0][0].strip() == SCHEMA, "schema version: %r" % version)
         srv.stop()
 
-        # A store as schema 3 left it (no index): migrated at start, batches intact.
-        store_exec(srv, "DROP INDEX runs_batch_state; UPDATE tvsim_schema SET version=3;")
+        # A store as schema 3 left it (no index, no CPU columns): migrated at start, batches intact.
+        store_exec(srv, "DROP INDEX runs_batch_state; DROP INDEX runs_finished; "
+                   "ALTER TABLE runs DROP COLUMN cpu_s; ALTER TABLE runs DROP COLUMN finished_s; "
+                   "UPDATE tvsim_schema SET version=3;")
         srv.start()
         version = store_sql(srv, "SELECT version FROM tvsim_schema")
-        check(version and version[0][0].strip() == "4", "migrated to 4: %r" % version)
+        check(version and version[0][0].strip() == SCHEMA, "migrated to %s: %r" % (SCHEMA, version))
         check(index_columns(srv), "the migration made the index")
         _, _, again = srv.json("GET", "/api/v1/batches/" + bid)
         check(again and again.get("done") == 5 and again.get("failed") == 2
