@@ -7,12 +7,30 @@ grace period; another key may not. Other keys' connections are untouched. Runs
 against both store backends (server.pg.test_key_revoke)."""
 import asyncio
 import json
+import socket
 
 import harness
 from harness import Server, check, vehicle_scenario
 from test_auth import add_key, bearer, keys, ws_open
 
 RECHECK_S = 0.2
+
+
+def raw_status(srv, path):
+    """The status line of a GET sent byte for byte (no client-side normalisation)."""
+    s = socket.create_connection(("127.0.0.1", srv.port), timeout=30 * harness.TIME_SCALE)
+    try:
+        s.sendall(("GET %s HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n"
+                   % path).encode())
+        buf = b""
+        while b"\r\n" not in buf:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            buf += chunk
+        return buf.split(b"\r\n", 1)[0].decode(errors="replace")
+    finally:
+        s.close()
 
 
 async def hello(client, key):
@@ -37,6 +55,13 @@ async def main(a):
         theirs = await bystander.create(vehicle_scenario(), subscribe=sub)
         st, _, _ = srv.json("GET", "/api/v1/scenarios", headers=bearer(ci))
         check(st == 200, "REST with the key before the revoke: %s" % st)
+        # Encoded slashes and dot segments are normalised before routing and access
+        # control alike (docs/security.md): no way around the key.
+        for path, want in (("/api/v1/batches/..%2F..%2Fmetrics", " 401 "),
+                           ("/api/v1/batches/%2E%2E%2Fscenarios", " 401 "),
+                           ("/api/v1/batches/..%2Fhealth", " 200 ")):
+            line = raw_status(srv, path)
+            check(want in line + " ", "%s without a key: %r" % (path, line))
         check(await harness.wait_until(lambda: len(by_header.frames.get(mine["session"], [])) > 2,
                                        30), "frames before the revoke")
 
