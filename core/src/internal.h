@@ -356,11 +356,12 @@ double tvsim__dlc_path(const tvsim__dlc *dlc, double x);
 double tvsim__steer_for_lateral(const tvsim_single_track *st, double v, double ay);
 
 typedef struct tvsim__solver_def {
-    double rtol;     /* relative tolerance, 1 */
-    double atol;     /* absolute tolerance on speeds (rad/s, m/s); others scaled */
-    double max_step; /* s, 0 = no limit */
-    int adams;       /* 1: Adams-Moulton; 0: BDF (default); both with the dense solver */
-    long max_steps;  /* internal steps per output interval */
+    double rtol;      /* relative tolerance, 1 */
+    double atol;      /* absolute tolerance on speeds (rad/s, m/s); others scaled */
+    double max_step;  /* s, 0 = no limit */
+    int adams;        /* 1: Adams-Moulton; 0: BDF (default); both with the dense solver */
+    long max_steps;   /* internal steps per output interval */
+    int exact_output; /* 1: every sample from the model at its time; 0: interpolated in steps */
 } tvsim__solver_def;
 
 struct tvsim_scenario {

@@ -110,6 +110,7 @@ static const tvsim__param output_rows[] = {
 };
 
 static const char *const methods[] = {"bdf", "adams", NULL};
+static const char *const output_modes[] = {"interpolated", "exact", NULL};
 static const tvsim__param solver_rows[] = {
     ENUM("method", solver_t, adams, methods, 0,
          "CVODE's BDF (stiff; the default) or Adams–Moulton; both with Newton iteration and the "
@@ -126,6 +127,10 @@ static const tvsim__param solver_rows[] = {
      .unit = "1",
      .def = 100000,
      .doc = "most internal steps between two outputs (CVODE `mxstep`)"},
+    ENUM("output", solver_t, exact_output, output_modes, 0,
+         "how samples are made: `interpolated` evaluates the channels at a few points of each "
+         "solver step and interpolates between them, exactly where it matters "
+         "([Solver](#solver)); `exact` evaluates the model at every sample time"),
 };
 
 /* ------------------------------------------------------------------------- */
