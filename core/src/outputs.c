@@ -59,6 +59,12 @@ static int add_channel(tvsim_session *s, const char *name, const char *unit, int
     c->unit = unit;
     c->source = source;
     c->index = index;
+    c->interp = source == TVSIM__CH_TIME        ? TVSIM__INTERP_TIME
+                : source == TVSIM__CH_SATURATED ? TVSIM__INTERP_HELD
+                : source == TVSIM__CH_YAW_RATE || source == TVSIM__CH_BETA ||
+                        source == TVSIM__CH_OMEGA_WHEEL
+                    ? TVSIM__INTERP_TIGHT
+                    : TVSIM__INTERP_SMOOTH;
     return 0;
 }
 

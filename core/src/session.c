@@ -1,6 +1,7 @@
 /* Sessions: CVODE integration with stops at discontinuities, stick/slip roots,
  * the sample and event buffers, and the public session API. */
 #include <assert.h>
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -96,26 +97,47 @@ static double *ring_slot(tvsim_session *s, size_t i)
     return &s->samples[((s->sample_head + i) % TVSIM_SAMPLE_BUFFER) * (size_t)s->n_channels];
 }
 
-static void emit_sample(tvsim_session *s)
+/* Each channel's range over the model's evaluations so far (interpolated
+ * output checks against it). */
+static void keep_range(tvsim_session *s, const double *v)
 {
-    assert(s->sample_count < TVSIM_SAMPLE_BUFFER); /* callers stop when the ring is full */
-    tvsim__model_outputs(s, s->t, N_VGetArrayPointer(s->y), ring_slot(s, s->sample_count));
+    for (int c = 0; c < s->n_channels; c++) {
+        s->ch_lo[c] = v[c] < s->ch_lo[c] ? v[c] : s->ch_lo[c];
+        s->ch_hi[c] = v[c] > s->ch_hi[c] ? v[c] : s->ch_hi[c];
+    }
+}
+
+/* The sample at ts is in its ring slot: count it and announce what happened by ts. */
+static void sample_done(tvsim_session *s, double ts)
+{
     s->sample_count++;
     s->next_sample++;
+    s->steps_since_sample = 0;
     double phase_t[8];
     const char *phase_name[8];
     int n_phase = tvsim__driver_phases(s, phase_t, phase_name, 8);
-    while (s->driver.next_phase < n_phase && phase_t[s->driver.next_phase] <= s->t + 1e-9) {
+    while (s->driver.next_phase < n_phase && phase_t[s->driver.next_phase] <= ts + 1e-9) {
         tvsim__session_event(s, phase_t[s->driver.next_phase], TVSIM_EVENT_PHASE, "%s",
                              phase_name[s->driver.next_phase]);
         s->driver.next_phase++;
     }
     if (s->sample_saturated != s->last_saturated) {
-        tvsim__session_event(s, s->t, TVSIM_EVENT_SATURATION,
+        tvsim__session_event(s, ts, TVSIM_EVENT_SATURATION,
                              s->sample_saturated ? "torque vectoring saturated"
                                                  : "torque vectoring within limits");
         s->last_saturated = s->sample_saturated;
     }
+}
+
+/* The sample at s->t from the model at (s->t, s->y). */
+static void emit_sample(tvsim_session *s)
+{
+    assert(s->sample_count < TVSIM_SAMPLE_BUFFER); /* callers stop when the ring is full */
+    double *out = ring_slot(s, s->sample_count);
+    tvsim__model_outputs(s, s->t, N_VGetArrayPointer(s->y), out);
+    s->stats_done.output_evals++;
+    keep_range(s, out);
+    sample_done(s, s->t);
 }
 
 static double ecu_tick_time(const tvsim_session *s, long k)
@@ -181,6 +203,8 @@ static int reinit(tvsim_session *s, int at_root, const int *roots)
     s->stats_done.reinits++;
     set_next_stop(s);
     s->need_reinit = 0;
+    s->step_open = 0; /* the old step's polynomial is gone */
+    s->cv_t = s->t;
     return TVSIM_OK;
 }
 
@@ -278,6 +302,14 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     s->kinetic0 = tvsim__model_kinetic_energy(s, y);
     s->next_breakpoint = 0;
     s->need_reinit = 0;
+    s->step_open = 0;
+    s->cv_t = 0.0;
+    s->y_stale = 0;
+    s->steps_since_sample = 0;
+    for (int c = 0; c < s->n_channels; c++) {
+        s->ch_lo[c] = INFINITY;
+        s->ch_hi[c] = -INFINITY;
+    }
     return TVSIM_OK;
 }
 
@@ -297,7 +329,14 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         s->y = N_VNew_Serial(s->n_state, s->ctx);
         s->abstol = N_VNew_Serial(s->n_state, s->ctx);
         s->jac = SUNDenseMatrix(s->n_state, s->n_state, s->ctx);
-        if (!s->samples || !s->y || !s->abstol || !s->jac) rc = TVSIM_ENOMEM;
+        s->y_end = N_VNew_Serial(s->n_state, s->ctx);
+        s->y_tmp = N_VNew_Serial(s->n_state, s->ctx);
+        s->node_out = malloc(sizeof(double) * TVSIM__OUT_NODES * (size_t)s->n_channels);
+        s->ch_lo = malloc(sizeof(double) * 2 * (size_t)s->n_channels);
+        if (s->ch_lo) s->ch_hi = s->ch_lo + s->n_channels;
+        if (!s->samples || !s->y || !s->abstol || !s->jac || !s->y_end || !s->y_tmp ||
+            !s->node_out || !s->ch_lo)
+            rc = TVSIM_ENOMEM;
     }
     if (rc == TVSIM_OK) {
         s->ls = tvsim__newton_solver(s->n_state, s->ctx); /* newton.c */
@@ -350,6 +389,10 @@ void tvsim_session_free(tvsim_session *s)
     if (s->jac) SUNMatDestroy(s->jac);
     if (s->y) N_VDestroy(s->y);
     if (s->abstol) N_VDestroy(s->abstol);
+    if (s->y_end) N_VDestroy(s->y_end);
+    if (s->y_tmp) N_VDestroy(s->y_tmp);
+    free(s->node_out);
+    free(s->ch_lo);
     if (s->ctx) SUNContext_Free(&s->ctx);
     tvsim__driveline_release(&s->dl);
     tvsim__scenario_release(&s->sc);
@@ -370,10 +413,259 @@ int tvsim_session_reset(tvsim_session *s)
     return TVSIM_OK;
 }
 
+/* ------------------------------------------------------------------------- */
+/* Interpolated output (docs/scenario.md "Solver"): CVODE takes one step at a
+ * time; the channels are evaluated at Chebyshev nodes inside the step (from
+ * CVODE's own polynomial of the states) and interpolated at the samples in
+ * it. A check point, the flags and the step's length decide when a step's
+ * samples are evaluated from the model instead. */
+
+/* Relative check of the interpolant against the model at the check point, per
+ * channel range: 10x under the accuracy guard's bounds (tests/unit/test_output.c). */
+static const double check_rel[] = {[TVSIM__INTERP_SMOOTH] = 1e-6, [TVSIM__INTERP_TIGHT] = 1e-7};
+
+/* Barycentric coefficients of the step's interpolant at t (sum to 1). */
+static void node_coefficients(const tvsim_session *s, double t, double *c)
+{
+    double sum = 0.0;
+    for (int j = 0; j < s->step_nodes; j++) {
+        double d = t - s->node_t[j];
+        if (d == 0.0) { /* at a node: its value */
+            for (int i = 0; i < s->step_nodes; i++)
+                c[i] = i == j;
+            return;
+        }
+        c[j] = s->node_w[j] / d;
+        sum += c[j];
+    }
+    for (int j = 0; j < s->step_nodes; j++)
+        c[j] /= sum;
+}
+
+static void interpolate(const tvsim_session *s, double t, double *out)
+{
+    double c[TVSIM__OUT_NODES];
+    const size_t nc = (size_t)s->n_channels;
+    node_coefficients(s, t, c);
+    const double *row = s->node_out;
+    for (size_t k = 0; k < nc; k++) /* node by node over contiguous rows: vectorised */
+        out[k] = c[0] * row[k];
+    for (int j = 1; j < s->step_nodes; j++) {
+        row += nc;
+        for (size_t k = 0; k < nc; k++)
+            out[k] += c[j] * row[k];
+    }
+    for (int i = 0; i < s->n_copied; i++) { /* held exactly: a sum of equal values may not be */
+        int k = s->copied[i];
+        out[k] = s->channels[k].interp == TVSIM__INTERP_TIME ? t : s->node_out[k];
+    }
+}
+
+/* The samples of the open step, ts in (step_t0, step_t1]: the one at a
+ * stopping step's end comes after the re-initialisation instead. */
+static long step_samples(const tvsim_session *s)
+{
+    const double e1 = 1e-12 * (1.0 + fabs(s->step_t1));
+    long n = 0;
+    for (long k = s->next_sample;; k++) {
+        double ts = sample_time(s, k);
+        if (ts > s->step_t1 + e1 || (s->step_stop && ts >= s->step_t1 - e1)) break;
+        n++;
+    }
+    return n;
+}
+
+/* Nodes for the open step, or step_nodes = 0 when its samples are better
+ * evaluated one by one: few of them, a flag that changes inside the step, or
+ * a kink (a clamp or saturation) that the check point shows. */
+static void step_prepare(tvsim_session *s)
+{
+    int q = 1;
+    CVodeGetLastOrder(s->cvode, &q);
+    /* q + 1 nodes reproduce CVODE's degree-q polynomial of the states (wheel
+     * speeds, yaw rate, positions, energies) exactly; at least a cubic. */
+    int m = q + 1 < 4 ? 4 : q + 1 > TVSIM__OUT_NODES - 1 ? TVSIM__OUT_NODES - 1 : q + 1;
+    long n = step_samples(s);
+    s->step_nodes = 0;
+    if (n <= m + 3) { /* hardly cheaper than the samples themselves */
+        if (n > 0) s->stats_done.exact_steps++;
+        return;
+    }
+    const size_t nc = (size_t)s->n_channels;
+    const double mid = 0.5 * (s->step_t0 + s->step_t1), half = 0.5 * (s->step_t1 - s->step_t0);
+    double t_check = mid; /* between the two middle nodes (the largest gap) */
+    int sat[TVSIM__OUT_NODES];
+    for (int j = 0; j <= m; j++) {
+        double t;
+        if (j < m) { /* Chebyshev points of the first kind: inside, never at a stop */
+            double a = 3.14159265358979323846 * (2 * j + 1) / (2.0 * m);
+            t = mid - half * cos(a);
+            s->node_t[j] = t;
+            s->node_w[j] = (j & 1 ? -1.0 : 1.0) * sin(a);
+        } else
+            t = t_check = m & 1 ? 0.5 * (s->node_t[m / 2] + s->node_t[m / 2 + 1]) : mid;
+        CVodeGetDky(s->cvode, t, 0, s->y_tmp);
+        tvsim__model_outputs(s, t, N_VGetArrayPointer(s->y_tmp), &s->node_out[(size_t)j * nc]);
+        sat[j] = s->sample_saturated;
+    }
+    s->stats_done.output_evals += m + 1;
+    for (int j = 1; j <= m; j++)
+        if (sat[j] != sat[0]) goto exact;
+    for (int j = 0; j <= m; j++)
+        keep_range(s, &s->node_out[(size_t)j * nc]);
+    s->step_nodes = m;
+    double c[TVSIM__OUT_NODES];
+    node_coefficients(s, t_check, c);
+    const double *f_check = &s->node_out[(size_t)m * nc];
+    s->n_copied = 0;
+    for (size_t k = 0; k < nc; k++) {
+        const tvsim__channel *ch = &s->channels[k];
+        int constant = 1; /* the same at every node and the check point */
+        for (int j = 1; j <= m && constant; j++)
+            constant = s->node_out[(size_t)j * nc + k] == s->node_out[k];
+        if (ch->interp == TVSIM__INTERP_TIME || constant) {
+            s->copied[s->n_copied++] = (short)k;
+            continue;
+        }
+        double lo = s->ch_lo[k], hi = s->ch_hi[k], p = 0.0;
+        for (int j = 0; j < m; j++)
+            p += c[j] * s->node_out[(size_t)j * nc + k];
+        if (ch->interp == TVSIM__INTERP_HELD) goto exact; /* a flag that changes */
+        double tol = check_rel[ch->interp] * (hi - lo) +
+                     8 * DBL_EPSILON * fmax(fabs(lo), fabs(hi)) + TVSIM__OUT_FLOOR;
+        if (!(fabs(p - f_check[k]) <= tol)) goto exact;
+    }
+    s->node_saturated = sat[0];
+    return;
+exact:
+    s->step_nodes = 0;
+    s->stats_done.exact_steps++;
+}
+
+/* The sample at ts inside the open step. */
+static void emit_step_sample(tvsim_session *s, double ts)
+{
+    assert(s->sample_count < TVSIM_SAMPLE_BUFFER);
+    double *out = ring_slot(s, s->sample_count);
+    if (s->step_nodes) {
+        interpolate(s, ts, out);
+        s->sample_saturated = s->node_saturated;
+    } else {
+        CVodeGetDky(s->cvode, ts, 0, s->y_tmp);
+        tvsim__model_outputs(s, ts, N_VGetArrayPointer(s->y_tmp), out);
+        s->stats_done.output_evals++;
+        keep_range(s, out);
+    }
+    sample_done(s, ts);
+}
+
+/* s->y = y(s->t) from the open step's polynomial. */
+static void sync_state(tvsim_session *s)
+{
+    if (!s->y_stale) return;
+    if (s->t >= s->step_t1)
+        N_VScale(1.0, s->y_end, s->y);
+    else
+        CVodeGetDky(s->cvode, s->t, 0, s->y);
+    s->y_stale = 0;
+}
+
+static int advance_interpolated(tvsim_session *s, double t_end)
+{
+    const double eps = 1e-12 * (1.0 + fabs(t_end));
+    while (s->t < t_end - eps) {
+        if (s->sample_count >= TVSIM_SAMPLE_BUFFER) {
+            sync_state(s);
+            return TVSIM_OK; /* full: the caller reads, then calls again */
+        }
+        if (s->need_reinit) { /* a live input change, or a stop time reached */
+            sync_state(s);
+            if (reinit(s, 0, NULL) != TVSIM_OK) return fail(s, "re-initialisation failed", s->t);
+        }
+        double ts = sample_time(s, s->next_sample);
+        if (!s->step_open && ts <= s->t + eps) { /* a sample due now (e.g. at a breakpoint) */
+            emit_sample(s);
+            continue;
+        }
+        if (s->step_open) {
+            const double e1 = 1e-12 * (1.0 + fabs(s->step_t1));
+            int at_stop = s->step_stop && ts >= s->step_t1 - e1;
+            if (ts <= s->step_t1 + e1 && !at_stop) {
+                if (ts > t_end + eps) break; /* the next advance makes it */
+                emit_step_sample(s, ts);
+                s->t = ts;
+                s->y_stale = 1;
+                continue;
+            }
+            if (t_end < s->step_t1 - e1) break; /* nothing more in this advance */
+            s->t = s->step_t1;
+            N_VScale(1.0, s->y_end, s->y);
+            s->y_stale = 0;
+            s->step_open = 0;
+            if (s->step_stop == 2) { /* a stick/slip root */
+                /* Guard against switching forever at one instant (a model inconsistency). */
+                s->roots_here = s->t > s->last_root_t ? 1 : s->roots_here + 1;
+                s->last_root_t = s->t;
+                if (s->roots_here > 1000) {
+                    snprintf(s->error, sizeof s->error, "stick/slip switching does not settle");
+                    return fail(s, "CV_ROOT_RETURN", s->t);
+                }
+                if (reinit(s, 1, s->step_roots) != TVSIM_OK)
+                    return fail(s, "stick/slip switch failed", s->t);
+            } else if (s->step_stop == 1)
+                s->need_reinit = 1; /* a table breakpoint or an ECU tick */
+            if (ts <= s->t + e1 && s->sample_count < TVSIM_SAMPLE_BUFFER) {
+                /* The sample at the stop, after the re-initialisation (as the exact path). */
+                if (s->need_reinit && reinit(s, 0, NULL) != TVSIM_OK)
+                    return fail(s, "re-initialisation failed", s->t);
+                emit_sample(s);
+            }
+            continue;
+        }
+        /* One step. tout only sizes CVODE's first step after a (re)start: the
+         * same as the exact path's, so both take the same steps. */
+        if (++s->steps_since_sample > s->sc.solver.max_steps) {
+            snprintf(s->error, sizeof s->error,
+                     "%ld steps taken before reaching the next sample (solver.max_steps)",
+                     s->sc.solver.max_steps);
+            return fail(s, "CV_TOO_MUCH_WORK", s->cv_t);
+        }
+        double target = ts < t_end ? ts : t_end;
+        sunrealtype tret = s->cv_t;
+        int flag = CVode(s->cvode, target, s->y, &tret, CV_ONE_STEP);
+        if (flag < 0) {
+            char *name = CVodeGetReturnFlagName(flag); /* malloc'd by SUNDIALS */
+            int rc = fail(s, name ? name : "CVODE failure", tret);
+            free(name);
+            return rc;
+        }
+        s->step_t0 = s->cv_t;
+        s->step_t1 = s->cv_t = tret;
+        N_VScale(1.0, s->y, s->y_end);
+        s->y_stale = 1;
+        s->step_stop = 0;
+        if (flag == CV_ROOT_RETURN) {
+            s->step_stop = 2;
+            memset(s->step_roots, 0, sizeof s->step_roots);
+            CVodeGetRootInfo(s->cvode, s->step_roots);
+        } else if (flag == CV_TSTOP_RETURN || tret >= s->pending_stop - 1e-12 * (1.0 + fabs(tret)))
+            s->step_stop = 1;
+        s->step_open = 1;
+        step_prepare(s);
+    }
+    if (s->t < t_end) {
+        s->t = t_end;
+        s->y_stale = s->step_open; /* y(t_end) from the open step */
+    }
+    sync_state(s);
+    return TVSIM_OK;
+}
+
 int tvsim_session_advance(tvsim_session *s, double t_end)
 {
     if (!s || !isfinite(t_end)) return TVSIM_EINVAL;
     if (s->failed) return TVSIM_ESTATE;
+    if (!s->sc.solver.exact_output) return advance_interpolated(s, t_end);
     const double eps = 1e-12 * (1.0 + fabs(t_end));
     while (s->t < t_end - eps) {
         if (s->sample_count >= TVSIM_SAMPLE_BUFFER)

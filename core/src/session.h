@@ -12,6 +12,18 @@
 #include "driveline.h"
 
 #define TVSIM__MAX_CHANNELS 160
+#define TVSIM__OUT_NODES    7 /* interpolation nodes per step, at most (6) + a check */
+/* Below this (SI units) a channel's difference is round-off: a channel that is
+ * zero in exact arithmetic (a torque of an idle wheel) is noise of ~1e-16. */
+#define TVSIM__OUT_FLOOR 1e-11
+
+/* How interpolated output makes a channel inside a solver step (session.c). */
+typedef enum {
+    TVSIM__INTERP_SMOOTH = 0, /* interpolated, checked to 1e-6 of its range */
+    TVSIM__INTERP_TIGHT,      /* yaw rate, sideslip, wheel speeds: checked to 1e-7 */
+    TVSIM__INTERP_TIME,       /* t itself */
+    TVSIM__INTERP_HELD        /* a flag: held, and the step is exact if it changes */
+} tvsim__interp;
 
 /* What a channel reads from a tvsim__eval. */
 typedef struct tvsim__channel {
@@ -19,6 +31,7 @@ typedef struct tvsim__channel {
     const char *unit;
     int source; /* TVSIM__CH_* */
     int index;  /* wheel, link or element index */
+    int interp; /* tvsim__interp */
 } tvsim__channel;
 
 /* Everything computed from one (t, y): the right-hand side's intermediate
@@ -115,6 +128,24 @@ struct tvsim_session {
     double pending_stop; /* the stop time CVODE was given, s */
     long next_sample;    /* index k of the next sample at t = k / rate */
     double kinetic0;
+
+    /* Interpolated output (session.c, docs/scenario.md "Solver"): the last
+     * one-step solver step [step_t0, step_t1] while its samples are made. */
+    int step_open;
+    double step_t0, step_t1, cv_t; /* cv_t: where CVODE's last step ended, s */
+    int step_stop;                 /* it ended at a root (2) or a stop time (1) */
+    int step_roots[TVSIM__MAX_FRICTION + TVSIM__MAX_ROWS];
+    int step_nodes; /* channels at nodes; 0: every sample from the model */
+    double node_t[TVSIM__OUT_NODES];
+    double node_w[TVSIM__OUT_NODES]; /* barycentric weights */
+    int node_saturated;              /* the allocation's flag, the same at every node */
+    int n_copied;                    /* channels copied, not interpolated: t, flags, constants */
+    short copied[TVSIM__MAX_CHANNELS];
+    double *node_out;      /* TVSIM__OUT_NODES * n_channels */
+    double *ch_lo, *ch_hi; /* each channel's range so far */
+    int y_stale;           /* s->y is not yet y(s->t) */
+    long steps_since_sample;
+    N_Vector y_end, y_tmp;
 
     /* SUNDIALS */
     SUNContext ctx;

@@ -227,6 +227,8 @@ typedef struct tvsim_solver_stats {
     long root_evals;    /* root-function evaluations */
     long reinits;       /* re-initialisations at discontinuities */
     long mode_switches; /* stick/slip changes */
+    long output_evals;  /* model evaluations made for output samples (nodes or samples) */
+    long exact_steps;   /* steps whose samples were all evaluated from the model */
 } tvsim_solver_stats;
 
 void tvsim_session_stats(const tvsim_session *session, tvsim_solver_stats *stats);
