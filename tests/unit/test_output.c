@@ -1,0 +1,303 @@
+/* The accuracy guard of interpolated output (docs/scenario.md "Solver"): every
+ * bundled scenario over its full duration, and cases with events between
+ * samples and breakpoints inside steps, run with solver.output "exact" and
+ * "interpolated". Yaw rate, sideslip and wheel speeds agree within 1e-6 of
+ * their range, every other channel within 1e-5; flags identical; events the
+ * same kind at the same time (so on the same sample). Live use: inputs set
+ * between advances to arbitrary times give the same samples and the same state
+ * at each advance's end. */
+#include <dirent.h>
+
+#include "internal.h"
+#include "testutil.h"
+
+#define MAX_EVENTS 4096
+
+typedef struct run {
+    double *data;
+    size_t n, width;
+    tvsim_event ev[MAX_EVENTS];
+    size_t n_ev;
+    int status;
+    tvsim_solver_stats stats;
+} run;
+
+static void drain(tvsim_session *s, run *r, double *chunk)
+{
+    size_t got = tvsim_session_read(s, chunk, TVSIM_SAMPLE_BUFFER);
+    if (got) {
+        r->data = realloc(r->data, sizeof(double) * r->width * (r->n + got));
+        memcpy(&r->data[r->n * r->width], chunk, sizeof(double) * r->width * got);
+        r->n += got;
+    }
+    if (r->n_ev < MAX_EVENTS)
+        r->n_ev += tvsim_session_read_events(s, &r->ev[r->n_ev], MAX_EVENTS - r->n_ev);
+}
+
+/* Run sc with the given output path to t_end; the session is freed unless kept. */
+static tvsim_session *run_scenario(tvsim_scenario *sc, int exact, run *r, tvsim_session **keep)
+{
+    tvsim_error err = {0};
+    tvsim_session *s = NULL;
+    memset(r, 0, sizeof *r);
+    sc->solver.exact_output = exact;
+    if (tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
+        fprintf(stderr, "session: %s\n", err.message);
+        exit(2);
+    }
+    r->width = tvsim_session_channel_count(s);
+    double *chunk = malloc(sizeof(double) * r->width * TVSIM_SAMPLE_BUFFER);
+    double t_end = tvsim_scenario_duration(sc);
+    for (;;) {
+        r->status = tvsim_session_advance(s, t_end);
+        drain(s, r, chunk);
+        if (r->status != TVSIM_OK || (tvsim_session_time(s) >= t_end && !tvsim_session_pending(s)))
+            break;
+    }
+    free(chunk);
+    tvsim_session_stats(s, &r->stats);
+    if (keep) return *keep = s;
+    tvsim_session_free(s);
+    return NULL;
+}
+
+/* The guard's bound for channel name, relative to its range. */
+static double bound_of(const char *name)
+{
+    if (!strcmp(name, "yaw_rate") || !strcmp(name, "beta") || !strncmp(name, "omega_", 6))
+        return 1e-6;
+    return 1e-5;
+}
+
+static int is_flag(const char *name)
+{
+    return !strcmp(name, "tvd_saturated");
+}
+
+/* Compare the two runs; returns the worst error / bound over the channels. */
+static double compare(const char *what, tvsim_session *s, const run *ex, const run *ip)
+{
+    CHECK(ex->status == TVSIM_OK && ip->status == TVSIM_OK, "%s: both runs finish (%d, %d)", what,
+          ex->status, ip->status);
+    CHECK(ex->n == ip->n && ex->width == ip->width, "%s: samples %zu vs %zu", what, ex->n, ip->n);
+    if (ex->n != ip->n || ex->width != ip->width) return INFINITY;
+    double worst = 0.0;
+    const char *worst_name = "";
+    size_t w = ex->width;
+    for (size_t c = 0; c < w; c++) {
+        const char *name = tvsim_session_channel_name(s, c);
+        double lo = INFINITY, hi = -INFINITY, err = 0.0, scale = 0.0;
+        size_t at = 0;
+        for (size_t i = 0; i < ex->n; i++) {
+            double a = ex->data[i * w + c], b = ip->data[i * w + c];
+            lo = fmin(lo, a);
+            hi = fmax(hi, a);
+            scale = fmax(scale, fabs(a));
+            if (fabs(a - b) > err || isnan(b)) {
+                err = isnan(b) ? INFINITY : fabs(a - b);
+                at = i;
+            }
+        }
+        if (is_flag(name)) {
+            CHECK(err == 0.0, "%s: flag %s differs at t = %.9g", what, name, ex->data[at * w]);
+            continue;
+        }
+        /* A constant channel must stay constant (to round-off); a channel that is
+         * zero in exact arithmetic is noise below 1e-10 in SI units. */
+        double bound = bound_of(name) * (hi - lo) + 1e-13 * scale + 1e-10;
+        CHECK(err <= bound, "%s: %s error %.3g > %.3g (range %.6g) at t = %.9g", what, name, err,
+              bound, hi - lo, ex->data[at * w]);
+        double ratio = bound > 0 ? err / bound : err > 0 ? INFINITY : 0;
+        if (ratio > worst) {
+            worst = ratio;
+            worst_name = name;
+        }
+    }
+    CHECK(ex->n_ev == ip->n_ev, "%s: events %zu vs %zu", what, ex->n_ev, ip->n_ev);
+    for (size_t i = 0; i < ex->n_ev && i < ip->n_ev; i++) {
+        const tvsim_event *a = &ex->ev[i], *b = &ip->ev[i];
+        CHECK(a->kind == b->kind && fabs(a->t - b->t) <= 1e-9 * (1 + fabs(a->t)),
+              "%s: event %zu: %d at %.12g (%s) vs %d at %.12g (%s)", what, i, a->kind, a->t,
+              a->text, b->kind, b->t, b->text);
+    }
+    printf("%-44s %6zu samples %3zu events, worst %.3f of the bound (%s); model evals for "
+           "output %ld vs %ld, exact steps %ld of %ld\n",
+           what, ex->n, ex->n_ev, worst, worst_name, ex->stats.output_evals, ip->stats.output_evals,
+           ip->stats.exact_steps, ip->stats.steps);
+    return worst;
+}
+
+/* min_saving: the fast path evaluates the model for output at most
+ * 1/min_saving as often as the exact path (0: not checked). */
+static void guard(const char *what, tvsim_scenario *sc, double min_saving)
+{
+    run ex, ip;
+    tvsim_session *s = NULL;
+    run_scenario(sc, 1, &ex, &s);
+    run_scenario(sc, 0, &ip, NULL);
+    compare(what, s, &ex, &ip);
+    /* The fast path does not evaluate the model at every sample. */
+    if (min_saving > 0)
+        CHECK(ip.stats.output_evals * min_saving <= ex.stats.output_evals,
+              "%s: output evaluations %ld vs %ld", what, ip.stats.output_evals,
+              ex.stats.output_evals);
+    /* Same steps: CVODE takes one step at a time but the same ones. */
+    CHECK(labs(ip.stats.steps - ex.stats.steps) <= 2 + ex.stats.steps / 100, "%s: steps %ld vs %ld",
+          what, ip.stats.steps, ex.stats.steps);
+    tvsim_session_free(s);
+    free(ex.data);
+    free(ip.data);
+}
+
+static void guard_file(const char *path, const char *name)
+{
+    tvsim_scenario *sc = NULL;
+    tvsim_error err = {0};
+    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", path, err.message);
+        return;
+    }
+    guard(name, sc, 0);
+    tvsim_scenario_free(sc);
+}
+
+static void guard_json(const char *what, const char *json, double rate, double min_saving)
+{
+    tvsim_scenario *sc = NULL;
+    tvsim_error err = {0};
+    if (tvsim_scenario_parse(json, strlen(json), &sc, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", what, err.message);
+        return;
+    }
+    if (rate > 0) tvsim_scenario_set_sample_rate(sc, rate);
+    guard(what, sc, min_saving);
+    tvsim_scenario_free(sc);
+}
+
+static void bundled(void)
+{
+    char dir[1024];
+    snprintf(dir, sizeof dir, "%s/scenarios", TVSIM_SOURCE_DIR);
+    DIR *d = opendir(dir);
+    CHECK(d != NULL, "scenarios/ exists");
+    if (!d) return;
+    int count = 0;
+    for (struct dirent *de; (de = readdir(d));) {
+        size_t n = strlen(de->d_name);
+        if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
+        char path[1400];
+        snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
+        guard_file(path, de->d_name);
+        count++;
+    }
+    closedir(d);
+    CHECK(count >= 20, "bundled scenarios found (%d)", count);
+}
+
+/* Breakpoints between samples (inside steps), stick/slip roots between
+ * samples, and a saturating controller, at several rates. */
+static void between_samples(void)
+{
+    static const char ntu_brake[] =
+        "{\"vehicle\":\"toyota_new_ev\",\"duration\":6,\"driveline\":{\"mechanism\":\"ntu\","
+        "\"params\":{\"brake_model\":\"friction\",\"case_inertia\":0.1}},"
+        "\"driver\":{\"initial_speed\":16.7,\"steer\":[[0,0],[1.0037,0],[1.1037,0.03]],"
+        "\"drive_torque\":8},\"actuators\":{\"tv_brake\":[[0,0],[2.00311,0],[2.1071,20],"
+        "[3.5013,20],[3.6097,0]]}}";
+    guard_json("ntu brake, stops off the samples, 100 Hz", ntu_brake, 100, 0);
+    guard_json("ntu brake, stops off the samples, 1 kHz", ntu_brake, 1000, 3);
+    guard_json("ntu brake, stops off the samples, 7 Hz", ntu_brake, 7, 0);
+    guard_json("in-wheel step steer, 1 kHz",
+               "{\"vehicle\":\"generic_sedan\",\"duration\":10,\"driveline\":{\"mechanism\":"
+               "\"in_wheel\"},\"driver\":{\"initial_speed\":22.2,\"steer\":[[0,0],[1,0],[1.1,"
+               "0.03]],\"drive_torque\":200}}",
+               1000, 5);
+    guard_json("rig, clutch locks and slips, 333 Hz",
+               "{\"mode\":\"rig\",\"duration\":1.5,\"driveline\":{\"mechanism\":\"ntu\","
+               "\"params\":{\"brake_model\":\"friction\"}},\"rig\":{\"input_torque\":300,"
+               "\"load_left\":10,\"load_right\":10,\"initial_case_speed\":20},"
+               "\"actuators\":{\"tv_brake\":[[0,0],[0.2013,0],[0.3021,40],[0.9,40],[1.0,0]]}}",
+               333, 0);
+}
+
+/* Live: advance to odd times (20 ms ticks with a jitter, or 1 ms as an FMU
+ * importer does), set inputs between advances, and compare the samples and
+ * the state at every advance's end. */
+static void live_inputs(const char *what, double tick, double jitter, double t_stop)
+{
+    static const char json[] =
+        "{\"vehicle\":\"generic_sedan\",\"duration\":30,\"driveline\":{\"mechanism\":"
+        "\"in_wheel\"},\"driver\":{\"initial_speed\":20,\"drive_torque\":100}}";
+    tvsim_scenario *sc = NULL;
+    tvsim_error err = {0};
+    if (tvsim_scenario_parse(json, strlen(json), &sc, &err) != TVSIM_OK) {
+        CHECK(0, "live scenario: %s", err.message);
+        return;
+    }
+    tvsim_session *s[2];
+    run r[2];
+    for (int k = 0; k < 2; k++) {
+        sc->solver.exact_output = k == 0;
+        memset(&r[k], 0, sizeof r[k]);
+        CHECK(tvsim_session_create(sc, &s[k], &err) == TVSIM_OK, "live session %d", k);
+        r[k].width = tvsim_session_channel_count(s[k]);
+    }
+    size_t w = r[0].width;
+    double *chunk = malloc(sizeof(double) * w * TVSIM_SAMPLE_BUFFER);
+    double *now[2] = {malloc(sizeof(double) * w), malloc(sizeof(double) * w)};
+    double *worst_now = calloc(w, sizeof(double));
+    int ticks = 0;
+    for (double t = 0.0; t < t_stop;) {
+        t += tick + jitter * ((ticks * 7) % 5);
+        ticks++;
+        for (int k = 0; k < 2; k++) {
+            CHECK(tvsim_session_advance(s[k], t) == TVSIM_OK, "live advance %d to %g", k, t);
+            drain(s[k], &r[k], chunk);
+            CHECK(tvsim_session_outputs(s[k], now[k]) == TVSIM_OK, "outputs");
+        }
+        for (size_t c = 0; c < w; c++)
+            worst_now[c] = fmax(worst_now[c], fabs(now[0][c] - now[1][c]));
+        if (ticks % 37 == 5) /* an input change every 37 ticks */
+            for (int k = 0; k < 2; k++) {
+                CHECK(tvsim_session_set_input(s[k], "steer", 0.01 * ((ticks / 37) % 3)) == TVSIM_OK,
+                      "set steer");
+                CHECK(tvsim_session_set_input(s[k], "throttle", 0.1 * ((ticks / 37) % 4)) ==
+                          TVSIM_OK,
+                      "set throttle");
+            }
+    }
+    for (int k = 0; k < 2; k++) {
+        r[k].status = TVSIM_OK;
+        tvsim_session_stats(s[k], &r[k].stats);
+    }
+    compare(what, s[0], &r[0], &r[1]);
+    /* The state at each advance's end, by the samples' bounds. */
+    for (size_t c = 1; c < w; c++) {
+        double lo = INFINITY, hi = -INFINITY;
+        for (size_t i = 0; i < r[0].n; i++) {
+            lo = fmin(lo, r[0].data[i * w + c]);
+            hi = fmax(hi, r[0].data[i * w + c]);
+        }
+        const char *name = tvsim_session_channel_name(s[0], c);
+        double bound = bound_of(name) * (hi - lo) + 1e-10;
+        CHECK(worst_now[c] <= bound, "%s: %s at an advance's end differs by %.3g > %.3g", what,
+              name, worst_now[c], bound);
+    }
+    for (int k = 0; k < 2; k++) {
+        tvsim_session_free(s[k]);
+        free(r[k].data);
+        free(now[k]);
+    }
+    free(worst_now);
+    free(chunk);
+    tvsim_scenario_free(sc);
+}
+
+int main(void)
+{
+    between_samples();
+    live_inputs("live: 20 ms ticks, inputs between them", 0.02, 0.0037, 6.0);
+    live_inputs("live: 1 ms ticks (an FMU's steps)", 0.001, 0.0, 2.0);
+    bundled();
+    return tu_finish();
+}
