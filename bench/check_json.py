@@ -33,7 +33,7 @@ keys = sorted((c.get("driveline"), c.get("rate_hz")) for c in cases)
 want = sorted((d, r) for d in ("in_wheel", "ntu") for r in (100, 1000))
 check(keys == want, f"cases: got {keys}, want {want}")
 cvode_keys = {"steps", "rhs_evals", "jac_evals", "lin_setups", "nonlin_iters", "error_fails",
-              "root_evals", "reinits", "mode_switches"}
+              "root_evals", "reinits", "mode_switches", "output_evals", "exact_steps"}
 for c in cases:
     name = f"{c.get('driveline')} {c.get('rate_hz')} Hz"
     for k in ("rt_factor", "ms_per_run", "us_per_sample"):
