@@ -10,8 +10,10 @@ from harness import Server, check, run, vehicle_scenario
 
 # The request: traces at 1e5 Hz for 36,000 s (3.6e9 samples).
 HUGE = {"scenario": vehicle_scenario(duration=36000.0), "traces": True, "sample_rate": 100000}
-# A long KPI-only run: hours of work at the default rate, nothing to keep.
-LONG = {"scenario": vehicle_scenario(duration=36000.0)}
+# A long KPI-only run: hours of work at the default rate, nothing to keep. A
+# coasting car takes huge solver steps and output is cheap, so 1 ms steps keep it
+# long (3.6e7 steps) however fast the core gets.
+LONG = {"scenario": vehicle_scenario(duration=36000.0, solver={"max_step": 0.001})}
 
 
 def wait_for(cond, what, timeout=60.0):
