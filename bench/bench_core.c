@@ -35,6 +35,14 @@ static double now(void)
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+/* CPU time of this process: on a shared, loaded machine the per-core figure. */
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
 /* The label goes into a JSON string: keep only characters that need no escape. */
 static void json_safe(char *s)
 {
@@ -83,9 +91,9 @@ int main(int argc, char **argv)
                 label, duration_s, reps);
     }
     printf("tvsim core benchmark: %g s step steer, %d runs each, one core\n", duration_s, reps);
-    printf("%-36s %7s %10s %9s %9s %7s %8s %5s %7s %8s %7s %6s\n", "driveline", "rate Hz",
-           "RT factor", "ms/run", "us/sample", "steps", "rhs", "jac", "reinits", "switches",
-           "out ev", "exact");
+    printf("%-36s %7s %10s %9s %9s %9s %7s %8s %5s %7s %8s %7s %6s\n", "driveline", "rate Hz",
+           "RT factor", "RT (CPU)", "ms/run", "us/sample", "steps", "rhs", "jac", "reinits",
+           "switches", "out ev", "exact");
     int first = 1;
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++)
         for (size_t r = 0; r < sizeof rates_hz / sizeof rates_hz[0]; r++) {
@@ -102,7 +110,7 @@ int main(int argc, char **argv)
             double *buf = NULL;
             tvsim_solver_stats st = {0};
             long samples = 0;
-            double t0 = now();
+            double t0 = now(), c0 = cpu_now();
             for (int k = 0; k < reps; k++) {
                 tvsim_session *s;
                 if (tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
@@ -123,25 +131,28 @@ int main(int argc, char **argv)
                 tvsim_session_free(s);
             }
             double wall = (now() - t0) / reps; /* s per run */
+            double cpu = (cpu_now() - c0) / reps;
             /* Whole run (solver and sampling) divided by the samples it produced. */
             double us_per_sample = samples > 0 ? wall * 1e6 / samples : 0.0;
-            printf("%-36s %7.0f %10.0f %9.3f %9.3f %7ld %8ld %5ld %7ld %8ld %7ld %6ld\n",
-                   cases[c].name, rates_hz[r], duration_s / wall, wall * 1e3, us_per_sample,
-                   st.steps, st.rhs_evals, st.jac_evals, st.reinits, st.mode_switches,
-                   st.output_evals, st.exact_steps);
+            printf("%-36s %7.0f %10.0f %9.0f %9.3f %9.3f %7ld %8ld %5ld %7ld %8ld %7ld %6ld\n",
+                   cases[c].name, rates_hz[r], duration_s / wall, duration_s / cpu, wall * 1e3,
+                   us_per_sample, st.steps, st.rhs_evals, st.jac_evals, st.reinits,
+                   st.mode_switches, st.output_evals, st.exact_steps);
             if (js) {
                 fprintf(js,
                         "%s\n    {\"driveline\": \"%s\", \"name\": \"%s\", \"rate_hz\": %.17g, "
                         "\"channels\": %zu, \"samples\": %ld,\n"
-                        "     \"rt_factor\": %.6g, \"ms_per_run\": %.6g, \"us_per_sample\": %.6g,\n"
+                        "     \"rt_factor\": %.6g, \"rt_factor_cpu\": %.6g, \"ms_per_run\": %.6g, "
+                        "\"us_per_sample\": %.6g,\n"
                         "     \"cvode\": {\"steps\": %ld, \"rhs_evals\": %ld, \"jac_evals\": %ld, "
                         "\"lin_setups\": %ld, \"nonlin_iters\": %ld, \"error_fails\": %ld, "
                         "\"root_evals\": %ld, \"reinits\": %ld, \"mode_switches\": %ld, "
                         "\"output_evals\": %ld, \"exact_steps\": %ld}}",
                         first ? "" : ",", cases[c].id, cases[c].name, rates_hz[r], width, samples,
-                        duration_s / wall, wall * 1e3, us_per_sample, st.steps, st.rhs_evals,
-                        st.jac_evals, st.lin_setups, st.nonlin_iters, st.error_fails, st.root_evals,
-                        st.reinits, st.mode_switches, st.output_evals, st.exact_steps);
+                        duration_s / wall, duration_s / cpu, wall * 1e3, us_per_sample, st.steps,
+                        st.rhs_evals, st.jac_evals, st.lin_setups, st.nonlin_iters, st.error_fails,
+                        st.root_evals, st.reinits, st.mode_switches, st.output_evals,
+                        st.exact_steps);
                 first = 0;
             }
             free(buf);

@@ -36,7 +36,7 @@ cvode_keys = {"steps", "rhs_evals", "jac_evals", "lin_setups", "nonlin_iters", "
               "root_evals", "reinits", "mode_switches", "output_evals", "exact_steps"}
 for c in cases:
     name = f"{c.get('driveline')} {c.get('rate_hz')} Hz"
-    for k in ("rt_factor", "ms_per_run", "us_per_sample"):
+    for k in ("rt_factor", "rt_factor_cpu", "ms_per_run", "us_per_sample"):
         check(isinstance(c.get(k), (int, float)) and c[k] > 0, f"{name}: {k} = {c.get(k)!r}")
     check(isinstance(c.get("channels"), int) and c["channels"] > 10,
           f"{name}: channels = {c.get('channels')!r}")

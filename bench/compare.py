@@ -2,7 +2,9 @@
 """Compare two bench/run results files: bench/compare.py OLD.json NEW.json
 
 Prints, for each driveline and output rate, the real-time factor and the cost
-per sample of both and their ratio, and the CVODE counts that changed."""
+per sample of both and their ratio, and the CVODE counts that changed. The
+real-time factor is the CPU-time one when both files have it (a loaded machine's
+wall time says little), else the wall-time one."""
 import json
 import sys
 
@@ -21,8 +23,13 @@ def main():
     print(f"{old_doc['label']} -> {new_doc['label']}")
     print(f"{'driveline':10} {'Hz':>6} {'RT old':>9} {'RT new':>9} {'x':>6} "
           f"{'us/sample old':>14} {'new':>9}  CVODE changes")
-    for key in sorted(set(old) & set(new)):
-        a, b = old[key], new[key]
+    common = sorted(set(old) & set(new))
+    rt = "rt_factor_cpu" if all("rt_factor_cpu" in d[k] for d in (old, new) for k in common) \
+        else "rt_factor"
+    print(f"real-time factor: {'CPU time' if rt == 'rt_factor_cpu' else 'wall time'}")
+    for key in common:
+        a, b = dict(old[key]), dict(new[key])
+        a["rt_factor"], b["rt_factor"] = a[rt], b[rt]
         ratio = b["rt_factor"] / a["rt_factor"] if a["rt_factor"] else float("nan")
         changes = ", ".join(f"{k} {a['cvode'][k]}->{b['cvode'][k]}" for k in a["cvode"]
                             if a["cvode"][k] != b["cvode"].get(k))
