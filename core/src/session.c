@@ -447,14 +447,18 @@ static void interpolate(const tvsim_session *s, double t, double *out)
     double c[TVSIM__OUT_NODES];
     const size_t nc = (size_t)s->n_channels;
     node_coefficients(s, t, c);
+    /* Node by node over contiguous rows (vectorised), summed in a local row that
+     * stays in L1, then written to the ring once. */
+    double acc[TVSIM__MAX_CHANNELS];
     const double *row = s->node_out;
-    for (size_t k = 0; k < nc; k++) /* node by node over contiguous rows: vectorised */
-        out[k] = c[0] * row[k];
+    for (size_t k = 0; k < nc; k++)
+        acc[k] = c[0] * row[k];
     for (int j = 1; j < s->step_nodes; j++) {
         row += nc;
         for (size_t k = 0; k < nc; k++)
-            out[k] += c[j] * row[k];
+            acc[k] += c[j] * row[k];
     }
+    memcpy(out, acc, sizeof(double) * nc);
     for (int i = 0; i < s->n_copied; i++) { /* held exactly: a sum of equal values may not be */
         int k = s->copied[i];
         out[k] = s->channels[k].interp == TVSIM__INTERP_TIME ? t : s->node_out[k];
