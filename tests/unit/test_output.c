@@ -192,9 +192,11 @@ static void bundled(void)
     for (struct dirent *de; (de = readdir(d));) {
         size_t n = strlen(de->d_name);
         if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
-        /* Known exception (issue 15, open): here CV_ONE_STEP and CV_NORMAL take
-         * different steps (341 vs 343) and the runs part by ~1 % of fx's range
-         * near t = 9.3 s, more than the solver's tolerance explains. */
+        /* Known exception (issue 15, open): CV_ONE_STEP and CV_NORMAL take
+         * different steps here (341 vs 343) and the runs part by ~1.4 % of fx's
+         * range near t = 9.3 s; the exact path itself moves as much between 50 Hz
+         * and 100 Hz output (its steps follow the output times), so it is the
+         * trajectory's sensitivity to the step sequence, not interpolation. */
         if (!strcmp(de->d_name, "ankinovich_awd_ayc.json")) {
             printf("%s: skipped, a known divergence of the two paths' steps\n", de->d_name);
             count++;
