@@ -382,6 +382,9 @@ static int cmd_run(int argc, char **argv)
         }
     }
     if (o.out) write_data = 1;
+    /* Rows go out in 1 MiB writes, not stdio's 4 KiB (a 100 s run at 100 Hz is ~11 MB). */
+    static char out_buffer[1 << 20];
+    if (write_data && o.format != FORMAT_MAT) setvbuf(out, out_buffer, _IOFBF, sizeof out_buffer);
     double *buf = malloc(sizeof(double) * width * TVSIM_SAMPLE_BUFFER);
     double *last = calloc(width, sizeof(double));
     tvsim_kpi *kpi = tvsim_kpi_create(s);
