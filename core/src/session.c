@@ -93,8 +93,8 @@ static void accumulate_stats(tvsim_session *s)
 
 static double *ring_slot(tvsim_session *s, size_t i)
 {
-    assert(s->sample_head < TVSIM_SAMPLE_BUFFER && i < TVSIM_SAMPLE_BUFFER);
-    return &s->samples[((s->sample_head + i) % TVSIM_SAMPLE_BUFFER) * (size_t)s->n_channels];
+    assert(s->sample_head < s->sample_cap && i < s->sample_cap);
+    return &s->samples[((s->sample_head + i) % s->sample_cap) * (size_t)s->n_channels];
 }
 
 /* Each channel's range over the model's evaluations so far (interpolated
@@ -132,7 +132,7 @@ static void sample_done(tvsim_session *s, double ts)
 /* The sample at s->t from the model at (s->t, s->y). */
 static void emit_sample(tvsim_session *s)
 {
-    assert(s->sample_count < TVSIM_SAMPLE_BUFFER); /* callers stop when the ring is full */
+    assert(s->sample_count < s->sample_cap); /* callers stop when the ring is full */
     double *out = ring_slot(s, s->sample_count);
     tvsim__model_outputs(s, s->t, N_VGetArrayPointer(s->y), out);
     s->stats_done.output_evals++;
@@ -325,7 +325,8 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
     if (rc == TVSIM_OK) rc = collect_breakpoints(s);
     if (rc == TVSIM_OK && SUNContext_Create(NULL, &s->ctx) != 0) rc = TVSIM_ENOMEM;
     if (rc == TVSIM_OK) {
-        s->samples = malloc(sizeof(double) * TVSIM_SAMPLE_BUFFER * (size_t)s->n_channels);
+        s->sample_cap = TVSIM_SAMPLE_BUFFER;
+        s->samples = malloc(sizeof(double) * s->sample_cap * (size_t)s->n_channels);
         s->y = N_VNew_Serial(s->n_state, s->ctx);
         s->abstol = N_VNew_Serial(s->n_state, s->ctx);
         s->jac = SUNDenseMatrix(s->n_state, s->n_state, s->ctx);
@@ -549,7 +550,7 @@ exact:
 /* The sample at ts inside the open step. */
 static void emit_step_sample(tvsim_session *s, double ts)
 {
-    assert(s->sample_count < TVSIM_SAMPLE_BUFFER);
+    assert(s->sample_count < s->sample_cap);
     double *out = ring_slot(s, s->sample_count);
     if (s->step_nodes) {
         interpolate(s, ts, out);
@@ -578,7 +579,7 @@ static int advance_interpolated(tvsim_session *s, double t_end)
 {
     const double eps = 1e-12 * (1.0 + fabs(t_end));
     while (s->t < t_end - eps) {
-        if (s->sample_count >= TVSIM_SAMPLE_BUFFER) {
+        if (s->sample_count >= s->sample_cap) {
             sync_state(s);
             return TVSIM_OK; /* full: the caller reads, then calls again */
         }
@@ -618,7 +619,7 @@ static int advance_interpolated(tvsim_session *s, double t_end)
                     return fail(s, "stick/slip switch failed", s->t);
             } else if (s->step_stop == 1)
                 s->need_reinit = 1; /* a table breakpoint or an ECU tick */
-            if (ts <= s->t + e1 && s->sample_count < TVSIM_SAMPLE_BUFFER) {
+            if (ts <= s->t + e1 && s->sample_count < s->sample_cap) {
                 /* The sample at the stop, after the re-initialisation (as the exact path). */
                 if (s->need_reinit && reinit(s, 0, NULL) != TVSIM_OK)
                     return fail(s, "re-initialisation failed", s->t);
@@ -672,7 +673,7 @@ int tvsim_session_advance(tvsim_session *s, double t_end)
     if (!s->sc.solver.exact_output) return advance_interpolated(s, t_end);
     const double eps = 1e-12 * (1.0 + fabs(t_end));
     while (s->t < t_end - eps) {
-        if (s->sample_count >= TVSIM_SAMPLE_BUFFER)
+        if (s->sample_count >= s->sample_cap)
             return TVSIM_OK; /* full: the caller reads, then calls again */
         if (s->need_reinit && reinit(s, 0, NULL) != TVSIM_OK)
             return fail(s, "re-initialisation failed", s->t);
@@ -706,7 +707,7 @@ int tvsim_session_advance(tvsim_session *s, double t_end)
                    s->t >= s->pending_stop - 1e-12 * (1.0 + fabs(s->t))) {
             s->need_reinit = 1; /* a table breakpoint or an ECU tick */
         }
-        if (fabs(s->t - ts) <= eps && s->sample_count < TVSIM_SAMPLE_BUFFER) {
+        if (fabs(s->t - ts) <= eps && s->sample_count < s->sample_cap) {
             if (s->need_reinit && reinit(s, 0, NULL) != TVSIM_OK)
                 return fail(s, "re-initialisation failed", s->t);
             emit_sample(s);
@@ -738,12 +739,33 @@ size_t tvsim_session_read(tvsim_session *s, double *buf, size_t max_samples)
     size_t width = (size_t)s->n_channels;
     for (size_t i = 0; i < n; i++)
         memcpy(&buf[i * width], ring_slot(s, i), sizeof(double) * width);
-    assert(n <= s->sample_count && s->sample_head < TVSIM_SAMPLE_BUFFER);
-    s->sample_head = (s->sample_head + n) % TVSIM_SAMPLE_BUFFER;
+    assert(n <= s->sample_count && s->sample_head < s->sample_cap);
+    s->sample_head = (s->sample_head + n) % s->sample_cap;
     s->sample_count -= n;
     if (s->sample_count == 0)
         s->sample_head = 0; /* reuse the first slots: a session read every tick touches few pages */
     return n;
+}
+
+size_t tvsim_session_sample_capacity(const tvsim_session *s)
+{
+    return s ? s->sample_cap : 0;
+}
+
+int tvsim_session_set_sample_capacity(tvsim_session *s, size_t max_samples)
+{
+    if (!s || max_samples < 1 || max_samples > TVSIM_SAMPLE_BUFFER) return TVSIM_EINVAL;
+    if (max_samples < s->sample_count) return TVSIM_ESTATE; /* read the pending ones first */
+    size_t width = (size_t)s->n_channels;
+    double *ring = malloc(sizeof(double) * max_samples * width);
+    if (!ring) return TVSIM_ENOMEM;
+    for (size_t i = 0; i < s->sample_count; i++) /* pending samples move to the front */
+        memcpy(&ring[i * width], ring_slot(s, i), sizeof(double) * width);
+    free(s->samples);
+    s->samples = ring;
+    s->sample_cap = max_samples;
+    s->sample_head = 0;
+    return TVSIM_OK;
 }
 
 static int find_signal(const tvsim_session *s, const char *name)
@@ -844,6 +866,7 @@ size_t tvsim_session_read_events(tvsim_session *s, tvsim_event *buf, size_t max)
         buf[i] = s->events[(s->event_head + i) % TVSIM_EVENT_BUFFER];
     s->event_head = (s->event_head + n) % TVSIM_EVENT_BUFFER;
     s->event_count -= n;
+    if (s->event_count == 0) s->event_head = 0; /* as the sample ring: few pages touched */
     return n;
 }
 

@@ -158,8 +158,8 @@ struct tvsim_session {
     /* Outputs */
     int n_channels;
     tvsim__channel channels[TVSIM__MAX_CHANNELS];
-    double *samples; /* ring of TVSIM_SAMPLE_BUFFER * n_channels */
-    size_t sample_head, sample_count;
+    double *samples; /* ring of sample_cap * n_channels */
+    size_t sample_cap, sample_head, sample_count;
     tvsim_event events[TVSIM_EVENT_BUFFER];
     size_t event_head, event_count;
 

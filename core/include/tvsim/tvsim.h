@@ -164,6 +164,14 @@ int tvsim_session_advance(tvsim_session *session, double t_end);
 
 #define TVSIM_SAMPLE_BUFFER 4096u
 
+/* The sample buffer holds TVSIM_SAMPLE_BUFFER samples unless set otherwise: a
+ * caller that reads after every short advance (a live server, one tick of
+ * samples at a time) needs only a few, and saves channel_count * 8 bytes per
+ * sample it does not keep. 1 <= max_samples <= TVSIM_SAMPLE_BUFFER; pending
+ * samples are kept (TVSIM_ESTATE when more are pending than max_samples). */
+int tvsim_session_set_sample_capacity(tvsim_session *session, size_t max_samples);
+size_t tvsim_session_sample_capacity(const tvsim_session *session);
+
 /* Every channel's value now, at tvsim_session_time() (channel_count doubles
  * into out), whether or not a sample falls there: what a co-simulation step
  * hands on. Does not touch the sample buffer. */
