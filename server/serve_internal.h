@@ -285,9 +285,10 @@ typedef struct tvsim__serve_session {
     int64_t wall_anchor_ns;
     double sim_anchor_s;
     uint32_t epoch;
-    double step_target_s; /* < 0: no single step pending */
-    int orphan_paused;    /* the orphan pause stopped a running session */
-    double *scratch;      /* TVSIM_SAMPLE_BUFFER * nch doubles */
+    double step_target_s;   /* < 0: no single step pending */
+    int orphan_paused;      /* the orphan pause stopped a running session */
+    double *scratch;        /* scratch_samples * nch doubles */
+    size_t scratch_samples; /* also the core's sample capacity */
     int64_t next_due_ns;
 } tvsim__serve_session;
 

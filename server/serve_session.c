@@ -12,7 +12,8 @@
 
 #define TVSIM__MAX_TICK_SIM_S   0.1 /* as-fast-as-read pacing: sim time per tick */
 #define TVSIM__MAX_AHEAD_FRAMES 4   /* as-fast-as-read pacing: frames ahead of the reader */
-#define TVSIM__SCRATCH_SAMPLES  256 /* samples read from the core at a time (memory per session) */
+#define TVSIM__RING_TICK_S      0.1 /* the core's sample ring holds two ticks of this length */
+#define TVSIM__RING_MIN_SAMPLES 16  /* ... and at least this many samples */
 
 int tvsim__serve_session_has_input(const tvsim__serve_session *s, const char *name)
 {
@@ -61,7 +62,16 @@ int tvsim__serve_session_create(tvsim__serve_server *srv, tvsim_scenario *sc,
     s->input_names = calloc(s->ninputs ? s->ninputs : 1, sizeof *s->input_names);
     s->ring_cap = (size_t)srv->opt.ring_frames;
     s->ring = calloc(s->ring_cap, sizeof *s->ring);
-    s->scratch = malloc(sizeof(double) * TVSIM__SCRATCH_SAMPLES * (s->nch ? s->nch : 1));
+    /* The core keeps only what one tick makes (the worker reads after every advance):
+     * two of the longest ticks (as-fast-as-read pacing), so a real-time tick is one
+     * advance; a longer catch-up tick reads and advances again. */
+    double tick_samples = ceil(2.0 * TVSIM__RING_TICK_S * s->sample_rate_hz);
+    s->scratch_samples = tick_samples < TVSIM__RING_MIN_SAMPLES ? TVSIM__RING_MIN_SAMPLES
+                         : tick_samples > TVSIM_SAMPLE_BUFFER   ? TVSIM_SAMPLE_BUFFER
+                                                                : (size_t)tick_samples;
+    if (tvsim_session_set_sample_capacity(sim, s->scratch_samples) != TVSIM_OK)
+        s->scratch_samples = tvsim_session_sample_capacity(sim);
+    s->scratch = malloc(sizeof(double) * s->scratch_samples * (s->nch ? s->nch : 1));
     s->ch_names = calloc(s->nch ? s->nch : 1, sizeof *s->ch_names);
     s->ch_units = calloc(s->nch ? s->nch : 1, sizeof *s->ch_units);
     int ok = s->input_names && s->ring && s->scratch && s->ch_names && s->ch_units;
@@ -443,10 +453,13 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
     int rc = 0;
     double t = t0;
     if (st != TVSIM__SESSION_ERROR && target > t0) {
-        for (int guard = 0; guard < 64; guard++) {
+        /* Each advance stops when the core's ring is full: at most max_span of samples
+         * (half the server's ring) in scratch_samples at a time. */
+        size_t max_calls = 4 + (size_t)(max_span * s->sample_rate_hz) / s->scratch_samples;
+        for (size_t call = 0; call < max_calls; call++) {
             rc = tvsim_session_advance(s->sim, target);
             size_t got;
-            while ((got = tvsim_session_read(s->sim, s->scratch, TVSIM__SCRATCH_SAMPLES)) > 0) {
+            while ((got = tvsim_session_read(s->sim, s->scratch, s->scratch_samples)) > 0) {
                 if (chunk.n + got > cap) {
                     /* Exact on the first read (the usual case: one read per tick), so
                      * ring memory is what the samples need. */
