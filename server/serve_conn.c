@@ -104,9 +104,9 @@ void tvsim__serve_conn_send_buf(tvsim__serve_conn *c, tvsim__serve_buf *b)
     tvsim__serve_buf_free(b);
 }
 
-static int tvsim__write(tvsim__serve_conn *c, unsigned char *payload, size_t len)
+static int tvsim__write(tvsim__serve_conn *c, unsigned char *payload, size_t len, int binary)
 {
-    int n = lws_write(c->wsi, payload, len, LWS_WRITE_TEXT);
+    int n = lws_write(c->wsi, payload, len, binary ? LWS_WRITE_BINARY : LWS_WRITE_TEXT);
     return n < (int)len ? -1 : 0;
 }
 
@@ -123,7 +123,7 @@ static int tvsim__writeable_one(tvsim__serve_conn *c, int *wrote)
         c->out_head = m->next;
         if (!c->out_head) c->out_tail = NULL;
         c->nout--;
-        int rc = tvsim__write(c, m->data + LWS_PRE, m->len);
+        int rc = tvsim__write(c, m->data + LWS_PRE, m->len, 0);
         free(m);
         if (rc) return -1;
         *wrote = 1;
@@ -147,8 +147,9 @@ static int tvsim__writeable_one(tvsim__serve_conn *c, int *wrote)
         }
         if (r == TVSIM__FRAME_READY) {
             if (w == 0) tvsim__serve_sub_ready(u); /* more to send: back of the queue (fairness) */
-            int rc =
-                b.oom ? 0 : tvsim__write(c, (unsigned char *)b.data + LWS_PRE, b.len - LWS_PRE);
+            int rc = b.oom ? 0
+                           : tvsim__write(c, (unsigned char *)b.data + LWS_PRE, b.len - LWS_PRE,
+                                          u->encoding != TVSIM__ENC_JSON);
             tvsim__serve_buf_free(&b);
             if (rc) return -1;
             *wrote = 1;

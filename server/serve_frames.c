@@ -10,6 +10,7 @@
 #define TVSIM__MAX_FRAME_ROWS 2000    /* samples per frame message; the rest go next */
 #define TVSIM__MIN_TICK_NS    5000000 /* sessions tick at most at 200 Hz */
 #define TVSIM__MAIL_QUIET_NS  1000000 /* 1 ms: batch worker wake-ups of the service thread */
+#define TVSIM__BIN_FIXED      59      /* bytes of a binary frame's header before the session id */
 
 void tvsim__serve_sub_changed(tvsim__serve_session *s)
 {
@@ -118,6 +119,115 @@ tvsim__serve_sub *tvsim__serve_sub_attach(tvsim__serve_conn *c, tvsim__serve_ses
     return u;
 }
 
+/* Bookkeeping of a frame that is ready to go. */
+static int tvsim__frame_sent(tvsim__serve_sub *u, int64_t now, size_t rows, int more,
+                             int64_t *wait_ns)
+{
+    tvsim__serve_session *s = u->s;
+    u->dropped = 0;
+    u->frames++;
+    u->next_send_ns = (u->next_send_ns && now - u->next_send_ns < u->period_ns)
+                          ? u->next_send_ns + u->period_ns
+                          : now + u->period_ns;
+    atomic_fetch_add(&s->srv->metrics.frames_sent, 1);
+    atomic_fetch_add(&s->srv->metrics.samples_sent, rows);
+    if (more) *wait_ns = 0;
+    return TVSIM__FRAME_READY;
+}
+
+/* Little-endian stores, whatever the host's byte order (docs/protocol.md, binary frames). */
+static void tvsim__le(unsigned char *p, uint64_t v, int bytes)
+{
+    for (int i = 0; i < bytes; i++)
+        p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static void tvsim__le_f64(unsigned char *p, double v)
+{
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    tvsim__le(p, bits, 8);
+}
+
+static void tvsim__le_f32(unsigned char *p, float v)
+{
+    uint32_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    tvsim__le(p, bits, 4);
+}
+
+/* The binary form of a frame: a header (TVSIM__BIN_FIXED bytes, then the session
+ * id, padded to a multiple of 8 so a Float64Array can view the rows in place), then
+ * n_samples rows of n_channels little-endian float32 or float64 values. Called with
+ * s->mu held; releases it. */
+static int tvsim__frame_build_binary(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t now,
+                                     int64_t *wait_ns, uint32_t epoch)
+{
+    tvsim__serve_session *s = u->s;
+    size_t idlen = strlen(s->id);
+    size_t head = (TVSIM__BIN_FIXED + idlen + 7) / 8 * 8;
+    size_t vsize = (size_t)u->encoding;
+    size_t rows = 0;
+    int64_t k_first = -1;
+    tvsim__serve_buf_init(b, LWS_PRE);
+    static const unsigned char zeros[TVSIM__BIN_FIXED + TVSIM__SERVE_ID_LEN + 8];
+    tvsim__serve_buf_add(b, (const char *)zeros, head); /* filled in below */
+    unsigned char row_bytes[8 * 256];
+    while (u->cursor < s->head_seq && rows < TVSIM__MAX_FRAME_ROWS) {
+        const tvsim__serve_chunk *ck = &s->ring[u->cursor % s->ring_cap];
+        if (ck->epoch != epoch) break;
+        for (size_t i = 0; i < ck->n; i++) {
+            int64_t k = ck->k0 + (int64_t)i;
+            if (u->decimate > 1 && k % u->decimate) continue;
+            if (k_first < 0) k_first = k;
+            const double *row = ck->data + i * s->nch;
+            for (size_t j0 = 0; j0 < u->n; j0 += 256) {
+                size_t nj = u->n - j0 < 256 ? u->n - j0 : 256;
+                for (size_t j = 0; j < nj; j++) {
+                    double v = row[u->idx[j0 + j]];
+                    if (vsize == 8)
+                        tvsim__le_f64(row_bytes + 8 * j, v);
+                    else
+                        tvsim__le_f32(row_bytes + 4 * j, (float)v);
+                }
+                tvsim__serve_buf_add(b, (const char *)row_bytes, nj * vsize);
+            }
+            rows++;
+        }
+        u->cursor++;
+    }
+    if (u->cursor > s->consumed_seq) s->consumed_seq = u->cursor;
+    int more = u->cursor < s->head_seq;
+    int wake = s->pacing_max;
+    double rate = s->sample_rate_hz;
+    pthread_mutex_unlock(&s->mu);
+    if (wake) tvsim__serve_pool_wake(s->srv->pool, s);
+    if (!rows) {
+        tvsim__serve_buf_free(b);
+        if (!more) return TVSIM__FRAME_NONE;
+        *wait_ns = 0; /* decimated away or an epoch boundary: go on at once */
+        return TVSIM__FRAME_LATER;
+    }
+    if (!b->oom) {
+        unsigned char *h = (unsigned char *)b->data + LWS_PRE;
+        memcpy(h, "TVSF", 4);
+        h[4] = 1; /* version */
+        h[5] = (unsigned char)vsize;
+        tvsim__le(h + 6, head, 2);
+        tvsim__le(h + 8, u->frames, 8);
+        tvsim__le(h + 16, (uint64_t)k_first, 8);
+        tvsim__le_f64(h + 24, u->decimate / rate);
+        tvsim__le_f64(h + 32, (double)k_first / rate);
+        tvsim__le(h + 40, u->dropped, 8);
+        tvsim__le(h + 48, epoch, 4);
+        tvsim__le(h + 52, rows, 4);
+        tvsim__le(h + 56, u->n, 2);
+        h[58] = (unsigned char)idlen;
+        memcpy(h + TVSIM__BIN_FIXED, s->id, idlen);
+    }
+    return tvsim__frame_sent(u, now, rows, more, wait_ns);
+}
+
 /* Builds the next frame for u into b, if one is due. */
 int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t now,
                              int64_t *wait_ns)
@@ -149,6 +259,8 @@ int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t n
     uint32_t epoch = first->epoch;
     size_t rows = 0;
     int64_t k_first = -1;
+    if (u->encoding != TVSIM__ENC_JSON)
+        return tvsim__frame_build_binary(u, b, now, wait_ns, epoch); /* unlocks s->mu */
     tvsim__serve_buf_init(b, LWS_PRE);
     tvsim__serve_buf_printf(b, "{\"type\":\"frame\",\"session\":\"%s\",\"seq\":%llu,\"epoch\":%u",
                             s->id, (unsigned long long)u->frames, epoch);
@@ -194,15 +306,7 @@ int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t n
         memcpy(b->data + k0_pos, head, (size_t)hn);
     }
     tvsim__serve_buf_str(b, "]}");
-    u->dropped = 0;
-    u->frames++;
-    u->next_send_ns = (u->next_send_ns && now - u->next_send_ns < u->period_ns)
-                          ? u->next_send_ns + u->period_ns
-                          : now + u->period_ns;
-    atomic_fetch_add(&s->srv->metrics.frames_sent, 1);
-    atomic_fetch_add(&s->srv->metrics.samples_sent, rows);
-    if (more) *wait_ns = 0;
-    return TVSIM__FRAME_READY;
+    return tvsim__frame_sent(u, now, rows, more, wait_ns);
 }
 
 static void tvsim__deliver(tvsim__serve_server *srv, tvsim__serve_session *s)

@@ -402,6 +402,14 @@ typedef enum tvsim__serve_policy {
     TVSIM__POLICY_DISCONNECT = 1 /* cut the client off */
 } tvsim__serve_policy;
 
+/* How a subscription's frames are sent (docs/protocol.md, binary frames): the
+ * value is the byte size of one binary value. */
+typedef enum tvsim__serve_encoding {
+    TVSIM__ENC_JSON = 0, /* text frames, JSON (the default) */
+    TVSIM__ENC_F32 = 4,  /* binary frames, little-endian float32 rows */
+    TVSIM__ENC_F64 = 8   /* binary frames, little-endian float64 rows */
+} tvsim__serve_encoding;
+
 typedef struct tvsim__serve_sub {
     struct tvsim__serve_session *s;
     struct tvsim__serve_conn *c;
@@ -413,6 +421,7 @@ typedef struct tvsim__serve_sub {
     int64_t next_send_ns;
     int decimate;
     tvsim__serve_policy policy;
+    tvsim__serve_encoding encoding;
     uint64_t cursor;  /* next chunk seq to send */
     uint64_t dropped; /* frames skipped since the last frame sent */
     uint64_t frames;

@@ -58,8 +58,8 @@ static int tvsim__check_fields(tvsim__serve_req *r, const char *session, const c
 
 /* The fields of a subscribe object inside create (a subscribe message's, less
  * type, id, session and token). */
-static const char *const tvsim__nested_subscribe_fields[] = {"channels", "rate", "decimate",
-                                                             "policy", NULL};
+static const char *const tvsim__nested_subscribe_fields[] = {"channels", "rate",     "decimate",
+                                                             "policy",   "encoding", NULL};
 
 /* Reads an optional number in [lo, hi]; returns 0 (absent: *v untouched), -1 on error. */
 static int tvsim__get_number(tvsim__serve_req *r, const cJSON *obj, const char *field,
@@ -484,6 +484,29 @@ static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, 
             return -1;
         }
     }
+    tvsim__serve_encoding encoding = TVSIM__ENC_JSON;
+    const cJSON *enc = cJSON_GetObjectItemCaseSensitive(m, "encoding");
+    if (enc) {
+        char path[300];
+        snprintf(path, sizeof path, "%s/encoding", base);
+        if (!cJSON_IsString(enc)) {
+            tvsim__serve_reply_error(r, sid, "bad_type", path,
+                                     "%s: must be a string: \"json\", \"f32\" or \"f64\"", path);
+            return -1;
+        }
+        if (!strcmp(enc->valuestring, "json"))
+            encoding = TVSIM__ENC_JSON;
+        else if (!strcmp(enc->valuestring, "f32"))
+            encoding = TVSIM__ENC_F32;
+        else if (!strcmp(enc->valuestring, "f64"))
+            encoding = TVSIM__ENC_F64;
+        else {
+            tvsim__serve_reply_error(r, sid, "bad_value", path,
+                                     "%s: must be \"json\", \"f32\" or \"f64\", got \"%.32s\"",
+                                     path, enc->valuestring);
+            return -1;
+        }
+    }
     const cJSON *ch = cJSON_GetObjectItemCaseSensitive(m, "channels");
     size_t n = s->nch;
     int *idx = NULL;
@@ -545,6 +568,7 @@ static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, 
     u->period_ns = (int64_t)(1e9 / rate);
     u->decimate = (int)dec;
     u->policy = policy;
+    u->encoding = encoding;
     u->next_send_ns = 0;
     tvsim__serve_sub_changed(s);
     tvsim__serve_buf b;
@@ -564,6 +588,10 @@ static int tvsim__parse_subscribe(tvsim__serve_req *r, tvsim__serve_session *s, 
     tvsim__serve_buf_printf(&b, ",\"decimate\":%d,\"policy\":\"%s\",\"dt\":", u->decimate,
                             policy == TVSIM__POLICY_DROP ? "drop" : "disconnect");
     tvsim__serve_buf_double(&b, u->decimate / s->sample_rate_hz);
+    tvsim__serve_buf_printf(&b, ",\"encoding\":\"%s\"",
+                            encoding == TVSIM__ENC_F32   ? "f32"
+                            : encoding == TVSIM__ENC_F64 ? "f64"
+                                                         : "json");
     tvsim__serve_buf_printf(&b, ",\"read_only\":%s}", read_only ? "true" : "false");
     tvsim__serve_conn_send_buf(r->c, &b);
     tvsim__serve_sub_ready(u);
@@ -866,8 +894,8 @@ static const char *const tvsim__f_create[] = {"type",      "id",          "scena
                                               "overrides", "sample_rate", "pacing",    "speed",
                                               "paused",    "watchable",   "subscribe", NULL};
 static const char *const tvsim__f_attach[] = {"type", "id", "session", "token", NULL};
-static const char *const tvsim__f_subscribe[] = {"type", "id",       "session", "token", "channels",
-                                                 "rate", "decimate", "policy",  NULL};
+static const char *const tvsim__f_subscribe[] = {
+    "type", "id", "session", "token", "channels", "rate", "decimate", "policy", "encoding", NULL};
 static const char *const tvsim__f_unsubscribe[] = {"type", "id", "session", NULL};
 static const char *const tvsim__f_control[] = {"type", "id", "session", "token", "set", NULL};
 static const char *const tvsim__f_session[] = {"type", "id", "session", "token", NULL};

@@ -41,6 +41,8 @@ list(APPEND _tvsim_serve_tests test_api_docs)
 list(APPEND _tvsim_serve_tests test_cli_sweep test_docs)
 # Issue 15: a batch's progress from an index (schema 4), and its migration.
 list(APPEND _tvsim_serve_tests test_store_progress)
+# Issue 15: binary frames (subscribe "encoding").
+list(APPEND _tvsim_serve_tests test_binary_frames)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
 # is listed here as SQLite-only, with the reason in a comment.

@@ -17,6 +17,7 @@ import re
 import shutil
 import signal
 import subprocess
+import struct
 import sys
 import tempfile
 import time
@@ -269,6 +270,23 @@ async def connect(server, **kw):
     return await websockets.connect(server.url("/ws"), subprotocols=[PROTOCOL], **kw)
 
 
+def decode_binary_frame(raw):
+    """A binary frame (docs/protocol.md, binary frames) as the JSON frame's dict, plus
+    "encoding" ("f32" or "f64"). Checks the layout; a bad one is a test failure."""
+    (magic, version, vsize, head, seq, k0, dt, t0, dropped, epoch, n, m,
+     idlen) = struct.unpack_from("<4sBBHQqddQIIHB", raw, 0)
+    check(magic == b"TVSF" and version == 1 and vsize in (4, 8),
+          "binary frame: magic %r version %d value size %d" % (magic, version, vsize))
+    check(head % 8 == 0 and head >= 59 + idlen and len(raw) == head + n * m * vsize,
+          "binary frame: header %d bytes, %d x %d values, %d bytes in all"
+          % (head, n, m, len(raw)))
+    vals = struct.unpack_from("<%d%s" % (n * m, "f" if vsize == 4 else "d"), raw, head)
+    return {"type": "frame", "session": raw[59:59 + idlen].decode(), "seq": seq,
+            "epoch": epoch, "k0": k0, "dt": dt, "t0": t0, "dropped": dropped,
+            "encoding": "f32" if vsize == 4 else "f64",
+            "samples": [list(vals[i * m:(i + 1) * m]) for i in range(n)]}
+
+
 class Client:
     """A protocol client: requests with ids, replies matched by id, frames per session."""
 
@@ -291,6 +309,10 @@ class Client:
     async def _read(self):
         try:
             async for raw in self.ws:
+                if isinstance(raw, bytes):  # a binary frame (subscribe "encoding")
+                    msg = decode_binary_frame(raw)
+                    self.frames.setdefault(msg["session"], []).append(msg)
+                    continue
                 msg = json.loads(raw)
                 try:
                     self._check_contract(msg)
