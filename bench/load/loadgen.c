@@ -8,7 +8,9 @@
  * asserts nothing.
  *
  * usage: loadgen --port P [--host H] [--sessions N] [--conns C] [--rate HZ]
- *                [--seconds S] [--warmup S] [--server-pid PID]
+ *                [--seconds S] [--warmup S] [--server-pid PID] [--encoding json|f32|f64]
+ * --encoding: the frames' form (subscribe "encoding", docs/protocol.md); binary
+ * frames are decoded from their header (frame_binary).
  * Output: one line "key=value ..." (parsed by run.py). */
 #define _XOPEN_SOURCE 700
 #include <libwebsockets.h>
@@ -46,11 +48,12 @@ typedef struct lg {
     int port, sessions, conns, seconds, warmup;
     double rate;
     int server_pid;
+    const char *encoding; /* "json", "f32" or "f64" */
     struct lws_context *ctx;
     lg_conn *c;
     long hist[LG_BUCKETS + 1]; /* lateness histogram */
     long samples;              /* rows received while measuring */
-    long frames, measured, create_errors, connect_errors, closed;
+    long frames, measured, create_errors, connect_errors, closed, binary_frames;
     double t_start, t_measure, max_late;
 } lg;
 
@@ -59,6 +62,25 @@ static double lg_now(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+/* A frame whose last sample is at simulated time t arrived now with rows samples. */
+static void lg_arrived(lg *g, lg_session *s, double t, long rows)
+{
+    double now = lg_now();
+    double off = now - t;
+    if (!s->have || off < s->min_offset) s->min_offset = off;
+    s->have = 1;
+    s->frames++;
+    g->frames++;
+    if (now < g->t_measure) return;
+    double late = off - s->min_offset;
+    long b = (long)(late * 1e6 / LG_BUCKET_US);
+    b = b > LG_BUCKETS ? LG_BUCKETS : b < 0 ? 0 : b;
+    g->hist[b]++;
+    g->measured++;
+    if (late > g->max_late) g->max_late = late;
+    g->samples += rows;
 }
 
 static void lg_frame(lg *g, lg_conn *c, const char *msg)
@@ -75,22 +97,49 @@ static void lg_frame(lg *g, lg_conn *c, const char *msg)
     const char *last = strrchr(samples, '[');
     if (!last) return;
     double t = strtod(last + 1, NULL);
-    double now = lg_now();
-    double off = now - t;
-    if (!s->have || off < s->min_offset) s->min_offset = off;
-    s->have = 1;
-    s->frames++;
-    g->frames++;
-    if (now < g->t_measure) return;
-    double late = off - s->min_offset;
-    long b = (long)(late * 1e6 / LG_BUCKET_US);
-    b = b > LG_BUCKETS ? LG_BUCKETS : b < 0 ? 0 : b;
-    g->hist[b]++;
-    g->measured++;
-    if (late > g->max_late) g->max_late = late;
     /* Samples in this frame: rows are "[...]" groups after "samples":[ */
+    long rows = 0;
     for (const char *q = samples + 11; (q = strchr(q, '[')) != NULL; q++)
-        g->samples++;
+        rows++;
+    lg_arrived(g, s, t, rows);
+}
+
+static uint64_t lg_le(const unsigned char *p, int bytes)
+{
+    uint64_t v = 0;
+    for (int i = bytes - 1; i >= 0; i--)
+        v = v << 8 | p[i];
+    return v;
+}
+
+/* A binary frame (docs/protocol.md, frame_binary): the session id and row count
+ * from the header, t from the last row's first value (channel "t"). */
+static void lg_frame_binary(lg *g, lg_conn *c, const unsigned char *m, size_t len)
+{
+    if (len < 59 || memcmp(m, "TVSF", 4) || m[4] != 1) return;
+    size_t vsize = m[5], head = (size_t)lg_le(m + 6, 2), n = (size_t)lg_le(m + 52, 4);
+    size_t nch = (size_t)lg_le(m + 56, 2), idlen = m[58];
+    if ((vsize != 4 && vsize != 8) || !n || !nch || len < head + n * nch * vsize ||
+        59 + idlen > head)
+        return;
+    lg_session *s = NULL;
+    for (int i = 0; i < c->nsessions; i++)
+        if (strlen(c->sessions[i].id) == idlen && !memcmp(c->sessions[i].id, m + 59, idlen))
+            s = &c->sessions[i];
+    if (!s) return;
+    const unsigned char *v = m + head + (n - 1) * nch * vsize;
+    double t;
+    if (vsize == 8) {
+        uint64_t bits = lg_le(v, 8);
+        memcpy(&t, &bits, 8);
+    } else {
+        uint32_t bits = (uint32_t)lg_le(v, 4);
+        float f;
+        memcpy(&f, &bits, 4);
+        t = f;
+    }
+    g->binary_frames++;
+    lg_arrived(g, s, t, (long)n);
 }
 
 static void lg_message(lg *g, lg_conn *c, const char *msg)
@@ -131,12 +180,15 @@ static int lg_callback(struct lws *wsi, enum lws_callback_reasons reason, void *
     case LWS_CALLBACK_CLIENT_WRITEABLE: {
         if (!c || c->sent >= c->to_create) return 0;
         unsigned char buf[LWS_PRE + 512];
-        int n = snprintf((char *)buf + LWS_PRE, 512,
-                         "{\"type\":\"create\",\"id\":%d,\"scenario\":{\"mode\":\"vehicle\","
-                         "\"vehicle\":\"toyota_new_ev\",\"duration\":3600,\"driver\":{"
-                         "\"initial_speed\":16.7,\"steer\":[[0,0],[1,0],[1.1,0.02]]}},"
-                         "\"subscribe\":{\"channels\":[\"t\",\"yaw_rate\",\"vx\"],\"rate\":%g}}",
-                         c->sent + 1, g->rate);
+        int json = !strcmp(g->encoding, "json"); /* the default: servers before issue 15 too */
+        int n =
+            snprintf((char *)buf + LWS_PRE, 512,
+                     "{\"type\":\"create\",\"id\":%d,\"scenario\":{\"mode\":\"vehicle\","
+                     "\"vehicle\":\"toyota_new_ev\",\"duration\":3600,\"driver\":{"
+                     "\"initial_speed\":16.7,\"steer\":[[0,0],[1,0],[1.1,0.02]]}},"
+                     "\"subscribe\":{\"channels\":[\"t\",\"yaw_rate\",\"vx\"],\"rate\":%g%s%s%s}}",
+                     c->sent + 1, g->rate, json ? "" : ",\"encoding\":\"", json ? "" : g->encoding,
+                     json ? "" : "\"");
         if (lws_write(wsi, buf + LWS_PRE, (size_t)n, LWS_WRITE_TEXT) < n) return -1;
         c->sent++;
         if (c->sent < c->to_create) lws_callback_on_writable(wsi);
@@ -155,7 +207,10 @@ static int lg_callback(struct lws *wsi, enum lws_callback_reasons reason, void *
         c->rx_len += len;
         if (lws_is_final_fragment(wsi) && !lws_remaining_packet_payload(wsi)) {
             c->rx[c->rx_len] = '\0';
-            lg_message(g, c, c->rx);
+            if (lws_frame_is_binary(wsi))
+                lg_frame_binary(g, c, (const unsigned char *)c->rx, c->rx_len);
+            else
+                lg_message(g, c, c->rx);
             c->rx_len = 0;
         }
         return 0;
@@ -225,6 +280,7 @@ int main(int argc, char **argv)
     g.rate = 50;
     g.seconds = 8;
     g.warmup = 2;
+    g.encoding = "json";
     for (int i = 1; i + 1 < argc; i += 2) {
         const char *k = argv[i], *v = argv[i + 1];
         if (!strcmp(k, "--host"))
@@ -243,6 +299,9 @@ int main(int argc, char **argv)
             g.warmup = atoi(v);
         else if (!strcmp(k, "--server-pid"))
             g.server_pid = atoi(v);
+        else if (!strcmp(k, "--encoding") &&
+                 (!strcmp(v, "json") || !strcmp(v, "f32") || !strcmp(v, "f64")))
+            g.encoding = v;
         else {
             fprintf(stderr, "loadgen: unknown option %s\n", k);
             return 2;
@@ -323,11 +382,12 @@ int main(int argc, char **argv)
     printf("sessions=%d created=%ld conns=%d rate=%g frames=%ld measured=%ld expected=%.0f "
            "samples_per_session_s=%.1f p50_ms=%.2f p99_ms=%.2f max_ms=%.2f "
            "server_cpu_pct=%.1f server_rss_kib=%ld create_errors=%ld connect_errors=%ld "
-           "closed=%ld\n",
+           "closed=%ld encoding=%s binary_frames=%ld\n",
            g.sessions, created, g.conns, g.rate, g.frames, g.measured, expect,
            created ? (double)g.samples / (double)created / g.seconds : 0.0,
            lg_percentile(&g, g.hist, 0.5) * 1e3, lg_percentile(&g, g.hist, 0.99) * 1e3,
-           g.max_late * 1e3, cpu_pct, rss, g.create_errors, g.connect_errors, g.closed);
+           g.max_late * 1e3, cpu_pct, rss, g.create_errors, g.connect_errors, g.closed, g.encoding,
+           g.binary_frames);
     fflush(stdout);
     lws_context_destroy(g.ctx);
     for (int i = 0; i < g.conns; i++) {
