@@ -12,6 +12,37 @@ const { locatePointer, syntaxLine, builderDoc, MANOEUVRES, controllerModes, cont
 const { parseValues, parseDesignParam } = await import(new URL('batch.js', web));
 const { displayUnit, fmt } = await import(new URL('units.js', web));
 const { tvdSpec } = await import(new URL('inputs.js', web));
+const { decodeFrame } = await import(new URL('protocol.js', web));
+
+// A binary frame as docs/protocol.md lays it out (frame_binary), for decodeFrame.
+function binaryFrame({ size, session, seq, k0, dt, dropped, epoch, rows }) {
+  const n = rows.length, m = rows[0].length, head = Math.ceil((59 + session.length) / 8) * 8;
+  const buf = new ArrayBuffer(head + n * m * size), v = new DataView(buf);
+  [...'TVSF'].forEach((c, i) => v.setUint8(i, c.charCodeAt(0)));
+  v.setUint8(4, 1); v.setUint8(5, size); v.setUint16(6, head, true);
+  v.setBigUint64(8, BigInt(seq), true); v.setBigInt64(16, BigInt(k0), true);
+  v.setFloat64(24, dt, true); v.setFloat64(32, k0 * dt, true); v.setBigUint64(40, BigInt(dropped), true);
+  v.setUint32(48, epoch, true); v.setUint32(52, n, true); v.setUint16(56, m, true); v.setUint8(58, session.length);
+  [...session].forEach((c, i) => v.setUint8(59 + i, c.charCodeAt(0)));
+  rows.flat().forEach((x, i) => (size === 8 ? v.setFloat64(head + 8 * i, x, true) : v.setFloat32(head + 4 * i, x, true)));
+  return buf;
+}
+
+test('binary frames decode to the JSON frame\'s fields and rows (f64 exact, f32 rounded)', () => {
+  const rows = [[0.11, -3.3e-16, 16.7], [0.12, NaN, 16.71]];
+  for (const [size, session] of [[8, 's_305842fb02a8b6fa670bdd6bb341ef83'], [4, 's_node1_' + 'a'.repeat(32)]]) {
+    const f = decodeFrame(binaryFrame({ size, session, seq: 7, k0: 11, dt: 0.01, dropped: 2, epoch: 3, rows }));
+    assert.deepEqual({ ...f, samples: undefined },
+      { type: 'frame', session, seq: 7, k0: 11, dt: 0.01, dropped: 2, epoch: 3, samples: undefined, encoding: size === 8 ? 'f64' : 'f32' });
+    const want = size === 8 ? rows : rows.map((r) => r.map((x) => Math.fround(x)));
+    assert.deepEqual(f.samples, want);
+  }
+  const good = binaryFrame({ size: 8, session: 's_x', seq: 0, k0: 0, dt: 0.01, dropped: 0, epoch: 0, rows });
+  const bad = good.slice(0); new DataView(bad).setUint8(0, 0x58); // not TVSF
+  assert.equal(decodeFrame(bad), null);
+  assert.equal(decodeFrame(good.slice(0, good.byteLength - 8)), null); // rows cut short
+  assert.equal(decodeFrame(new ArrayBuffer(10)), null);
+});
 
 test('the sample store keeps the newest samples, contiguous, in fixed memory', () => {
   const st = new SampleStore(['t', 'v'], 5);

@@ -7,6 +7,30 @@
 
 export const PROTOCOL = 'tvsim.v1';
 
+// A binary frame (docs/protocol.md, frame_binary: subscribe "encoding" f32 or f64)
+// as the JSON frame's object; null when the header is not one. Little-endian.
+export function decodeFrame(buf) {
+  if (buf.byteLength < 59) return null;
+  const v = new DataView(buf);
+  const magic = String.fromCharCode(v.getUint8(0), v.getUint8(1), v.getUint8(2), v.getUint8(3));
+  const size = v.getUint8(5), head = v.getUint16(6, true);
+  const n = v.getUint32(52, true), m = v.getUint16(56, true), idLen = v.getUint8(58);
+  if (magic !== 'TVSF' || v.getUint8(4) !== 1 || (size !== 4 && size !== 8) ||
+      59 + idLen > head || buf.byteLength < head + n * m * size) return null;
+  const session = String.fromCharCode(...new Uint8Array(buf, 59, idLen));
+  const samples = new Array(n);
+  for (let i = 0, at = head; i < n; i++) {
+    const row = new Array(m);
+    for (let j = 0; j < m; j++, at += size) row[j] = size === 8 ? v.getFloat64(at, true) : v.getFloat32(at, true);
+    samples[i] = row;
+  }
+  return {
+    type: 'frame', session, seq: Number(v.getBigUint64(8, true)), k0: Number(v.getBigInt64(16, true)),
+    dt: v.getFloat64(24, true), dropped: Number(v.getBigUint64(40, true)), epoch: v.getUint32(48, true),
+    samples, encoding: size === 8 ? 'f64' : 'f32',
+  };
+}
+
 export class ProtocolError extends Error {
   constructor(msg) {
     super(msg.message || msg.code || 'error');
@@ -27,6 +51,7 @@ export class Connection {
     this.backoff = 500;
     this.owned = new Map(); // session id -> {token, subscribe}
     this.queue = [];
+    this.binaryFrames = 0; // frames that came as binary messages
   }
 
   on(type, fn) {
@@ -42,6 +67,7 @@ export class Connection {
 
   connect() {
     const ws = new WebSocket(this.url, PROTOCOL);
+    ws.binaryType = 'arraybuffer';
     this.ws = ws;
     ws.onopen = () => {
       this.open = true;
@@ -77,6 +103,11 @@ export class Connection {
   }
 
   receive(text) {
+    if (text instanceof ArrayBuffer) {
+      const frame = decodeFrame(text);
+      if (frame) { this.binaryFrames++; this.emit('frame', frame); }
+      return;
+    }
     let msg;
     try { msg = JSON.parse(text); } catch { return; }
     if (msg.type === 'frame') { this.emit('frame', msg); return; }
