@@ -32,6 +32,9 @@ test('the page loads without console errors; a preset streams into every plot; d
   const ids = ['yaw', 'slip', 'wspeed', 'wtorque', 'split', 'act', 'ymoment', 'power'];
   for (const id of ids) if (!(await page.$(`.plot-box[data-plot="${id}"]`))) fail(`no plot "${id}"`);
   await waitFor(page, () => Number(document.querySelector('.plot-box[data-plot="yaw"]').dataset.points) > 0, null, 'the first samples');
+  // The live view subscribes with binary frames (float32, docs/protocol.md frame_binary).
+  const binary = await page.evaluate(() => window.tvsim.conn.binaryFrames);
+  if (!(binary > 0)) fail(`the Live view's frames came as ${binary} binary messages`);
   const first = {};
   for (const id of ids) first[id] = await plotPoints(page, id);
   // Every plot grows; on a loaded machine the 8 s session may already have ended

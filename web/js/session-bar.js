@@ -58,7 +58,7 @@ export function initSessionBar(app, deps) {
     app.sessions.set(s.id, s);
     const channels = s.streamChannels();
     s.startStore(channels);
-    const sub = { channels, rate: 50 };
+    const sub = { channels, rate: 50, encoding: 'f32' }; // binary frames: float32 is plenty for plots
     app.conn.owned.set(s.id, { token: s.token, subscribe: sub });
     await app.conn.request({ type: 'subscribe', session: s.id, ...sub }, 'subscribed');
     deps.log(s, { t: 0, kind: 'session', text: `started (${s.inputs.length} inputs, ${s.channels.length} channels, ${s.duration} s)` });
