@@ -72,7 +72,7 @@ static const tvsim__opt tvsim__opts[] = {
     {"max-body-bytes", TVSIM__OPT_SIZE, TVSIM__O(max_body_bytes), 0, 64, 1 << 30,
      "REST body cap, larger ones get 413 (default 16777216)"},
     {"ring-frames", TVSIM__OPT_INT, TVSIM__O(ring_frames), 0, 2, 100000,
-     "frames kept per session for slow readers (default 64)"},
+     "frames kept per session for slow readers (default 16)"},
     {"ring-samples", TVSIM__OPT_INT, TVSIM__O(ring_samples), 0, 16, 10000000,
      "samples kept per session (default 4096)"},
     {"grace", TVSIM__OPT_DBL, TVSIM__O(grace_s), 0, 0, 86400,
@@ -175,7 +175,7 @@ void tvsim__serve_default_options(tvsim_serve_options *o)
     o->msg_burst = 400;
     o->max_message_bytes = 1u << 20;
     o->max_body_bytes = 16u << 20;
-    o->ring_frames = 64;
+    o->ring_frames = 16; /* 0.32 s at 50 frames/s: 18 KiB of 70 channels at 100 Hz (issue 15) */
     o->ring_samples = 4096;
     o->grace_s = 60;
     o->max_batch_runs = 100000;
