@@ -8,8 +8,11 @@
 2. Batch throughput: ten-second step-steer runs (scenarios/toyota_step_steer.json),
    KPIs only, submitted as one REST sweep; reports runs per second from 202 to done.
 
-usage: bench/load/run.py --tvsim BUILD/server/tvsim [--loadgen BIN] [--max-n 1600]
-                         [--seconds 6] [--runs 5000] [--workers N]
+usage: bench/load/run.py --tvsim BUILD/server/tvsim [--loadgen BIN] [--max-n 3000]
+                         [--seconds 6] [--runs 5000] [--workers N] [--start-n 100]
+                         [--encodings json,f32]
+Live sessions run once per frame encoding (subscribe "encoding": json text, or
+binary f32/f64 rows); a server without binary frames gets json only.
 The loadgen is compiled on the fly with cc when --loadgen is not given
 (needs libwebsockets-dev). Run it on an otherwise idle machine: the load generator
 shares the cores with the server, so the figures are a lower bound.
@@ -32,9 +35,12 @@ SOURCE = os.path.dirname(os.path.dirname(HERE))
 
 def start_server(tvsim, tmp, extra=()):
     data = tempfile.mkdtemp(dir=tmp)
-    proc = subprocess.Popen([tvsim, "serve", "--port", "0", "--data-dir", data, "--quiet",
-                             "--max-sessions", "100000", "--max-conn-sessions", "1000",
-                             "--scenarios-dir", os.path.join(SOURCE, "scenarios")] + list(extra),
+    limits = ["--max-sessions", "100000", "--max-conn-sessions", "1000"]
+    if has_option(tvsim, "--max-sessions-per-addr"):  # the per-address limits (issue 11)
+        limits += ["--max-sessions-per-addr", "100000", "--max-conns-per-addr", "10000"]
+    proc = subprocess.Popen([tvsim, "serve", "--port", "0", "--data-dir", data, "--quiet"] +
+                            limits + ["--scenarios-dir", os.path.join(SOURCE, "scenarios")] +
+                            list(extra),
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     port = None
     for _ in range(20):
@@ -47,6 +53,18 @@ def start_server(tvsim, tmp, extra=()):
         proc.kill()
         raise SystemExit("the server did not start")
     return proc, port
+
+
+def has_option(tvsim, option):
+    out = subprocess.run([tvsim, "serve", "--help"], capture_output=True, text=True)
+    return option in out.stdout + out.stderr
+
+
+def has_binary_frames(tvsim):
+    """Whether this server sends binary frames (docs/protocol.md, frame_binary): its
+    binary holds their magic."""
+    with open(tvsim, "rb") as f:
+        return b"TVSF" in f.read()
 
 
 def stop_server(proc):
@@ -68,20 +86,22 @@ def parse_kv(line):
     return {k: v for k, v in (kv.split("=", 1) for kv in line.split() if "=" in kv)}
 
 
-def live(args, tmp, loadgen):
-    print("== live sessions: real time, %d frames/s, channels t, yaw_rate, vx" % args.rate)
+def live(args, tmp, loadgen, encoding):
+    print("== live sessions: real time, %d frames/s, channels t, yaw_rate, vx, %s frames"
+          % (args.rate, encoding))
     print("%6s %9s %9s %9s %10s %9s %11s %12s %6s" % ("N", "p50 ms", "p99 ms", "max ms",
                                                       "samples/s", "CPU %", "RSS MiB",
                                                       "KiB/session", "load"))
     best = 0
-    n = 100
+    n = args.start_n
     while n <= args.max_n:
         proc, port = start_server(args.tvsim, tmp, ["--workers", str(args.workers)]
                                   if args.workers else [])
         try:
             out = subprocess.run([loadgen, "--port", str(port), "--sessions", str(n),
                                   "--rate", str(args.rate), "--seconds", str(args.seconds),
-                                  "--warmup", "5", "--server-pid", str(proc.pid)],
+                                  "--warmup", "5", "--server-pid", str(proc.pid)] +
+                                 (["--encoding", encoding] if encoding != "json" else []),
                                  capture_output=True, text=True, timeout=300).stdout
         finally:
             stop_server(proc)
@@ -100,8 +120,8 @@ def live(args, tmp, loadgen):
         if not ok:
             break
         best = n
-        n = n * 2 if n < 400 else n + 200
-    print("largest N with p99 frame lateness < 50 ms: %d sessions" % best)
+        n = n * 2 if n < 400 else n + args.step
+    print("largest N with p99 frame lateness < 50 ms (%s frames): %d sessions" % (encoding, best))
     return best
 
 
@@ -147,7 +167,11 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--tvsim", required=True)
     p.add_argument("--loadgen")
-    p.add_argument("--max-n", type=int, default=1600)
+    p.add_argument("--max-n", type=int, default=3000)
+    p.add_argument("--start-n", type=int, default=100)
+    p.add_argument("--step", type=int, default=200, help="N grows by this from 400 on")
+    p.add_argument("--encodings", default="json,f32",
+                   help="frame encodings to measure, comma-separated (json, f32, f64)")
     p.add_argument("--seconds", type=int, default=6)
     p.add_argument("--rate", type=int, default=50)
     p.add_argument("--runs", type=int, default=5000)
@@ -161,7 +185,13 @@ def main():
               "share the cores (samples/s: per session, 100 = every sample arrived)"
               % (os.cpu_count(), os.getloadavg()[0]))
         if not args.skip_live:
-            live(args, tmp, args.loadgen or build_loadgen(tmp))
+            loadgen = args.loadgen or build_loadgen(tmp)
+            binary = has_binary_frames(args.tvsim)
+            for enc in args.encodings.split(","):
+                if enc != "json" and not binary:
+                    print("== live sessions, %s frames: this server has no binary frames" % enc)
+                    continue
+                live(args, tmp, loadgen, enc)
         if not args.skip_batch:
             batch(args, tmp)
     finally:
