@@ -319,7 +319,15 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         return tvsim__fail(err, TVSIM_EINVAL, NULL, "scenario and out must not be NULL");
     *out = NULL;
     tvsim_session *s = calloc(1, sizeof *s);
-    if (!s) return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
+    /* Not calloc: a slot is written before it is read, and the pages of slots a
+     * session never uses stay untouched (the ring restarts at 0 when drained). */
+    tvsim_event *events = s ? malloc(sizeof *events * TVSIM_EVENT_BUFFER) : NULL;
+    if (!s || !events) {
+        free(s);
+        free(events);
+        return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
+    }
+    s->events = events;
     int rc = tvsim__scenario_copy(&s->sc, scenario);
     if (rc == TVSIM_OK) rc = tvsim__model_setup(s, err);
     if (rc == TVSIM_OK) rc = collect_breakpoints(s);
@@ -399,6 +407,7 @@ void tvsim_session_free(tvsim_session *s)
     tvsim__scenario_release(&s->sc);
     free(s->breakpoints);
     free(s->samples);
+    free(s->events);
     free(s);
 }
 

@@ -160,7 +160,7 @@ struct tvsim_session {
     tvsim__channel channels[TVSIM__MAX_CHANNELS];
     double *samples; /* ring of sample_cap * n_channels */
     size_t sample_cap, sample_head, sample_count;
-    tvsim_event events[TVSIM_EVENT_BUFFER];
+    tvsim_event *events; /* ring of TVSIM_EVENT_BUFFER, malloc'd (memory per session) */
     size_t event_head, event_count;
 
     int failed;
