@@ -498,6 +498,10 @@ typedef struct tvsim__serve_server {
     struct tvsim__serve_active_key *active_keys;
     size_t nactive_keys;
     int active_keys_fresh;
+    /* The in-process HTTP request being answered (tvsim__serve_http_request, the
+     * fuzz harnesses) and its state, NULL otherwise. Service thread only. */
+    const struct tvsim__serve_http_in *http_in;
+    void *http_in_state;
 } tvsim__serve_server;
 
 typedef struct tvsim__serve_active_key {
@@ -645,6 +649,26 @@ int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t n
 int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
                                void *in, size_t len);
 size_t tvsim__serve_http_pss_size(void);
+/* An HTTP request without a socket: its header values by lws token (NULL =
+ * absent; the method is the one whose WSI_TOKEN_*_URI is set, the query is
+ * WSI_TOKEN_HTTP_URI_ARGS "a=1&b=2"). It carries no API key. */
+typedef struct tvsim__serve_http_in {
+    const char *hdr[WSI_TOKEN_COUNT];
+} tvsim__serve_http_in;
+typedef struct tvsim__serve_http_out {
+    int status;        /* 0: nothing would be sent */
+    const char *ctype; /* static */
+    char *body;        /* malloc'd (the caller frees), NULL = empty */
+    size_t body_len;
+    char location[128], allow[64];
+} tvsim__serve_http_out;
+/* Answers one request as the lws callback does (the same routing, checks and
+ * handlers; serve_rest.c), for the fuzz harnesses: path without the query, body
+ * of len bytes. A POST /runs or /batches waits for its job (the pool needs a
+ * worker). 0, or -1 when out of memory. */
+int tvsim__serve_http_request(tvsim__serve_server *srv, const tvsim__serve_http_in *in,
+                              const char *path, const char *body, size_t len,
+                              tvsim__serve_http_out *out);
 void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job *job);
 /* POST /batches on a worker: fills job's status, body and location. */
 void tvsim__serve_rest_batch_job(tvsim__serve_server *srv, tvsim__serve_job *job);

@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <time.h>
 
 #define TVSIM__HTTP_CHUNK 16384 /* body bytes per writeable callback */
 
@@ -150,7 +151,7 @@ static void tvsim__respond(struct lws *wsi, tvsim__http *h, int status, const ch
     h->resp = body;
     h->resp_len = body ? strlen(body) : 0;
     h->resp_off = 0;
-    lws_callback_on_writable(wsi);
+    if (wsi) lws_callback_on_writable(wsi);
 }
 
 static void tvsim__respond_error(struct lws *wsi, tvsim__http *h, int status, const char *code,
@@ -168,14 +169,52 @@ static void tvsim__respond_error(struct lws *wsi, tvsim__http *h, int status, co
     tvsim__respond(wsi, h, status, "application/json", tvsim__serve_error_body(code, path, msg));
 }
 
-static int tvsim__method(struct lws *wsi)
+/* The request's headers and query: from lws, or for an in-process request
+ * (tvsim__serve_http_request, wsi NULL) from srv->http_in. Same results as lws:
+ * the length, 0 when absent, -1 when the value does not fit. */
+static int tvsim__hdr_len(const tvsim__serve_server *srv, struct lws *wsi, enum lws_token_indexes t)
 {
-    if (lws_hdr_total_length(wsi, WSI_TOKEN_GET_URI)) return TVSIM__M_GET;
-    if (lws_hdr_total_length(wsi, WSI_TOKEN_POST_URI)) return TVSIM__M_POST;
-    if (lws_hdr_total_length(wsi, WSI_TOKEN_DELETE_URI)) return TVSIM__M_DELETE;
-    if (lws_hdr_total_length(wsi, WSI_TOKEN_PUT_URI)) return TVSIM__M_PUT;
-    if (lws_hdr_total_length(wsi, WSI_TOKEN_PATCH_URI)) return TVSIM__M_PATCH;
-    if (lws_hdr_total_length(wsi, WSI_TOKEN_OPTIONS_URI)) return TVSIM__M_OPTIONS;
+    if (wsi) return lws_hdr_total_length(wsi, t);
+    const char *v = srv->http_in ? srv->http_in->hdr[t] : NULL;
+    return v ? (int)strlen(v) : 0;
+}
+
+static int tvsim__hdr_copy(const tvsim__serve_server *srv, struct lws *wsi, char *buf, int cap,
+                           enum lws_token_indexes t)
+{
+    if (wsi) return lws_hdr_copy(wsi, buf, cap, t);
+    int n = tvsim__hdr_len(srv, wsi, t);
+    if (n >= cap) return -1;
+    if (n) memcpy(buf, srv->http_in->hdr[t], (size_t)n);
+    buf[n] = '\0';
+    return n;
+}
+
+/* The value of the query argument name ("a=1&b=2"), NULL when absent. */
+static const char *tvsim__urlarg(const tvsim__serve_server *srv, struct lws *wsi, const char *name,
+                                 char *buf, int cap)
+{
+    if (wsi) return lws_get_urlarg_by_name(wsi, name, buf, cap);
+    const char *q = srv->http_in ? srv->http_in->hdr[WSI_TOKEN_HTTP_URI_ARGS] : NULL;
+    size_t nl = strlen(name);
+    for (; q && *q; q += strcspn(q, "&"), q += *q == '&') {
+        size_t al = strcspn(q, "&");
+        if (al > nl && !strncmp(q, name, nl) && q[nl] == '=') {
+            snprintf(buf, (size_t)cap, "%.*s", (int)(al - nl - 1), q + nl + 1);
+            return buf;
+        }
+    }
+    return NULL;
+}
+
+static int tvsim__method(const tvsim__serve_server *srv, struct lws *wsi)
+{
+    if (tvsim__hdr_len(srv, wsi, WSI_TOKEN_GET_URI)) return TVSIM__M_GET;
+    if (tvsim__hdr_len(srv, wsi, WSI_TOKEN_POST_URI)) return TVSIM__M_POST;
+    if (tvsim__hdr_len(srv, wsi, WSI_TOKEN_DELETE_URI)) return TVSIM__M_DELETE;
+    if (tvsim__hdr_len(srv, wsi, WSI_TOKEN_PUT_URI)) return TVSIM__M_PUT;
+    if (tvsim__hdr_len(srv, wsi, WSI_TOKEN_PATCH_URI)) return TVSIM__M_PATCH;
+    if (tvsim__hdr_len(srv, wsi, WSI_TOKEN_OPTIONS_URI)) return TVSIM__M_OPTIONS;
     return TVSIM__M_OTHER;
 }
 
@@ -490,8 +529,8 @@ static void tvsim__submit_body(struct lws *wsi, tvsim__serve_server *srv, tvsim_
             tvsim__serve_audit(srv, h->who.key, h->remote, "run", NULL, "error:429");
         return;
     }
-    h->job = job;                                /* the reply comes with the finished job */
-    lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0); /* a long run must not time the request out */
+    h->job = job; /* the reply comes with the finished job */
+    if (wsi) lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0); /* a long run must not time out */
 }
 
 static void tvsim__on_validate(struct lws *wsi, tvsim__serve_server *srv, tvsim__http *h)
@@ -514,7 +553,7 @@ void tvsim__serve_rest_job_delivered(tvsim__serve_server *srv, tvsim__serve_job 
                            job->submit_batch && slash ? slash + 1 : NULL,
                            job->abandoned && job->http_status < 300 ? "abandoned" : result);
     if (!job->abandoned) {
-        tvsim__http *h = lws_wsi_user(job->wsi);
+        tvsim__http *h = job->wsi ? lws_wsi_user(job->wsi) : srv->http_in_state;
         if (h && h->job == job) {
             h->job = NULL;
             snprintf(h->location, sizeof h->location, "%s", job->location);
@@ -760,7 +799,7 @@ static void tvsim__on_sensitivity(struct lws *wsi, tvsim__serve_server *srv, tvs
                                   const char *id)
 {
     char arg[96] = "";
-    if (lws_get_urlarg_by_name(wsi, "kpi", arg, sizeof arg) == NULL) arg[0] = '\0';
+    if (tvsim__urlarg(srv, wsi, "kpi", arg, sizeof arg) == NULL) arg[0] = '\0';
     const char *kpi = strncmp(arg, "kpi=", 4) ? arg : arg + 4;
     if (!kpi[0]) {
         tvsim__respond_error(wsi, h, 400, "bad_value", "kpi",
@@ -806,7 +845,7 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
                               const char *id)
 {
     char fmt[16] = "";
-    if (lws_get_urlarg_by_name(wsi, "format", fmt, sizeof fmt) == NULL) fmt[0] = '\0';
+    if (tvsim__urlarg(srv, wsi, "format", fmt, sizeof fmt) == NULL) fmt[0] = '\0';
     /* lws returns the value after "format="; older builds include the name. */
     const char *f = strncmp(fmt, "format=", 7) ? fmt : fmt + 7;
     if (f[0] && strcmp(f, "json") && strcmp(f, "csv") && strcmp(f, "mat") && strcmp(f, "mat73")) {
@@ -815,7 +854,7 @@ static void tvsim__on_results(struct lws *wsi, tvsim__serve_server *srv, tvsim__
         return;
     }
     char trq[16] = "";
-    if (lws_get_urlarg_by_name(wsi, "traces", trq, sizeof trq) == NULL) trq[0] = '\0';
+    if (tvsim__urlarg(srv, wsi, "traces", trq, sizeof trq) == NULL) trq[0] = '\0';
     const char *tq = strncmp(trq, "traces=", 7) ? trq : trq + 7;
     int long_traces = !strcmp(tq, "1") || !strcmp(tq, "true");
     if (tq[0] && !long_traces && strcmp(tq, "0") && strcmp(tq, "false")) {
@@ -991,7 +1030,7 @@ static void tvsim__on_batch_post(struct lws *wsi, tvsim__serve_server *srv, tvsi
         return;
     }
     h->job = job;
-    lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0);
+    if (wsi) lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0);
 }
 
 static int tvsim__cmp_str(const void *a, const void *b)
@@ -1195,6 +1234,10 @@ static void tvsim__route(struct lws *wsi, tvsim__serve_server *srv, tvsim__http 
             tvsim__respond_error(wsi, h, 404, "not_found", "", "no file %.200s", p);
             return;
         }
+        if (!wsi) { /* in-process: lws would send the file */
+            tvsim__respond(wsi, h, 200, tvsim__serve_static_mime(file), NULL);
+            return;
+        }
         unsigned char hdr[1024], *hp = hdr;
         if (tvsim__security_headers(wsi, &hp, hdr + sizeof hdr)) {
             tvsim__respond_error(wsi, h, 500, "internal", "", "response headers too long");
@@ -1356,7 +1399,7 @@ static int tvsim__is_loopback_name(const char *h, size_t n)
 int tvsim__serve_host_allowed(const tvsim__serve_server *srv, struct lws *wsi)
 {
     char host[300] = "";
-    if (lws_hdr_copy(wsi, host, sizeof host, WSI_TOKEN_HOST) <= 0) return 1; /* HTTP/1.0 */
+    if (tvsim__hdr_copy(srv, wsi, host, sizeof host, WSI_TOKEN_HOST) <= 0) return 1; /* HTTP/1.0 */
     /* The name without its port: "[::1]:8080" -> "::1", "a.b:80" -> "a.b". */
     const char *h = host;
     size_t n;
@@ -1377,10 +1420,10 @@ int tvsim__serve_host_allowed(const tvsim__serve_server *srv, struct lws *wsi)
 int tvsim__serve_origin_allowed(const tvsim__serve_server *srv, struct lws *wsi)
 {
     char origin[300] = "", host[300] = "";
-    if (lws_hdr_copy(wsi, origin, sizeof origin, WSI_TOKEN_ORIGIN) <= 0)
+    if (tvsim__hdr_copy(srv, wsi, origin, sizeof origin, WSI_TOKEN_ORIGIN) <= 0)
         return 1; /* not a browser: Origin is what browsers add */
     if (tvsim__in_list(srv->opt.allowed_origins, origin, strlen(origin))) return 1;
-    if (lws_hdr_copy(wsi, host, sizeof host, WSI_TOKEN_HOST) <= 0) return 0;
+    if (tvsim__hdr_copy(srv, wsi, host, sizeof host, WSI_TOKEN_HOST) <= 0) return 0;
     /* The server's own origin: the page came from this Host. */
     const char *rest = !strncasecmp(origin, "http://", 7)    ? origin + 7
                        : !strncasecmp(origin, "https://", 8) ? origin + 8
@@ -1388,10 +1431,10 @@ int tvsim__serve_origin_allowed(const tvsim__serve_server *srv, struct lws *wsi)
     return rest && !strcasecmp(rest, host);
 }
 
-static int tvsim__is_json_type(struct lws *wsi)
+static int tvsim__is_json_type(const tvsim__serve_server *srv, struct lws *wsi)
 {
     char ct[128] = "";
-    if (lws_hdr_copy(wsi, ct, sizeof ct, WSI_TOKEN_HTTP_CONTENT_TYPE) <= 0) return 0;
+    if (tvsim__hdr_copy(srv, wsi, ct, sizeof ct, WSI_TOKEN_HTTP_CONTENT_TYPE) <= 0) return 0;
     size_t n = strcspn(ct, "; \t");
     return n == 16 && !strncasecmp(ct, "application/json", 16);
 }
@@ -1416,7 +1459,7 @@ static int tvsim__http_refuse(struct lws *wsi, tvsim__serve_server *srv, tvsim__
     }
     size_t hbytes = 0;
     for (int t = 0; t < (int)WSI_TOKEN_COUNT; t++)
-        hbytes += (size_t)lws_hdr_total_length(wsi, (enum lws_token_indexes)t);
+        hbytes += (size_t)tvsim__hdr_len(srv, wsi, (enum lws_token_indexes)t);
     if (hbytes > TVSIM__MAX_HEADER_BYTES + url_len) {
         h->close_after = h->body_too_big = 1;
         tvsim__respond_error(wsi, h, 431, "headers_too_large", "",
@@ -1450,7 +1493,9 @@ static int tvsim__http_authorize(struct lws *wsi, tvsim__serve_server *srv, tvsi
         h->method == TVSIM__M_OPTIONS)
         return 0;
     char why[300];
-    int rc = tvsim__serve_auth_request(srv, wsi, &h->who, why, sizeof why);
+    /* In-process requests carry no key (the fuzz harness runs without keys). */
+    int rc = wsi ? tvsim__serve_auth_request(srv, wsi, &h->who, why, sizeof why)
+                 : tvsim__serve_auth_key(srv, NULL, &h->who, why, sizeof why);
     int has_body =
         h->method == TVSIM__M_POST || h->method == TVSIM__M_PUT || h->method == TVSIM__M_PATCH;
     const char *action = tvsim__audit_action(h);
@@ -1480,11 +1525,11 @@ static int tvsim__http_authorize(struct lws *wsi, tvsim__serve_server *srv, tvsi
     return 0;
 }
 
-int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
-                               void *in, size_t len)
+/* One event of an HTTP request: the lws callback's, or an in-process request's
+ * (wsi NULL: only HTTP, HTTP_BODY and HTTP_BODY_COMPLETION). */
+static int tvsim__http_event(tvsim__serve_server *srv, struct lws *wsi,
+                             enum lws_callback_reasons reason, tvsim__http *h, void *in, size_t len)
 {
-    tvsim__serve_server *srv = lws_context_user(lws_get_context(wsi));
-    tvsim__http *h = user;
     switch (reason) {
     case LWS_CALLBACK_EVENT_WAIT_CANCELLED:
         tvsim__serve_ws_drain_mailbox(srv);
@@ -1494,20 +1539,24 @@ int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason
     case LWS_CALLBACK_HTTP: {
         tvsim__http_reset(h);
         h->in_use = 1;
-        h->method = tvsim__method(wsi);
+        h->method = tvsim__method(srv, wsi);
         size_t url_len = (in ? strlen((const char *)in) : 0) +
-                         (size_t)lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_URI_ARGS);
+                         (size_t)tvsim__hdr_len(srv, wsi, WSI_TOKEN_HTTP_URI_ARGS);
         snprintf(h->path, sizeof h->path, "%s", in ? (const char *)in : "/");
-        if (lws_hdr_copy(wsi, h->origin, sizeof h->origin, WSI_TOKEN_ORIGIN) < 0)
+        if (tvsim__hdr_copy(srv, wsi, h->origin, sizeof h->origin, WSI_TOKEN_ORIGIN) < 0)
             h->origin[0] = '\0';
         if (tvsim__http_refuse(wsi, srv, h, url_len)) return 0;
-        tvsim__serve_peer(wsi, h->remote, sizeof h->remote);
+        if (wsi)
+            tvsim__serve_peer(wsi, h->remote, sizeof h->remote);
+        else
+            snprintf(h->remote, sizeof h->remote, "in-process");
         if (tvsim__http_authorize(wsi, srv, h)) return 0;
         if (h->method == TVSIM__M_POST || h->method == TVSIM__M_PUT ||
             h->method == TVSIM__M_PATCH) {
             char cl[32] = "";
-            int has_len = lws_hdr_copy(wsi, cl, sizeof cl, WSI_TOKEN_HTTP_CONTENT_LENGTH) > 0;
-            if (lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_TRANSFER_ENCODING) > 0) {
+            int has_len =
+                tvsim__hdr_copy(srv, wsi, cl, sizeof cl, WSI_TOKEN_HTTP_CONTENT_LENGTH) > 0;
+            if (tvsim__hdr_len(srv, wsi, WSI_TOKEN_HTTP_TRANSFER_ENCODING) > 0) {
                 /* A chunked body is not read: say so instead of waiting for it. */
                 h->close_after = h->body_too_big = 1;
                 tvsim__respond_error(wsi, h, 411, "length_required", "",
@@ -1537,7 +1586,7 @@ int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason
                     return 0;
                 }
             }
-            if (!strncmp(h->path, "/api/", 5) && !tvsim__is_json_type(wsi)) {
+            if (!strncmp(h->path, "/api/", 5) && !tvsim__is_json_type(srv, wsi)) {
                 /* A cross-site form or text/plain POST cannot send application/json. */
                 h->close_after = h->body_too_big = 1;
                 tvsim__respond_error(wsi, h, 415, "unsupported_media_type", "",
@@ -1581,6 +1630,51 @@ int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason
         if (h && h->in_use) tvsim__http_reset(h);
         return 0;
     default:
-        return lws_callback_http_dummy(wsi, reason, user, in, len);
+        return lws_callback_http_dummy(wsi, reason, h, in, len);
     }
+}
+
+int tvsim__serve_http_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user,
+                               void *in, size_t len)
+{
+    tvsim__serve_server *srv = lws_context_user(lws_get_context(wsi));
+    return tvsim__http_event(srv, wsi, reason, user, in, len);
+}
+
+int tvsim__serve_http_request(tvsim__serve_server *srv, const tvsim__serve_http_in *in,
+                              const char *path, const char *body, size_t len,
+                              tvsim__serve_http_out *out)
+{
+    memset(out, 0, sizeof *out);
+    tvsim__http *h = calloc(1, sizeof *h);
+    if (!h) return -1;
+    srv->http_in = in;
+    srv->http_in_state = h;
+    tvsim__http_event(srv, NULL, LWS_CALLBACK_HTTP, h, (void *)path, strlen(path));
+    for (size_t off = 0; h->want_body && !h->body_too_big && off < len; off += 4096) {
+        /* lws hands the body over in pieces of its receive buffer. */
+        size_t n = len - off < 4096 ? len - off : 4096;
+        if (tvsim__http_event(srv, NULL, LWS_CALLBACK_HTTP_BODY, h, (void *)(body + off), n)) break;
+    }
+    if (h->want_body) tvsim__http_event(srv, NULL, LWS_CALLBACK_HTTP_BODY_COMPLETION, h, NULL, 0);
+    /* A run or batch on a worker: its reply comes through the mailbox. */
+    while (h->job) {
+        tvsim__serve_ws_drain_mailbox(srv);
+        if (h->job) {
+            struct timespec ts = {0, 1000000};
+            nanosleep(&ts, NULL);
+        }
+    }
+    out->status = h->status;
+    out->ctype = h->ctype;
+    out->body = h->resp;
+    out->body_len = h->resp_len;
+    snprintf(out->location, sizeof out->location, "%s", h->location);
+    snprintf(out->allow, sizeof out->allow, "%s", h->allow);
+    h->resp = NULL;
+    tvsim__http_reset(h);
+    free(h);
+    srv->http_in = NULL;
+    srv->http_in_state = NULL;
+    return 0;
 }
