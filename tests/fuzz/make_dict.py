@@ -4,6 +4,8 @@
 - scenario.dict: every field name and enum value of the scenario schema (`tvsim
   schema`), so the fuzzer builds documents the parser accepts far enough to reach
   the model (only when TVSIM_BINARY is given);
+- rest.dict: the paths, methods, headers and field names of the REST API
+  (docs/api/openapi.json) for fuzz_rest.c;
 - ws.dict and seeds/ws/: the message types, field names and enum values of the
   WebSocket protocol (docs/api/asyncapi.json), and its client messages' examples,
   alone and as one create -> subscribe -> control -> step -> ... -> close sequence
@@ -127,9 +129,33 @@ def words_of(o):
     return keys
 
 
+def write_rest(api):
+    """rest.dict: the paths, methods, headers and body field names of
+    docs/api/openapi.json."""
+    words = set(words_of(api.get("components", {})))
+    words.update(words_of(api.get("paths", {})))
+    with open(os.path.join(HERE, "rest.dict"), "w") as f:
+        f.write("# REST paths, methods, headers and fields, from docs/api/openapi.json\n"
+                "# (regenerate: python3 tests/fuzz/make_dict.py)\n")
+        for path in sorted(api["paths"]):
+            f.write(quoted(path.replace("{id}", "$B0")))
+            for part in path.strip("/").split("/"):
+                words.add(part)
+        for k in sorted(w for w in words if not w.startswith("{")):
+            f.write(quoted('"%s"' % k))
+        for t in ("GET ", "POST ", "DELETE ", "PUT ", "OPTIONS ", "\n\n",
+                  "Content-Type: application/json\n", "Content-Length: ",
+                  "Transfer-Encoding: chunked\n", "Host: ", "Origin: http://",
+                  "Authorization: Bearer ", "?format=", "csv", "mat", "&traces=true",
+                  "?kpi=", "$B0", "$B1", "\0", "1e308", "-1", "[]", "{}", "null"):
+            f.write(quoted(t))
+
+
 def main():
     with open(os.path.join(ROOT, "docs", "api", "asyncapi.json")) as f:
         write_ws(json.load(f))
+    with open(os.path.join(ROOT, "docs", "api", "openapi.json")) as f:
+        write_rest(json.load(f))
     if len(sys.argv) < 2:
         return
     schema = json.loads(subprocess.check_output([sys.argv[1], "schema"]))

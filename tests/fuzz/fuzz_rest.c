@@ -1,0 +1,309 @@
+/* libFuzzer harness: REST routing and bodies (tvsim__serve_http_request,
+ * server/serve_rest.c: the same checks, routing and handlers as the lws callback)
+ * on an in-process server (tests/fuzz/README.md): a worker pool with one thread
+ * (POST /runs and /batches run there), the store agent, a SQLite store in a
+ * temporary directory, small budgets so a run stays fast.
+ *
+ * The input is a sequence of requests separated by NUL bytes, each written as
+ * HTTP/1.1 is: "METHOD TARGET\n", header lines "Name: value\n", a blank line, the
+ * body. Host, Origin, Content-Type, Content-Length, Transfer-Encoding and
+ * Authorization are read (Content-Length defaults to the body's length); "$B0".."$B7"
+ * stand for the input's first..eighth accepted batch id (random, so a fuzzer could
+ * not guess them). Asserted (a trap when not): every request is answered, with a
+ * status docs/api/openapi.json documents; an error (>= 400) has the JSON body
+ * {"error":{"code":..,"message":..}}; a JSON answer is one JSON value; a 202 has a
+ * batch Location. POST /api/v1/report (it starts the whole validation report) is
+ * left out. */
+#include "serve_internal.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <unistd.h>
+
+#ifndef TVSIM_FUZZ_SOURCE_DIR
+#define TVSIM_FUZZ_SOURCE_DIR "."
+#endif
+
+#define FUZZ_MAX_REQUESTS 16
+#define FUZZ_MAX_IDS      8
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerInitialize(int *argc, char ***argv);
+
+static tvsim__serve_server *g_srv;
+static char g_dir[PATH_MAX];
+static int g_documented[600]; /* statuses docs/api/openapi.json names */
+static char g_batches[FUZZ_MAX_IDS][TVSIM__SERVE_ID_LEN];
+static int g_nbatches;
+static int g_trace; /* TVSIM_FUZZ_TRACE=1: print every request and answer */
+
+static void fuzz_fail(const char *what, const char *text, size_t len)
+{
+    fprintf(stderr, "fuzz_rest: %s: %.*s\n", what, (int)(len > 2000 ? 2000 : len), text);
+    __builtin_trap();
+}
+
+static void fuzz_teardown(void)
+{
+    if (!g_srv) return;
+    tvsim__serve_pool_stop(g_srv->pool);
+    tvsim__serve_agent_stop(g_srv);
+    tvsim__serve_ws_drain_mailbox(g_srv);
+    tvsim__serve_pool_free(g_srv->pool);
+    tvsim__serve_auth_stop(g_srv);
+    tvsim_serve_store_close(g_srv->store);
+    free(g_srv->buckets);
+    free(g_srv->dirty);
+    pthread_mutex_destroy(&g_srv->mail_mu);
+    free(g_srv);
+    g_srv = NULL;
+    char path[PATH_MAX + 32];
+    static const char *const files[] = {"tvsim.db", "tvsim.db-wal", "tvsim.db-shm",
+                                        "tvsim.db-journal"};
+    for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
+        snprintf(path, sizeof path, "%s/%s", g_dir, files[i]);
+        unlink(path);
+    }
+    rmdir(g_dir);
+}
+
+static void fuzz_load_documented(void)
+{
+    char path[PATH_MAX];
+    snprintf(path, sizeof path, "%s/docs/api/openapi.json", TVSIM_FUZZ_SOURCE_DIR);
+    size_t len = 0;
+    char *text = tvsim__serve_read_file(path, 16u << 20, &len);
+    cJSON *doc = text ? cJSON_ParseWithLength(text, len) : NULL;
+    free(text);
+    const cJSON *paths = cJSON_GetObjectItemCaseSensitive(doc, "paths");
+    if (!cJSON_IsObject(paths)) {
+        fprintf(stderr, "fuzz_rest: cannot read the statuses of %s\n", path);
+        abort();
+    }
+    const cJSON *p, *op, *st;
+    cJSON_ArrayForEach(p, paths)
+    {
+        cJSON_ArrayForEach(op, p)
+        {
+            cJSON_ArrayForEach(st, cJSON_GetObjectItemCaseSensitive(op, "responses"))
+            {
+                int code = atoi(st->string);
+                if (code > 0 && code < 600) g_documented[code] = 1;
+            }
+        }
+    }
+    cJSON_Delete(doc);
+}
+
+int LLVMFuzzerInitialize(int *argc, char ***argv)
+{
+    (void)argc;
+    (void)argv;
+    fuzz_load_documented();
+    tvsim__serve_server *srv = calloc(1, sizeof *srv);
+    if (!srv) abort();
+    tvsim__serve_default_options(&srv->opt);
+    tvsim_serve_options *o = &srv->opt;
+    o->quiet = 1;
+    o->workers = 1;
+    o->batch_workers = 1;
+    o->max_body_bytes = 1u << 20;
+    o->max_batch_runs = 50;
+    o->max_queued_runs = 500;
+    o->max_pending_runs = 4;
+    o->max_trace_runs = 10;
+    o->max_run_samples = 2e5;
+    o->max_trace_bytes = 8u << 20;
+    o->max_run_wall_s = 5;
+    o->max_run_cpu_s = 5;
+    o->max_tick_steps = 500;
+    snprintf(o->scenarios_dir, sizeof o->scenarios_dir, "%s/scenarios", TVSIM_FUZZ_SOURCE_DIR);
+    snprintf(o->web_dir, sizeof o->web_dir, "%s/web", TVSIM_FUZZ_SOURCE_DIR);
+    snprintf(o->audit_log, sizeof o->audit_log, "/dev/null");
+    snprintf(o->public_url, sizeof o->public_url, "ws://127.0.0.1:8080/ws");
+    const char *tmp = getenv("TMPDIR");
+    snprintf(g_dir, sizeof g_dir, "%s/tvsim-fuzz-rest.XXXXXX", tmp && tmp[0] ? tmp : "/tmp");
+    if (!mkdtemp(g_dir)) abort();
+    snprintf(o->data_dir, sizeof o->data_dir, "%s", g_dir);
+    pthread_mutex_init(&srv->mail_mu, NULL);
+    srv->nbuckets = 64;
+    srv->buckets = calloc(srv->nbuckets, sizeof *srv->buckets);
+    if (!srv->buckets) abort();
+    srv->started_wall_s = tvsim__serve_wall_s();
+    char *real = realpath(o->web_dir, NULL);
+    if (real) {
+        snprintf(srv->web_root, sizeof srv->web_root, "%s", real);
+        free(real);
+    }
+    tvsim_serve_store_config scfg = {"", g_dir, NULL, "serve", o->lease_s, 1};
+    char err[600];
+    if (tvsim_serve_store_open_config(&scfg, &srv->store, err, sizeof err)) {
+        fprintf(stderr, "fuzz_rest: %s\n", err);
+        abort();
+    }
+    if (tvsim__serve_auth_start(srv)) abort();
+    if (tvsim__serve_pool_start(srv, o->workers, &srv->pool)) abort();
+    if (tvsim__serve_agent_start(srv)) abort();
+    g_trace = getenv("TVSIM_FUZZ_TRACE") != NULL;
+    g_srv = srv;
+    atexit(fuzz_teardown);
+    return 0;
+}
+
+/* A copy of text with $Bn replaced by the batch ids (NUL-terminated; *out_len). */
+static char *fuzz_substitute(const char *text, size_t len, size_t *out_len)
+{
+    char *out = malloc(len * (TVSIM__SERVE_ID_LEN / 3 + 1) + 1);
+    if (!out) abort();
+    size_t n = 0;
+    for (size_t i = 0; i < len; i++) {
+        if (text[i] == '$' && i + 2 < len && text[i + 1] == 'B' && text[i + 2] >= '0' &&
+            text[i + 2] - '0' < g_nbatches) {
+            const char *v = g_batches[text[i + 2] - '0'];
+            memcpy(out + n, v, strlen(v));
+            n += strlen(v);
+            i += 2;
+        } else {
+            out[n++] = text[i];
+        }
+    }
+    out[n] = '\0';
+    *out_len = n;
+    return out;
+}
+
+static const struct {
+    const char *name;
+    enum lws_token_indexes token;
+} fuzz_headers[] = {
+    {"host", WSI_TOKEN_HOST},
+    {"origin", WSI_TOKEN_ORIGIN},
+    {"content-type", WSI_TOKEN_HTTP_CONTENT_TYPE},
+    {"content-length", WSI_TOKEN_HTTP_CONTENT_LENGTH},
+    {"transfer-encoding", WSI_TOKEN_HTTP_TRANSFER_ENCODING},
+    {"authorization", WSI_TOKEN_HTTP_AUTHORIZATION},
+};
+
+static const struct {
+    const char *name;
+    enum lws_token_indexes token;
+} fuzz_methods[] = {
+    {"GET", WSI_TOKEN_GET_URI}, {"POST", WSI_TOKEN_POST_URI},   {"DELETE", WSI_TOKEN_DELETE_URI},
+    {"PUT", WSI_TOKEN_PUT_URI}, {"PATCH", WSI_TOKEN_PATCH_URI}, {"OPTIONS", WSI_TOKEN_OPTIONS_URI},
+};
+
+/* Checks one answer (see the file comment). */
+static void fuzz_check(const tvsim__serve_http_out *out, const char *req, size_t req_len)
+{
+    char what[160];
+    if (out->status <= 0 || out->status >= 600 || !g_documented[out->status]) {
+        if (out->status != 200) { /* 200: static files and /metrics too */
+            snprintf(what, sizeof what, "status %d is not documented (or no answer)", out->status);
+            fuzz_fail(what, req, req_len);
+        }
+    }
+    const char *body = out->body ? out->body : "";
+    int json = out->ctype && strstr(out->ctype, "json") != NULL;
+    if (out->status >= 400) {
+        cJSON *e = tvsim__serve_parse_one(body, out->body_len);
+        const cJSON *err = cJSON_GetObjectItemCaseSensitive(e, "error");
+        if (!json || !cJSON_IsString(cJSON_GetObjectItemCaseSensitive(err, "code")) ||
+            !cJSON_IsString(cJSON_GetObjectItemCaseSensitive(err, "message")))
+            fuzz_fail("an error without a JSON {error:{code,message}} body", body, out->body_len);
+        cJSON_Delete(e);
+    } else if (json && out->body_len) {
+        cJSON *v = tvsim__serve_parse_one(body, out->body_len);
+        if (!v) fuzz_fail("a JSON answer that is not one JSON value", body, out->body_len);
+        cJSON_Delete(v);
+    }
+    if (out->status == 202) {
+        if (strncmp(out->location, "/api/v1/batches/", 16))
+            fuzz_fail("a 202 without a batch Location", out->location, strlen(out->location));
+        if (g_nbatches < FUZZ_MAX_IDS)
+            snprintf(g_batches[g_nbatches++], sizeof g_batches[0], "%s", out->location + 16);
+    }
+}
+
+/* Parses and answers one request of the input. */
+static void fuzz_request(tvsim__serve_server *srv, char *text, size_t len)
+{
+    char *end = text + len;
+    char *eol = memchr(text, '\n', len);
+    char *line_end = eol ? eol : end;
+    *line_end = '\0';
+    char *sp = strchr(text, ' ');
+    if (!sp) return;
+    *sp = '\0';
+    char *target = sp + 1;
+    target[strcspn(target, " \r")] = '\0'; /* "GET /x HTTP/1.1" */
+    tvsim__serve_http_in in;
+    memset(&in, 0, sizeof in);
+    char *query = strchr(target, '?');
+    if (query) {
+        *query++ = '\0';
+        in.hdr[WSI_TOKEN_HTTP_URI_ARGS] = query;
+    }
+    if (!target[0]) return;
+    /* POST /api/v1/report starts the whole validation report: not here. */
+    if (!strcmp(text, "POST") && !strncmp(target, "/api/v1/report", 14)) return;
+    for (size_t i = 0; i < sizeof fuzz_methods / sizeof fuzz_methods[0]; i++)
+        if (!strcmp(text, fuzz_methods[i].name)) in.hdr[fuzz_methods[i].token] = target;
+    char *p = eol ? eol + 1 : end;
+    const char *body = "";
+    size_t body_len = 0;
+    while (p < end) {
+        char *nl = memchr(p, '\n', (size_t)(end - p));
+        char *le = nl ? nl : end;
+        if (le > p && le[-1] == '\r') le[-1] = '\0';
+        *le = '\0';
+        if (!*p) { /* the blank line: the body follows */
+            body = nl ? nl + 1 : end;
+            body_len = (size_t)(end - body);
+            break;
+        }
+        char *colon = strchr(p, ':');
+        if (colon) {
+            *colon = '\0';
+            char *v = colon + 1 + strspn(colon + 1, " \t");
+            for (size_t i = 0; i < sizeof fuzz_headers / sizeof fuzz_headers[0]; i++)
+                if (!strcasecmp(p, fuzz_headers[i].name)) in.hdr[fuzz_headers[i].token] = v;
+        }
+        p = nl ? nl + 1 : end;
+    }
+    char cl[32];
+    if (!in.hdr[WSI_TOKEN_HTTP_CONTENT_LENGTH] && body_len) {
+        snprintf(cl, sizeof cl, "%zu", body_len);
+        in.hdr[WSI_TOKEN_HTTP_CONTENT_LENGTH] = cl;
+    }
+    if (g_trace)
+        fprintf(stderr, "-> %s %s%s%s (%zu body bytes)\n", text, target, query ? "?" : "",
+                query ? query : "", body_len);
+    tvsim__serve_http_out out;
+    if (tvsim__serve_http_request(srv, &in, target, body, body_len, &out)) abort();
+    if (g_trace)
+        fprintf(stderr, "<- %d %s %.*s\n", out.status, out.ctype ? out.ctype : "-",
+                (int)(out.body_len > 300 ? 300 : out.body_len), out.body ? out.body : "");
+    fuzz_check(&out, text, (size_t)(line_end - text));
+    free(out.body);
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    tvsim__serve_server *srv = g_srv;
+    g_nbatches = 0;
+    const char *p = (const char *)data, *end = p + size;
+    for (int k = 0; k < FUZZ_MAX_REQUESTS && p <= end; k++) {
+        const char *nul = memchr(p, '\0', (size_t)(end - p));
+        size_t len = nul ? (size_t)(nul - p) : (size_t)(end - p);
+        size_t n;
+        char *text = fuzz_substitute(p, len, &n);
+        fuzz_request(srv, text, n);
+        free(text);
+        tvsim__serve_ws_drain_mailbox(srv);
+        if (!nul) break;
+        p = nul + 1;
+    }
+    return 0;
+}
