@@ -4,8 +4,9 @@
 - scenario.dict: every field name and enum value of the scenario schema (`tvsim
   schema`), so the fuzzer builds documents the parser accepts far enough to reach
   the model (only when TVSIM_BINARY is given);
-- rest.dict: the paths, methods, headers and field names of the REST API
-  (docs/api/openapi.json) for fuzz_rest.c;
+- rest.dict and seeds/rest/openapi-*: the paths, methods, headers and field
+  names of the REST API (docs/api/openapi.json) for fuzz_rest.c, and each
+  operation as a request with each of its body examples;
 - ws.dict and seeds/ws/: the message types, field names and enum values of the
   WebSocket protocol (docs/api/asyncapi.json), and its client messages' examples,
   alone and as one create -> subscribe -> control -> step -> ... -> close sequence
@@ -14,6 +15,7 @@
 Usage: make_dict.py [TVSIM_BINARY]"""
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -151,11 +153,45 @@ def write_rest(api):
             f.write(quoted(t))
 
 
+def write_rest_seeds(api):
+    """seeds/rest/openapi-*: each operation of docs/api/openapi.json as a request
+    (fuzz_rest.c's format), with each of its body examples; {id} is $B0."""
+    seeds = os.path.join(HERE, "seeds", "rest")
+    os.makedirs(seeds, exist_ok=True)
+    for old in os.listdir(seeds):
+        if old.startswith("openapi-"):
+            os.unlink(os.path.join(seeds, old))
+    n = 0
+    for path, item in sorted(api["paths"].items()):
+        for method, op in sorted(item.items()):
+            if method not in ("get", "post", "delete", "put", "patch", "options"):
+                continue
+            target = path.replace("{id}", "$B0")
+            content = (op.get("requestBody") or {}).get("content", {})
+            examples = [e.get("value") for e in
+                        (content.get("application/json") or {}).get("examples", {}).values()]
+            if not examples:
+                examples = [None]
+            for ex in examples:
+                text = "%s %s\nHost: localhost\n" % (method.upper(), target)
+                if ex is not None:
+                    text += "Content-Type: application/json\n\n" + json.dumps(
+                        ex, separators=(",", ":"))
+                else:
+                    text += "\n"
+                slug = re.sub(r"[^a-z0-9]+", "-", (method + path).lower()).strip("-")
+                with open(os.path.join(seeds, "openapi-%02d-%s" % (n, slug)), "w") as f:
+                    f.write(text)
+                n += 1
+
+
 def main():
     with open(os.path.join(ROOT, "docs", "api", "asyncapi.json")) as f:
         write_ws(json.load(f))
     with open(os.path.join(ROOT, "docs", "api", "openapi.json")) as f:
-        write_rest(json.load(f))
+        api = json.load(f)
+    write_rest(api)
+    write_rest_seeds(api)
     if len(sys.argv) < 2:
         return
     schema = json.loads(subprocess.check_output([sys.argv[1], "schema"]))
