@@ -50,6 +50,7 @@ static void fuzz_teardown(void)
     if (!g_srv) return;
     tvsim__serve_pool_stop(g_srv->pool);
     tvsim__serve_agent_stop(g_srv);
+    tvsim__serve_report_stop(g_srv); /* GET /api/v1/report made its state */
     tvsim__serve_ws_drain_mailbox(g_srv);
     tvsim__serve_pool_free(g_srv->pool);
     tvsim__serve_auth_stop(g_srv);
