@@ -26,7 +26,7 @@
 #define TVSIM_FUZZ_SOURCE_DIR "."
 #endif
 
-#define FUZZ_MAX_REQUESTS 16
+#define FUZZ_MAX_REQUESTS 8 /* x the run budget (0.5 s) stays under -timeout=10 */
 #define FUZZ_MAX_IDS      8
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -117,8 +117,8 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     o->max_trace_runs = 10;
     o->max_run_samples = 2e5;
     o->max_trace_bytes = 8u << 20;
-    o->max_run_wall_s = 5;
-    o->max_run_cpu_s = 5;
+    o->max_run_wall_s = 0.5;
+    o->max_run_cpu_s = 0.5;
     o->max_tick_steps = 500;
     snprintf(o->scenarios_dir, sizeof o->scenarios_dir, "%s/scenarios", TVSIM_FUZZ_SOURCE_DIR);
     snprintf(o->web_dir, sizeof o->web_dir, "%s/web", TVSIM_FUZZ_SOURCE_DIR);
