@@ -166,7 +166,8 @@ def write_rest_seeds(api):
         for method, op in sorted(item.items()):
             if method not in ("get", "post", "delete", "put", "patch", "options"):
                 continue
-            target = path.replace("{id}", "$B0")
+            name = "protocol.md" if path.startswith("/docs/") else "toyota_step_steer"
+            target = path.replace("{id}", "$B0").replace("{name}", name)
             content = (op.get("requestBody") or {}).get("content", {})
             examples = [e.get("value") for e in
                         (content.get("application/json") or {}).get("examples", {}).values()]
