@@ -192,10 +192,12 @@ static int fuzz_take_frames(tvsim__serve_conn *c)
         if (r == TVSIM__FRAME_CUT) return 1;
         if (r == TVSIM__FRAME_READY) {
             if (w == 0) tvsim__serve_sub_ready(u);
-            if (g_trace)
+            if (g_trace && u->encoding == TVSIM__ENC_JSON)
                 fprintf(stderr, "  <- %.*s\n", (int)(b.len - LWS_PRE > 200 ? 200 : b.len - LWS_PRE),
                         b.data + LWS_PRE);
-            if (!b.oom) cJSON_Delete(fuzz_check_json(b.data + LWS_PRE, b.len - LWS_PRE));
+            /* Binary frames (encoding f32/f64) are rows of numbers, not JSON. */
+            if (!b.oom && u->encoding == TVSIM__ENC_JSON)
+                cJSON_Delete(fuzz_check_json(b.data + LWS_PRE, b.len - LWS_PRE));
             tvsim__serve_buf_free(&b);
         } else if (r == TVSIM__FRAME_LATER) {
             tvsim__serve_sub_ready(u);
