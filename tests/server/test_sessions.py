@@ -58,10 +58,19 @@ async def main(a):
         # Pause: no new samples; resume: samples continue without a gap.
         ack = await c.request({"type": "pause", "session": sid})
         check(ack.get("state") == "paused", "pause ack says paused: %r" % ack)
-        await asyncio.sleep(0.3)
+        # The window is measured on another session's simulated clock (it runs in
+        # real time), not by fixed sleeps: on a busy machine both slow down alike.
+        clock = await c.create(harness.vehicle_scenario(), subscribe={"channels": ["t"],
+                                                                      "rate": 20})
+
+        def clock_past(dt_s):
+            t0 = (c.samples(clock["session"], 0) or [0.0])[-1]
+            return lambda: (c.samples(clock["session"], 0) or [0.0])[-1] >= t0 + dt_s
+        await harness.wait_until(clock_past(0.3))
         n_paused = len(c.samples(sid, 0))
-        await asyncio.sleep(0.7)
+        await harness.wait_until(clock_past(0.7))
         check(len(c.samples(sid, 0)) == n_paused, "no samples while paused")
+        await c.request({"type": "close", "session": clock["session"]})
         t_paused = c.samples(sid, 0)[-1]
         step = await c.request({"type": "step", "session": sid, "dt": 0.1})
         check(step["type"] == "ack", "step acked: %r" % step)
@@ -145,7 +154,9 @@ async def main(a):
         # Disconnect, reconnect with the token, resume where it was.
         t_before = c.samples(sid, 0)[-1]
         await c.close()
-        await asyncio.sleep(0.5)
+        # The server has seen the close once it counts no connection.
+        await harness.wait_until(lambda: srv.json("GET", "/api/v1/health")[2]["connections"] == 0,
+                                 30, poll=0.05)
         c2 = await harness.Client.open(srv)
         r = await c2.request({"type": "attach", "session": sid, "token": "0" * 32})
         check(r["type"] == "error" and r["code"] == "forbidden", "wrong token refused: %r" % r)
@@ -171,12 +182,11 @@ async def main(a):
         # As fast as the client reads: a 5 s scenario arrives whole, quickly, then finishes.
         fast = await c2.create(harness.vehicle_scenario(duration=5), pacing="max",
                                subscribe={"channels": ["t", "yaw_rate"], "rate": 50})
-        for _ in range(200):
-            if any(e["session"] == fast["session"] and e["kind"] == "finished"
-                   for e in c2.events):
-                break
-            await asyncio.sleep(0.05)
-        await asyncio.sleep(0.3)  # the event may overtake the last frame
+        # The finished event may overtake the last frame: wait for both.
+        await harness.wait_until(lambda: any(e["session"] == fast["session"] and
+                                             e["kind"] == "finished" for e in c2.events) and
+                                 abs((c2.samples(fast["session"], 0) or [0])[-1] - 5.0) < 1e-6,
+                                 60)
         ffr = c2.frames.get(fast["session"], [])
         fts = c2.samples(fast["session"], 0)
         check(fts and abs(fts[-1] - 5.0) < 1e-6, "max pacing reached the duration: %r"
@@ -192,18 +202,16 @@ async def main(a):
         failing["solver"] = {"max_steps": 10, "rtol": 1e-10, "atol": 1e-12}
         failing["driver"]["steer"] = [[0, 0], [1, 0], [1.1, 0.03]]
         doomed = await c2.create(failing, subscribe={"channels": ["t"]})
-        for _ in range(100):
-            if any(m["session"] == doomed["session"] for m in c2.closed):
-                break
-            await asyncio.sleep(0.05)
+        await harness.wait_until(lambda: any(m["session"] == doomed["session"]
+                                             for m in c2.closed), 30)
         closed = [m for m in c2.closed if m["session"] == doomed["session"]]
         check(closed and closed[0]["reason"] == "error" and "CV_" in closed[0]["message"],
               "solver failure closes the session with its message: %r" % closed)
         errs = [e for e in c2.events if e["session"] == doomed["session"] and e["kind"] == "error"]
         check(len(errs) == 1, "one error event: %r" % errs)
         n = len(c2.samples(sid, 0))
-        await asyncio.sleep(0.3)
-        check(len(c2.samples(sid, 0)) > n, "the other session kept streaming")
+        check(await harness.wait_until(lambda: len(c2.samples(sid, 0)) > n, 30),
+              "the other session kept streaming")
 
         # Close: the reply names the request; the session is gone afterwards.
         r = await c2.request({"type": "close", "session": sid})
@@ -233,7 +241,10 @@ async def main(a):
         c = await harness.Client.open(srv)
         created = await c.create(harness.vehicle_scenario())
         await c.close()
-        await asyncio.sleep(1.5)
+        # Freed once the grace period is over: health counts no session.
+        check(await harness.wait_until(
+            lambda: srv.json("GET", "/api/v1/health")[2]["sessions"] == 0, 30, poll=0.1),
+            "the orphan is freed after the grace period")
         c = await harness.Client.open(srv)
         r = await c.request({"type": "attach", "session": created["session"],
                              "token": created["token"]})
