@@ -14,7 +14,7 @@
  * {"error":{"code":..,"message":..}}; a JSON answer is one JSON value; a 202 has a
  * batch Location. POST /api/v1/report (it starts the whole validation report) is
  * left out. */
-#include "serve_internal.h"
+#include "fuzz_server.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -33,7 +33,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerInitialize(int *argc, char ***argv);
 
 static tvsim__serve_server *g_srv;
-static char g_dir[PATH_MAX];
 static int g_documented[600]; /* statuses docs/api/openapi.json names */
 static char g_batches[FUZZ_MAX_IDS][TVSIM__SERVE_ID_LEN];
 static int g_nbatches;
@@ -47,27 +46,8 @@ static void fuzz_fail(const char *what, const char *text, size_t len)
 
 static void fuzz_teardown(void)
 {
-    if (!g_srv) return;
-    tvsim__serve_pool_stop(g_srv->pool);
-    tvsim__serve_agent_stop(g_srv);
-    tvsim__serve_report_stop(g_srv); /* GET /api/v1/report made its state */
-    tvsim__serve_ws_drain_mailbox(g_srv);
-    tvsim__serve_pool_free(g_srv->pool);
-    tvsim__serve_auth_stop(g_srv);
-    tvsim_serve_store_close(g_srv->store);
-    free(g_srv->buckets);
-    free(g_srv->dirty);
-    pthread_mutex_destroy(&g_srv->mail_mu);
-    free(g_srv);
+    fuzz_server_free(g_srv, 1);
     g_srv = NULL;
-    char path[PATH_MAX + 32];
-    static const char *const files[] = {"tvsim.db", "tvsim.db-wal", "tvsim.db-shm",
-                                        "tvsim.db-journal"};
-    for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
-        snprintf(path, sizeof path, "%s/%s", g_dir, files[i]);
-        unlink(path);
-    }
-    rmdir(g_dir);
 }
 
 static void fuzz_load_documented(void)
@@ -103,11 +83,8 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     (void)argc;
     (void)argv;
     fuzz_load_documented();
-    tvsim__serve_server *srv = calloc(1, sizeof *srv);
-    if (!srv) abort();
-    tvsim__serve_default_options(&srv->opt);
+    tvsim__serve_server *srv = fuzz_server_new();
     tvsim_serve_options *o = &srv->opt;
-    o->quiet = 1;
     o->workers = 1;
     o->batch_workers = 1;
     o->max_body_bytes = 1u << 20;
@@ -120,33 +97,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     o->max_run_wall_s = 0.5;
     o->max_run_cpu_s = 0.5;
     o->max_tick_steps = 500;
-    snprintf(o->scenarios_dir, sizeof o->scenarios_dir, "%s/scenarios", TVSIM_FUZZ_SOURCE_DIR);
-    snprintf(o->web_dir, sizeof o->web_dir, "%s/web", TVSIM_FUZZ_SOURCE_DIR);
-    snprintf(o->audit_log, sizeof o->audit_log, "/dev/null");
-    snprintf(o->public_url, sizeof o->public_url, "ws://127.0.0.1:8080/ws");
-    const char *tmp = getenv("TMPDIR");
-    snprintf(g_dir, sizeof g_dir, "%s/tvsim-fuzz-rest.XXXXXX", tmp && tmp[0] ? tmp : "/tmp");
-    if (!mkdtemp(g_dir)) abort();
-    snprintf(o->data_dir, sizeof o->data_dir, "%s", g_dir);
-    pthread_mutex_init(&srv->mail_mu, NULL);
-    srv->nbuckets = 64;
-    srv->buckets = calloc(srv->nbuckets, sizeof *srv->buckets);
-    if (!srv->buckets) abort();
-    srv->started_wall_s = tvsim__serve_wall_s();
-    char *real = realpath(o->web_dir, NULL);
-    if (real) {
-        snprintf(srv->web_root, sizeof srv->web_root, "%s", real);
-        free(real);
-    }
-    tvsim_serve_store_config scfg = {"", g_dir, NULL, "serve", o->lease_s, 1};
-    char err[600];
-    if (tvsim_serve_store_open_config(&scfg, &srv->store, err, sizeof err)) {
-        fprintf(stderr, "fuzz_rest: %s\n", err);
-        abort();
-    }
-    if (tvsim__serve_auth_start(srv)) abort();
-    if (tvsim__serve_pool_start(srv, o->workers, &srv->pool)) abort();
-    if (tvsim__serve_agent_start(srv)) abort();
+    fuzz_server_start(srv, "fuzz-rest", 1);
     g_trace = getenv("TVSIM_FUZZ_TRACE") != NULL;
     g_srv = srv;
     atexit(fuzz_teardown);

@@ -15,7 +15,7 @@
  * reply to a message whose "id" the protocol accepts carries that id. Sessions are
  * bounded (4 on the server, 3 per connection, 500 solver steps a tick) so a run
  * stays fast; everything is freed after each input (LeakSanitizer checks it). */
-#include "serve_internal.h"
+#include "fuzz_server.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -35,7 +35,6 @@ int LLVMFuzzerInitialize(int *argc, char ***argv);
 #define FUZZ_MAX_IDS 8 /* sessions whose id and token $Sn and $Tn name */
 
 static tvsim__serve_server *g_srv;
-static char g_dir[PATH_MAX];
 /* This input's created sessions, in order (for $Sn and $Tn). */
 static char g_ids[FUZZ_MAX_IDS][TVSIM__SERVE_ID_LEN], g_tokens[FUZZ_MAX_IDS][TVSIM__SERVE_ID_LEN];
 static int g_nids;
@@ -49,35 +48,16 @@ static void fuzz_fail(const char *what, const char *text, size_t len)
 
 static void fuzz_teardown(void)
 {
-    if (!g_srv) return;
-    tvsim__serve_pool_stop(g_srv->pool);
-    tvsim__serve_pool_free(g_srv->pool);
-    tvsim__serve_auth_stop(g_srv);
-    tvsim_serve_store_close(g_srv->store);
-    free(g_srv->buckets);
-    free(g_srv->dirty);
-    pthread_mutex_destroy(&g_srv->mail_mu);
-    free(g_srv);
+    fuzz_server_free(g_srv, 0);
     g_srv = NULL;
-    char path[PATH_MAX + 32];
-    static const char *const files[] = {"tvsim.db", "tvsim.db-wal", "tvsim.db-shm",
-                                        "tvsim.db-journal"};
-    for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
-        snprintf(path, sizeof path, "%s/%s", g_dir, files[i]);
-        unlink(path);
-    }
-    rmdir(g_dir);
 }
 
 int LLVMFuzzerInitialize(int *argc, char ***argv)
 {
     (void)argc;
     (void)argv;
-    tvsim__serve_server *srv = calloc(1, sizeof *srv);
-    if (!srv) abort();
-    tvsim__serve_default_options(&srv->opt);
+    tvsim__serve_server *srv = fuzz_server_new();
     tvsim_serve_options *o = &srv->opt;
-    o->quiet = 1;
     o->workers = 0;
     o->batch_workers = 0;
     o->max_sessions = 4;
@@ -91,27 +71,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     o->max_msg_rate_hz = 1e9; /* the rate limit is time-dependent: out of the way */
     o->msg_burst = 1e9;
     o->grace_s = 0; /* orphans go at the housekeeping after each input */
-    snprintf(o->scenarios_dir, sizeof o->scenarios_dir, "%s/scenarios", TVSIM_FUZZ_SOURCE_DIR);
-    snprintf(o->web_dir, sizeof o->web_dir, "%s/web", TVSIM_FUZZ_SOURCE_DIR);
-    snprintf(o->audit_log, sizeof o->audit_log, "/dev/null");
-    snprintf(o->public_url, sizeof o->public_url, "ws://127.0.0.1:8080/ws");
-    const char *tmp = getenv("TMPDIR");
-    snprintf(g_dir, sizeof g_dir, "%s/tvsim-fuzz-ws.XXXXXX", tmp && tmp[0] ? tmp : "/tmp");
-    if (!mkdtemp(g_dir)) abort();
-    snprintf(o->data_dir, sizeof o->data_dir, "%s", g_dir);
-    pthread_mutex_init(&srv->mail_mu, NULL);
-    srv->nbuckets = 64;
-    srv->buckets = calloc(srv->nbuckets, sizeof *srv->buckets);
-    if (!srv->buckets) abort();
-    srv->started_wall_s = tvsim__serve_wall_s();
-    tvsim_serve_store_config scfg = {"", g_dir, NULL, "serve", o->lease_s, 1};
-    char err[600];
-    if (tvsim_serve_store_open_config(&scfg, &srv->store, err, sizeof err)) {
-        fprintf(stderr, "fuzz_ws: %s\n", err);
-        abort();
-    }
-    if (tvsim__serve_auth_start(srv)) abort();
-    if (tvsim__serve_pool_start(srv, 0, &srv->pool)) abort();
+    fuzz_server_start(srv, "fuzz-ws", 0);
     g_trace = getenv("TVSIM_FUZZ_TRACE") != NULL;
     g_srv = srv;
     atexit(fuzz_teardown);
