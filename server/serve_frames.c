@@ -156,6 +156,26 @@ static void tvsim__le_f32(unsigned char *p, float v)
     tvsim__le(p, bits, 4);
 }
 
+/* After a frame's rows are gathered (s->mu held): records what was consumed,
+ * releases the lock and wakes a paced session. READY when there are rows; else
+ * NONE, or LATER at once (decimated away, or an epoch boundary). */
+static int tvsim__frame_release(tvsim__serve_sub *u, tvsim__serve_buf *b, size_t rows, int *more,
+                                double *rate, int64_t *wait_ns)
+{
+    tvsim__serve_session *s = u->s;
+    if (u->cursor > s->consumed_seq) s->consumed_seq = u->cursor;
+    *more = u->cursor < s->head_seq;
+    int wake = s->pacing_max;
+    *rate = s->sample_rate_hz;
+    pthread_mutex_unlock(&s->mu);
+    if (wake) tvsim__serve_pool_wake(s->srv->pool, s);
+    if (rows) return TVSIM__FRAME_READY;
+    tvsim__serve_buf_free(b);
+    if (!*more) return TVSIM__FRAME_NONE;
+    *wait_ns = 0;
+    return TVSIM__FRAME_LATER;
+}
+
 /* The binary form of a frame: a header (TVSIM__BIN_FIXED bytes, then the session
  * id, padded to a multiple of 8 so a Float64Array can view the rows in place), then
  * n_samples rows of n_channels little-endian float32 or float64 values. Called with
@@ -196,18 +216,10 @@ static int tvsim__frame_build_binary(tvsim__serve_sub *u, tvsim__serve_buf *b, i
         }
         u->cursor++;
     }
-    if (u->cursor > s->consumed_seq) s->consumed_seq = u->cursor;
-    int more = u->cursor < s->head_seq;
-    int wake = s->pacing_max;
-    double rate = s->sample_rate_hz;
-    pthread_mutex_unlock(&s->mu);
-    if (wake) tvsim__serve_pool_wake(s->srv->pool, s);
-    if (!rows) {
-        tvsim__serve_buf_free(b);
-        if (!more) return TVSIM__FRAME_NONE;
-        *wait_ns = 0; /* decimated away or an epoch boundary: go on at once */
-        return TVSIM__FRAME_LATER;
-    }
+    int more;
+    double rate;
+    int rc = tvsim__frame_release(u, b, rows, &more, &rate, wait_ns);
+    if (rc != TVSIM__FRAME_READY) return rc;
     if (!b->oom) {
         unsigned char *h = (unsigned char *)b->data + LWS_PRE;
         memcpy(h, "TVSF", 4);
@@ -284,18 +296,10 @@ int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t n
         }
         u->cursor++;
     }
-    if (u->cursor > s->consumed_seq) s->consumed_seq = u->cursor;
-    int more = u->cursor < s->head_seq;
-    int wake = s->pacing_max;
-    double rate = s->sample_rate_hz;
-    pthread_mutex_unlock(&s->mu);
-    if (wake) tvsim__serve_pool_wake(s->srv->pool, s);
-    if (!rows) {
-        tvsim__serve_buf_free(b);
-        if (!more) return TVSIM__FRAME_NONE;
-        *wait_ns = 0; /* decimated away or an epoch boundary: go on at once */
-        return TVSIM__FRAME_LATER;
-    }
+    int more;
+    double rate;
+    int rc = tvsim__frame_release(u, b, rows, &more, &rate, wait_ns);
+    if (rc != TVSIM__FRAME_READY) return rc;
     char head[160];
     int hn = snprintf(head, sizeof head, ",\"k0\":%lld,\"dt\":%.9g,\"dropped\":%llu",
                       (long long)k_first, u->decimate / rate, (unsigned long long)u->dropped);
