@@ -71,10 +71,12 @@ async def main(a):
         await c2.close()
 
         # CPU seconds per hour: runs are charged to their key until the quota refuses.
+        # As many hour-long runs as it takes (a faster core needs more of them), up
+        # to a bound no machine comes near: 500 runs of at least 10 ms of CPU each.
         refused = None
-        for i in range(60):
+        for i in range(500):
             st, _, doc = srv.json("POST", "/api/v1/runs",
-                                  {"scenario": vehicle_scenario(duration=600.0)},
+                                  {"scenario": vehicle_scenario(duration=3600.0)},
                                   headers=bearer(k1), timeout=120)
             if st != 200:
                 refused = (st, doc)

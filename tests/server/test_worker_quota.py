@@ -40,25 +40,36 @@ async def main(a):
     try:
         ci = add_key(srv, "ci", "runner")
         lab = add_key(srv, "lab", "runner")
-        # 6 runs of an hour of simulated time: several CPU seconds in all, done elsewhere.
+        # Batches of 6 runs of an hour of simulated time, done elsewhere, until their
+        # stored CPU seconds pass the quota: as many as it takes on a fast core, at
+        # most 40 (each batch is several tens of ms of CPU at least).
         body = {"sweep": {"base": vehicle_scenario(duration=3600.0),
                           "grid": {"/driver/initial_speed": [10 + i for i in range(6)]}}}
-        st, _, doc = srv.json("POST", "/api/v1/batches", body, headers=bearer(ci))
-        check(st == 202, "the batch is accepted: %s %r" % (st, doc))
-        bid = doc["id"]
         worker = subprocess.Popen([a.tvsim, "worker", "--store", store_uri(srv), "--workers", "2",
                                    "--id", "w-quota"], stdout=subprocess.DEVNULL,
                                   stderr=subprocess.PIPE)
+        cpu, batches = 0.0, 0
+        while cpu <= QUOTA_S and batches < 40:
+            st, _, doc = srv.json("POST", "/api/v1/batches", body, headers=bearer(ci))
+            check(st == 202, "batch %d is accepted: %s %r" % (batches, st, doc))
+            if st != 202:
+                break
+            bid = doc["id"]
+            batches += 1
 
-        def status():
-            s, _, d = srv.json("GET", "/api/v1/batches/" + bid, headers=bearer(ci))
-            return d if s == 200 else {}
-        check(await harness.wait_until(lambda: status().get("state") == "done", 240, poll=0.5),
-              "the worker finished the batch: %r" % status())
+            def status():
+                s, _, d = srv.json("GET", "/api/v1/batches/" + bid, headers=bearer(ci))
+                return d if s == 200 else {}
+            check(await harness.wait_until(lambda: status().get("state") == "done", 240, poll=0.2),
+                  "the worker finished batch %d: %r" % (batches, status()))
+            got = stored_cpu(srv, bid)
+            check(got > 0, "each batch's runs have CPU seconds stored: %r" % got)
+            if got <= 0:
+                break
+            cpu += got
         t_done = time.monotonic()
-        cpu = stored_cpu(srv, bid)
-        print("batch runs' CPU seconds in the store: %.2f" % cpu)
-        check(cpu > QUOTA_S, "each run's CPU seconds are stored (%.2f s in all)" % cpu)
+        print("%d batches; their runs' CPU seconds in the store: %.2f" % (batches, cpu))
+        check(cpu > QUOTA_S, "the stored CPU seconds pass the quota (%.2f s in all)" % cpu)
 
         st, _, doc = srv.json("POST", "/api/v1/runs", {"scenario": vehicle_scenario(duration=0.2)},
                               headers=bearer(ci))
