@@ -3,6 +3,7 @@
 // applied here as input tables, which `tvsim run` replays (docs/outputs.md).
 
 import { $ } from './dom.js';
+import { saveFile } from './plotexport.js';
 import { matFile } from './matfile.js';
 import { mergePatch, replayScenario } from './replay.js';
 
@@ -39,17 +40,6 @@ export async function replayDoc(s, fetchJSON) {
   return replayScenario(await sessionDoc(s, fetchJSON), s.inputInfo, s.controls || []);
 }
 
-function save(name, type, data) {
-  const url = URL.createObjectURL(new Blob([data], { type }));
-  const a = document.createElement('a');
-  a.href = url;
-  a.download = name;
-  document.body.append(a);
-  a.click();
-  a.remove();
-  setTimeout(() => URL.revokeObjectURL(url), 10000);
-}
-
 export function initDownloads(app) {
   const fetchJSON = async (url) => {
     const r = await fetch(url);
@@ -60,19 +50,19 @@ export function initDownloads(app) {
   const focus = () => (app.focus && app.focus.store ? app.focus : null);
   $('dl-csv').addEventListener('click', () => {
     const s = focus();
-    if (s) save(`${base(s)}.csv`, 'text/csv', traceCSV(s));
+    if (s) saveFile(`${base(s)}.csv`, 'text/csv', traceCSV(s));
   });
   $('dl-mat').addEventListener('click', async () => {
     const s = focus();
     if (!s) return;
     const doc = await replayDoc(s, fetchJSON);
     const units = Object.fromEntries(s.channels.map((c) => [c.name, c.unit]));
-    save(`${base(s)}.mat`, 'application/x-matlab-data', matFile(traceColumns(s), units, JSON.stringify(doc, null, 1)));
+    saveFile(`${base(s)}.mat`, 'application/x-matlab-data', matFile(traceColumns(s), units, JSON.stringify(doc, null, 1)));
   });
   $('dl-scenario').addEventListener('click', async () => {
     const s = focus();
     if (!s) return;
     const doc = await replayDoc(s, fetchJSON);
-    save(`${base(s)}_replay.json`, 'application/json', JSON.stringify(doc, null, 1) + '\n');
+    saveFile(`${base(s)}_replay.json`, 'application/json', JSON.stringify(doc, null, 1) + '\n');
   });
 }
