@@ -219,6 +219,15 @@ static int fail(tvsim_session *s, const char *what, double t)
     return TVSIM_ESOLVER;
 }
 
+/* fail() named by CVODE's return flag. */
+static int fail_cvode(tvsim_session *s, int flag, double t)
+{
+    char *name = CVodeGetReturnFlagName(flag); /* malloc'd by SUNDIALS */
+    int rc = fail(s, name ? name : "CVODE failure", t);
+    free(name);
+    return rc;
+}
+
 static int collect_breakpoints(tvsim_session *s)
 {
     double phase_t[8];
@@ -647,12 +656,7 @@ static int advance_interpolated(tvsim_session *s, double t_end)
         double target = ts < t_end ? ts : t_end;
         sunrealtype tret = s->cv_t;
         int flag = CVode(s->cvode, target, s->y, &tret, CV_ONE_STEP);
-        if (flag < 0) {
-            char *name = CVodeGetReturnFlagName(flag); /* malloc'd by SUNDIALS */
-            int rc = fail(s, name ? name : "CVODE failure", tret);
-            free(name);
-            return rc;
-        }
+        if (flag < 0) return fail_cvode(s, flag, tret);
         s->step_t0 = s->cv_t;
         s->step_t1 = s->cv_t = tret;
         N_VScale(1.0, s->y, s->y_end);
@@ -694,12 +698,7 @@ int tvsim_session_advance(tvsim_session *s, double t_end)
         double target = ts < t_end ? ts : t_end;
         sunrealtype tret = s->t;
         int flag = CVode(s->cvode, target, s->y, &tret, CV_NORMAL);
-        if (flag < 0) {
-            char *name = CVodeGetReturnFlagName(flag); /* malloc'd by SUNDIALS */
-            int rc = fail(s, name ? name : "CVODE failure", tret);
-            free(name);
-            return rc;
-        }
+        if (flag < 0) return fail_cvode(s, flag, tret);
         s->t = tret;
         if (flag == CV_ROOT_RETURN) {
             int roots[TVSIM__MAX_FRICTION + TVSIM__MAX_ROWS] = {0};
