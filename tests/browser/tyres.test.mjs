@@ -168,10 +168,11 @@ test('the Validation tab generates the report on the server while a session stre
   items.forEach(([id, cls], i) => { if (id !== st.cases[i].id || cls !== (st.cases[i].pass ? 'pass' : 'fail')) fail(`section ${i}: ${id} ${cls}`); });
   const fr = await page.$eval('#val-frame', (f) => ({ src: f.getAttribute('src'), sandbox: f.getAttribute('sandbox'), hidden: f.hidden }));
   if (fr.src !== '/api/v1/report/index.html' || fr.sandbox !== '' || fr.hidden) fail(`the iframe: ${JSON.stringify(fr)}`);
-  const frame = page.frames().find((f) => f.url().endsWith('/api/v1/report/index.html'));
-  if (!frame) fail('no frame with the report');
-  await frame.waitForSelector('#summary', { timeout: 60000 * SCALE });
-  const inner = await frame.textContent('#summary');
+  // The iframe navigates after its src is set (later on a busy machine): the
+  // frame locator waits for the report's page to load in it.
+  const summary = page.frameLocator('#val-frame').locator('#summary');
+  await summary.waitFor({ timeout: 60000 * SCALE }).catch(() => fail('no frame with the report\'s #summary'));
+  const inner = await summary.textContent();
   if (inner !== `${st.figures_pass} of ${total} figures pass`) fail(`the page's own summary "${inner}"`);
   for (const w of [1280, 1920]) {
     await page.setViewportSize({ width: w, height: 1000 });
