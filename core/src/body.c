@@ -10,7 +10,7 @@
 /* Wheel positions, the linear reference and the tyres' precomputed peaks. */
 void tvsim__body_setup(tvsim_session *s)
 {
-    const tvsim__vehicle_def *v = &s->sc.vehicle;
+    const tvsim__vehicle_def *v = &s->sc->vehicle;
     s->a_front = v->wheelbase * (1.0 - v->front_weight_fraction);
     s->a_rear = v->wheelbase * v->front_weight_fraction;
     double xs[4] = {s->a_front, s->a_front, -s->a_rear, -s->a_rear};
@@ -34,7 +34,7 @@ void tvsim__body_setup(tvsim_session *s)
 /* Steer angles, wheel loads, tyre slips and forces, and their sums on the body. */
 void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim__eval *ev)
 {
-    const tvsim__vehicle_def *v = &s->sc.vehicle;
+    const tvsim__vehicle_def *v = &s->sc->vehicle;
     const double *b = &y[s->i_body];
     double vx = b[3], vy = b[4], r = b[5], axf = b[6], ayf = b[7];
     double m = v->mass, l = v->wheelbase, h = v->cg_height;
@@ -65,7 +65,7 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
     ev->p_dissipated += ev->p_aero;
     for (int i = 0; i < 4; i++) {
         const tvsim_tire_params *tp = i < 2 ? &v->tire_front : &v->tire_rear;
-        double omega = y[s->i_omega + s->sc.driveline.wheel_link[i]];
+        double omega = y[s->i_omega + s->sc->driveline.wheel_link[i]];
         double cx = vx - r * s->wheel_y[i], cy = vy + r * s->wheel_x[i];
         double cd = 1.0, sd = 0.0; /* an unsteered wheel: cos 0 and sin 0 exactly */
         if (ev->steer[i] != 0.0) {
@@ -81,7 +81,7 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
         ev->alpha[i] = alpha;
         ev->vxw[i] = vxw;
         ev->vyw[i] = vyw;
-        ev->mu[i] = s->sc.road_mu[i] * mu_all;
+        ev->mu[i] = s->sc->road_mu[i] * mu_all;
         /* Relaxed slips where this tyre has a relaxation length, else the slips now. */
         double kr = s->relax_long && tp->relaxation_long > 0 ? y[s->i_relax + i] : kappa;
         double ar =
@@ -122,12 +122,13 @@ void tvsim__body_derivatives(const tvsim_session *s, const double *y, const tvsi
     d[2] = r;
     d[3] = ev->ax + r * vy; /* m (v_x' - r v_y) = sum F_x (§1b) */
     d[4] = ev->ay - r * vx;
-    d[5] = ev->mz / s->sc.vehicle.yaw_inertia;
-    d[6] = (ev->ax - b[6]) / s->sc.vehicle.load_transfer_tau;
-    d[7] = (ev->ay - b[7]) / s->sc.vehicle.load_transfer_tau;
+    d[5] = ev->mz / s->sc->vehicle.yaw_inertia;
+    d[6] = (ev->ax - b[6]) / s->sc->vehicle.load_transfer_tau;
+    d[7] = (ev->ay - b[7]) / s->sc->vehicle.load_transfer_tau;
     /* First-order relaxation of slip: sigma x' = |v| (x_ss - x). */
     for (int i = 0; i < 4; i++) {
-        const tvsim_tire_params *tp = i < 2 ? &s->sc.vehicle.tire_front : &s->sc.vehicle.tire_rear;
+        const tvsim_tire_params *tp =
+            i < 2 ? &s->sc->vehicle.tire_front : &s->sc->vehicle.tire_rear;
         double rate_v = fmax(fabs(ev->vxw[i]), TVSIM__V_LOW);
         if (s->relax_long)
             ydot[s->i_relax + i] = tp->relaxation_long > 0 ? rate_v / tp->relaxation_long *
@@ -148,7 +149,7 @@ void tvsim__single_track_eval(const tvsim_session *s, double t, const double *y,
 {
     /* Linear single-track reference (§4.6): states X, Y, psi, beta, gamma. */
     const double *b = &y[s->i_body];
-    double v = s->sc.initial_speed, beta = b[3], gamma = b[4];
+    double v = s->sc->initial_speed, beta = b[3], gamma = b[4];
     double delta = tvsim__signal(s, TVSIM__SIG_STEER, t);
     double nz = tvsim__signal(s, TVSIM__SIG_YAW_MOMENT, t);
     double db, dg;

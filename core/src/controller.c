@@ -18,7 +18,7 @@
  * friction element slipping backwards has the opposite gain. */
 static int actuator_gains(const tvsim_session *s, tvsim__controller_state *c, tvsim_error *err)
 {
-    const tvsim__driveline_def *full = &s->sc.driveline;
+    const tvsim__driveline_def *full = &s->sc->driveline;
     tvsim__driveline_def *def = malloc(sizeof *def);
     if (!def) return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     *def = *full;
@@ -39,7 +39,7 @@ static int actuator_gains(const tvsim_session *s, tvsim__controller_state *c, tv
         tvsim__dl_mode *mode = tvsim__driveline_mode(&dl, err);
         for (int a = 0; mode && a < 2; a++)
             for (int k = 0; k < 4; k++) {
-                int sig = s->sc.axle_signals[a][k];
+                int sig = s->sc->axle_signals[a][k];
                 c->gain[a][k] = 0.0;
                 if (sig < 0) continue;
                 double tau[TVSIM__MAX_LINKS] = {0}, wdot[TVSIM__MAX_LINKS];
@@ -76,7 +76,7 @@ int tvsim__controller_setup(const tvsim_session *s, tvsim__controller_state *c, 
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
             c->element[a][k] = -1;
-    if (s->sc.mode != TVSIM__MODE_VEHICLE || s->sc.body != TVSIM__BODY_TWO_TRACK) return TVSIM_OK;
+    if (s->sc->mode != TVSIM__MODE_VEHICLE || s->sc->body != TVSIM__BODY_TWO_TRACK) return TVSIM_OK;
     return actuator_gains(s, c, err);
 }
 
@@ -98,11 +98,11 @@ static double clamp(double x, double lo, double hi)
 static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *cs,
                          tvsim__inputs *in, int a, double dT, const double *omega, double t)
 {
-    const tvsim__driveline_def *def = &s->sc.driveline;
+    const tvsim__driveline_def *def = &s->sc->driveline;
     int best = -1;
     double best_gain = 0.0, cmd_max = 0.0, best_fade = 1.0;
     for (int k = 0; k < 4; k++) {
-        int sig = s->sc.axle_signals[a][k], e = cs->element[a][k];
+        int sig = s->sc->axle_signals[a][k], e = cs->element[a][k];
         if (sig < 0 || e < 0) continue;
         in->auto_on[sig] = 1;
         in->auto_value[sig] = 0.0; /* every other actuator of the axle rests */
@@ -131,14 +131,14 @@ static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *
             best = k;
             best_gain = g;
             best_fade = fade;
-            cmd_max = s->sc.signals[sig].max;
+            cmd_max = s->sc->signals[sig].max;
             if (el->kind == TVSIM__ELEM_MOTOR) cmd_max = fmin(cmd_max, el->max_torque);
         }
     }
     (void)t;
     if (fabs(dT) < 1e-9) return 0;
     if (best < 0) return 1; /* no actuator can move torque that way now */
-    int sig = s->sc.axle_signals[a][best];
+    int sig = s->sc->axle_signals[a][best];
     const tvsim__element_def *el = &def->elements[cs->element[a][best]];
     double want = dT / best_gain; /* positive for friction, signed for a motor */
     if (el->kind == TVSIM__ELEM_MOTOR) want = dT / cs->gain[a][best];
@@ -152,7 +152,7 @@ static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *
 /* Does this vehicle have anything the yaw controller can command? */
 static int has_actuators(const tvsim_session *s, const tvsim__controller_state *cs)
 {
-    if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) return 1;
+    if (s->sc->mechanism == TVSIM__MECH_IN_WHEEL) return 1;
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
             if (cs->element[a][k] >= 0) return 1;
@@ -162,8 +162,8 @@ static int has_actuators(const tvsim_session *s, const tvsim__controller_state *
 void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs, tvsim__inputs *in,
                             double t, const double *y, tvsim__eval *ev, double *ydot)
 {
-    const tvsim__controller_def *c = &s->sc.controller;
-    const tvsim__vehicle_def *v = &s->sc.vehicle;
+    const tvsim__controller_def *c = &s->sc->controller;
+    const tvsim__vehicle_def *v = &s->sc->vehicle;
     const double *b = &y[s->i_body];
     double vx = b[3], vy = b[4], r = b[5];
     double speed = fmax(fabs(vx), 0.5);
@@ -184,7 +184,8 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs,
     if (c->speed_control && tvsim__driver_holds_speed(s, t, y)) {
         double err_v = tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_SPEED_TARGET], t) - vx;
         double tq = c->speed_kp * err_v + c->speed_ki * xc[TVSIM__CX_SPEED];
-        double tq_max = v->motor.max_torque * (s->sc.mechanism == TVSIM__MECH_IN_WHEEL ? 4.0 : 1.0);
+        double tq_max =
+            v->motor.max_torque * (s->sc->mechanism == TVSIM__MECH_IN_WHEEL ? 4.0 : 1.0);
         double tq_c = clamp(tq, -tq_max, tq_max);
         ev->speed_torque = tq_c;
         cs->speed_torque = tq_c;
@@ -202,7 +203,7 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs,
     if (!enabled) {
         for (int a = 0; a < 2; a++)
             for (int k = 0; k < 4; k++)
-                if (s->sc.axle_signals[a][k] >= 0) in->auto_on[s->sc.axle_signals[a][k]] = 0;
+                if (s->sc->axle_signals[a][k] >= 0) in->auto_on[s->sc->axle_signals[a][k]] = 0;
         cs->ctrl_dT[0] = cs->ctrl_dT[1] = 0.0;
         if (ydot && s->n_ctrl) memcpy(&ydot[s->i_ctrl], dc, sizeof(double) * (size_t)s->n_ctrl);
         return;
@@ -232,7 +233,7 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs,
     for (int a = 0; a < 2; a++)
         for (int k = 0; k < 4; k++)
             can[a] |= cs->element[a][k] >= 0;
-    if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) can[0] = can[1] = 1;
+    if (s->sc->mechanism == TVSIM__MECH_IN_WHEEL) can[0] = can[1] = 1;
     int n_can = can[0] + can[1];
     for (int a = 0; a < 2; a++) {
         double w = a ? v->track_rear : v->track_front;
@@ -242,7 +243,7 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs,
         double dT = share / lever;
         cs->ctrl_dT[a] = 0.0;
         if (!can[a]) continue;
-        if (s->sc.mechanism == TVSIM__MECH_IN_WHEEL) {
+        if (s->sc->mechanism == TVSIM__MECH_IN_WHEEL) {
             cs->ctrl_dT[a] = dT; /* inputs.c adds -dT/2, +dT/2 to the left, right motors */
             continue;
         }

@@ -86,7 +86,7 @@ static double swd_steer(const tvsim__manoeuvre_def *m, double t)
  * ISO 3888-2 gates. */
 void tvsim__driver_setup(tvsim_session *s)
 {
-    tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
+    tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
     if (m->type == TVSIM__MANOEUVRE_STEP && m->amplitude == 0.0)
         m->amplitude = tvsim__steer_for_lateral(&s->ref, m->speed, m->lateral_acceleration);
     if (m->type == TVSIM__MANOEUVRE_SWD) {
@@ -102,11 +102,11 @@ void tvsim__driver_setup(tvsim_session *s)
 void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tvsim__inputs *in,
                         double t, const double *y)
 {
-    const tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
+    const tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
     if (m->type == TVSIM__MANOEUVRE_NONE) return;
     const double *b = &y[s->i_body];
-    int single = s->sc.body == TVSIM__BODY_SINGLE_TRACK;
-    double x = b[0], yy = b[1], psi = b[2], vx = single ? s->sc.initial_speed : b[3];
+    int single = s->sc->body == TVSIM__BODY_SINGLE_TRACK;
+    double x = b[0], yy = b[1], psi = b[2], vx = single ? s->sc->initial_speed : b[3];
     double steer = 0.0;
     switch (m->type) {
     case TVSIM__MANOEUVRE_STEP: {
@@ -125,7 +125,7 @@ void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tv
         double alpha = atan2(ty - yy, tx - x) - psi;
         alpha = atan2(sin(alpha), cos(alpha));
         double dist = hypot(tx - x, ty - yy);
-        steer = atan(2.0 * s->sc.vehicle.wheelbase * sin(alpha) / fmax(dist, 1.0));
+        steer = atan(2.0 * s->sc->vehicle.wheelbase * sin(alpha) / fmax(dist, 1.0));
         break;
     }
     case TVSIM__MANOEUVRE_DLC:
@@ -145,7 +145,7 @@ void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tv
         heading_err = atan2(sin(heading_err), cos(heading_err));
         double lateral_err = (yp - yf) * cos(atan(slope));
         steer = heading_err + atan(TVSIM__STANLEY_GAIN * lateral_err / (v + 1.0)) +
-                s->sc.vehicle.wheelbase * curv;
+                s->sc->vehicle.wheelbase * curv;
         break;
     }
     default:
@@ -159,7 +159,7 @@ void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tv
     }
     /* The speed the driver holds (a ramp for ISO 4138), until the manoeuvre
      * says to release the pedal. */
-    int target = s->sc.ctrl_signals[TVSIM__CTRL_SPEED_TARGET];
+    int target = s->sc->ctrl_signals[TVSIM__CTRL_SPEED_TARGET];
     if (target >= 0) {
         double v = m->speed;
         if (m->type == TVSIM__MANOEUVRE_CIRCLE && t > m->start)
@@ -171,7 +171,7 @@ void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tv
 
 int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y)
 {
-    const tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
+    const tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
     if (m->type == TVSIM__MANOEUVRE_NONE) return 1;
     if (m->type == TVSIM__MANOEUVRE_SWD) /* FMVSS 126: coast from the start of steer */
         return t < m->start;
@@ -183,7 +183,7 @@ int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y)
 /* Phase boundaries of the manoeuvre, for events and integrator stops. */
 int tvsim__driver_phases(const tvsim_session *s, double *times, const char **names, int max)
 {
-    const tvsim__manoeuvre_def *m = &s->sc.manoeuvre;
+    const tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
     int n = 0;
 #define PHASE(tt, nn)                                                                              \
     do {                                                                                           \

@@ -23,7 +23,7 @@ static double motor_torque(const tvsim__element_def *e, double command, double r
 
 void tvsim__element_torques(const tvsim_session *s, double t, const double *y, tvsim__eval *ev)
 {
-    const tvsim__driveline_def *def = &s->sc.driveline;
+    const tvsim__driveline_def *def = &s->sc->driveline;
     const double *omega = &y[s->i_omega];
     int fk = 0;
     for (int e = 0; e < def->n_elements; e++) {
@@ -45,8 +45,8 @@ void tvsim__element_torques(const tvsim_session *s, double t, const double *y, t
             ev->element_torque[e] = tq;
             ev->p_work += el->ratio * tq * omega[el->link_a];
             /* The battery supplies the motor power plus its losses (§4.4, §4.5 eq. 15). */
-            const tvsim__motor_def *md = el->losses == 1   ? &s->sc.vehicle.motor
-                                         : el->losses == 2 ? &s->sc.vehicle.control_motor
+            const tvsim__motor_def *md = el->losses == 1   ? &s->sc->vehicle.motor
+                                         : el->losses == 2 ? &s->sc->vehicle.control_motor
                                                            : NULL;
             double loss = md ? tvsim__motor_loss(md, tq, rotor) : 0.0;
             ev->p_motor_loss += loss;

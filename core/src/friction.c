@@ -11,7 +11,7 @@ double tvsim__friction_capacity(const tvsim_session *s, int k, double t)
     const tvsim__element_def *e = &s->dl.def->elements[s->dl.friction_element[k]];
     double c = tvsim__element_command(s, e, t);
     if (e->role == TVSIM__ROLE_SERVICE_BRAKE) /* the brake system's torque limit */
-        c = fmin(c, e->gain * s->sc.vehicle.max_brake_torque);
+        c = fmin(c, e->gain * s->sc->vehicle.max_brake_torque);
     return c > 0.0 ? c : 0.0;
 }
 
@@ -32,7 +32,7 @@ void tvsim__friction_stuck_torques(const tvsim_session *s, const tvsim__eval *ev
     const tvsim__dl_mode *mode = s->dl.current;
     if (!mode) return;
     tvsim__driveline_multipliers(&s->dl, mode, ev->omega_dot, ev->tau, lambda);
-    int row = s->sc.driveline.n_rows;
+    int row = s->sc->driveline.n_rows;
     for (int k = 0; k < s->dl.n_friction; k++)
         torque[k] = s->dl.state[k] == TVSIM__FRICTION_STICK ? -lambda[row++] : 0.0;
 }
@@ -40,7 +40,7 @@ void tvsim__friction_stuck_torques(const tvsim_session *s, const tvsim__eval *ev
 /* The size of slip speeds at element k, for round-off bands: |c_a w_a| + |c_b w_b|. */
 static double slip_scale(const tvsim_session *s, int k, const double *y)
 {
-    const tvsim__element_def *e = &s->sc.driveline.elements[s->dl.friction_element[k]];
+    const tvsim__element_def *e = &s->sc->driveline.elements[s->dl.friction_element[k]];
     return fabs(e->c_a * y[s->i_omega + e->link_a]) +
            (e->link_b != TVSIM__GROUND ? fabs(e->c_b * y[s->i_omega + e->link_b]) : 0.0);
 }
@@ -147,7 +147,7 @@ void tvsim__friction_events(tvsim_session *s, double t, uint32_t stuck_before)
     uint32_t mask1 = tvsim__driveline_stuck_mask(&s->dl);
     for (int k = 0; k < s->dl.n_friction; k++) {
         uint32_t bit = (uint32_t)1 << k;
-        const char *name = s->sc.driveline.elements[s->dl.friction_element[k]].name;
+        const char *name = s->sc->driveline.elements[s->dl.friction_element[k]].name;
         if ((mask1 & bit) && !(stuck_before & bit))
             tvsim__session_event(s, t, TVSIM_EVENT_STICK, "%s stuck", name);
         if (!(mask1 & bit) && (stuck_before & bit))

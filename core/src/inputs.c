@@ -12,16 +12,16 @@ double tvsim__signal(const tvsim_session *s, int signal, double t)
         return in->auto_value[signal];
     if (in->overridden[signal]) return in->override_value[signal];
     if (in->table_valid && in->table_t == t) return in->table_value[signal];
-    return tvsim__table_eval(&s->sc.signals[signal].table, t);
+    return tvsim__table_eval(&s->sc->signals[signal].table, t);
 }
 
 void tvsim__signals_at(tvsim_session *s, double t)
 {
     tvsim__inputs *in = &s->in;
     /* Tables do not change during a session, so a value is valid while t is. */
-    for (int i = 0; i < s->sc.n_signals; i++)
+    for (int i = 0; i < s->sc->n_signals; i++)
         in->table_value[i] =
-            tvsim__table_eval_cursor(&s->sc.signals[i].table, t, &in->table_cursor[i]);
+            tvsim__table_eval_cursor(&s->sc->signals[i].table, t, &in->table_cursor[i]);
     in->table_t = t;
     in->table_valid = 1;
 }
@@ -49,7 +49,7 @@ static double drive_command(const tvsim_session *s, const tvsim__element_def *e,
 
 double tvsim__element_command(const tvsim_session *s, const tvsim__element_def *e, double t)
 {
-    if (e->role == TVSIM__ROLE_DRIVE && s->sc.mode == TVSIM__MODE_VEHICLE)
+    if (e->role == TVSIM__ROLE_DRIVE && s->sc->mode == TVSIM__MODE_VEHICLE)
         return drive_command(s, e, t);
     return e->gain * tvsim__signal(s, e->signal, t);
 }

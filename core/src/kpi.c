@@ -159,15 +159,15 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
     k->i_omega_l = tvsim_session_channel_index(s, "omega_left");
     k->i_omega_r = tvsim_session_channel_index(s, "omega_right");
     k->battery_index = tvsim_session_channel_index(s, "energy_battery");
-    k->man = s->sc.manoeuvre;
+    k->man = s->sc->manoeuvre;
     k->dlc = s->driver.dlc;
-    k->wheelbase = s->sc.vehicle.wheelbase;
-    k->vehicle = s->sc.mode == TVSIM__MODE_VEHICLE;
-    k->controller = k->vehicle && s->sc.controller.mode != TVSIM__CTRL_OFF;
+    k->wheelbase = s->sc->vehicle.wheelbase;
+    k->vehicle = s->sc->mode == TVSIM__MODE_VEHICLE;
+    k->controller = k->vehicle && s->sc->controller.mode != TVSIM__CTRL_OFF;
     k->i_yaw_ref = tvsim_session_channel_index(s, "yaw_rate_ref");
     k->i_saturated = tvsim_session_channel_index(s, "tvd_saturated");
     k->i_yaw_moment = tvsim_session_channel_index(s, "yaw_moment");
-    const tvsim__driveline_def *def = &s->sc.driveline;
+    const tvsim__driveline_def *def = &s->sc->driveline;
     for (int e = 0; e < def->n_elements && k->n_act < TVSIM__KPI_MAX_ACTUATORS; e++) {
         const tvsim__element_def *el = &def->elements[e];
         if (el->role != TVSIM__ROLE_ACTUATOR) continue;
@@ -182,7 +182,7 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
         a->prescribed = el->kind == TVSIM__ELEM_TORQUE;
         if (a->torque < 0) continue;
         /* Capacity (or torque) = gain * command, the command within its range. */
-        double cmd_max = el->signal >= 0 ? s->sc.signals[el->signal].max : 1.0;
+        double cmd_max = el->signal >= 0 ? s->sc->signals[el->signal].max : 1.0;
         a->limit = fabs(el->gain ? el->gain : 1.0) * cmd_max;
         if (el->kind == TVSIM__ELEM_MOTOR && el->max_torque > 0)
             a->limit = fmin(a->limit, el->max_torque);

@@ -20,16 +20,16 @@ void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval 
     int n = s->dl.n;
     memset(ev, 0, sizeof *ev);
     tvsim__signals_at(s, t); /* every table once, not at each use */
-    if (s->sc.body == TVSIM__BODY_SINGLE_TRACK) {
+    if (s->sc->body == TVSIM__BODY_SINGLE_TRACK) {
         tvsim__driver_eval(s, &s->driver, &s->in, t, y);
         tvsim__single_track_eval(s, t, y, ev, ydot);
         return;
     }
-    if (s->sc.mode == TVSIM__MODE_VEHICLE) {
+    if (s->sc->mode == TVSIM__MODE_VEHICLE) {
         tvsim__driver_eval(s, &s->driver, &s->in, t, y); /* the manoeuvre's steer and speed */
         tvsim__body_forces(s, t, y, ev);
         for (int i = 0; i < 4; i++)
-            ev->tau[s->sc.driveline.wheel_link[i]] += ev->tau_road[i];
+            ev->tau[s->sc->driveline.wheel_link[i]] += ev->tau_road[i];
         if (s->n_ctrl && !s->ctrl.ecu_mode)
             tvsim__controller_eval(s, &s->ctrl, &s->in, t, y, ev, ydot);
         else if (s->n_ctrl)
@@ -45,8 +45,8 @@ void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval 
         ev->p_mesh_loss = -p;
         ev->p_dissipated += ev->p_mesh_loss;
     }
-    if (s->sc.mode == TVSIM__MODE_VEHICLE) {
-        if (!s->n_ctrl || s->sc.controller.mode == TVSIM__CTRL_OFF) {
+    if (s->sc->mode == TVSIM__MODE_VEHICLE) {
+        if (!s->n_ctrl || s->sc->controller.mode == TVSIM__CTRL_OFF) {
             double gref, bref, vx = y[s->i_body + 3];
             tvsim_single_track_steady_state(&s->ref, fmax(fabs(vx), TVSIM__V_LOW),
                                             ev->steer[0] * 0.5 + ev->steer[1] * 0.5, &gref, &bref);
@@ -67,10 +67,10 @@ double tvsim__model_kinetic_energy(const tvsim_session *s, const double *y)
     double ke = 0.0;
     for (int i = 0; i < s->dl.n; i++)
         ke += 0.5 * s->dl.inertia[i] * y[s->i_omega + i] * y[s->i_omega + i];
-    if (s->sc.mode == TVSIM__MODE_VEHICLE && s->sc.body == TVSIM__BODY_TWO_TRACK) {
+    if (s->sc->mode == TVSIM__MODE_VEHICLE && s->sc->body == TVSIM__BODY_TWO_TRACK) {
         const double *b = &y[s->i_body];
-        ke += 0.5 * s->sc.vehicle.mass * (b[3] * b[3] + b[4] * b[4]) +
-              0.5 * s->sc.vehicle.yaw_inertia * b[5] * b[5];
+        ke += 0.5 * s->sc->vehicle.mass * (b[3] * b[3] + b[4] * b[4]) +
+              0.5 * s->sc->vehicle.yaw_inertia * b[5] * b[5];
     }
     return ke;
 }
@@ -156,25 +156,25 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
 
 int tvsim__model_setup(tvsim_session *s, tvsim_error *err)
 {
-    const tvsim__vehicle_def *v = &s->sc.vehicle;
-    int rc = tvsim__driveline_init(&s->dl, &s->sc.driveline, err);
+    const tvsim__vehicle_def *v = &s->sc->vehicle;
+    int rc = tvsim__driveline_init(&s->dl, &s->sc->driveline, err);
     if (rc != TVSIM_OK) return rc;
     int n = s->dl.n;
     s->i_omega = 0;
     s->i_body = n;
     s->relax_long = s->relax_lat = 0;
-    if (s->sc.mode == TVSIM__MODE_VEHICLE) {
+    if (s->sc->mode == TVSIM__MODE_VEHICLE) {
         tvsim__body_setup(s);
         tvsim__driver_setup(s);
-        if (s->sc.body == TVSIM__BODY_TWO_TRACK) {
+        if (s->sc->body == TVSIM__BODY_TWO_TRACK) {
             s->relax_long = v->tire_front.relaxation_long > 0 || v->tire_rear.relaxation_long > 0;
             s->relax_lat = v->tire_front.relaxation_lat > 0 || v->tire_rear.relaxation_lat > 0;
             s->i_relax = s->i_body + 8;
             s->i_ctrl = s->i_relax + 4 * (s->relax_long + s->relax_lat);
-            const tvsim__controller_def *c = &s->sc.controller;
+            const tvsim__controller_def *c = &s->sc->controller;
             s->n_ctrl = (c->mode != TVSIM__CTRL_OFF || c->speed_control) ? TVSIM__CX_COUNT : 0;
             s->ctrl.ecu_mode = s->n_ctrl && c->sample_rate > 0;
-            memcpy(s->ctrl.sig_ctrl, s->sc.ctrl_signals, sizeof s->ctrl.sig_ctrl);
+            memcpy(s->ctrl.sig_ctrl, s->sc->ctrl_signals, sizeof s->ctrl.sig_ctrl);
             s->i_work = s->i_ctrl + s->n_ctrl;
         } else {
             s->i_relax = s->i_body + 5;
@@ -193,7 +193,7 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err)
 static void consistent_speeds(const tvsim_session *s, const double *target, const double *weight,
                               double *omega)
 {
-    const tvsim__driveline_def *def = &s->sc.driveline;
+    const tvsim__driveline_def *def = &s->sc->driveline;
     int n = def->n_links, m = def->n_rows;
     double a[TVSIM__MAX_ACTIVE_ROWS * TVSIM__MAX_LINKS] = {0};
     double nsp[TVSIM__MAX_LINKS * TVSIM__MAX_LINKS];
@@ -223,18 +223,18 @@ static void consistent_speeds(const tvsim_session *s, const double *target, cons
 
 void tvsim__model_initial_state(tvsim_session *s, double *y)
 {
-    const tvsim__driveline_def *def = &s->sc.driveline;
+    const tvsim__driveline_def *def = &s->sc->driveline;
     memset(y, 0, sizeof(double) * (size_t)s->n_state);
     double target[TVSIM__MAX_LINKS], weight[TVSIM__MAX_LINKS];
     double spin = 0.0;
-    if (s->sc.mode == TVSIM__MODE_VEHICLE) {
-        spin = s->sc.initial_speed / s->sc.vehicle.tire_rear.radius;
-        if (s->sc.body == TVSIM__BODY_TWO_TRACK) {
-            y[s->i_body + 0] = s->sc.initial_x;
-            y[s->i_body + 3] = s->sc.initial_speed;
+    if (s->sc->mode == TVSIM__MODE_VEHICLE) {
+        spin = s->sc->initial_speed / s->sc->vehicle.tire_rear.radius;
+        if (s->sc->body == TVSIM__BODY_TWO_TRACK) {
+            y[s->i_body + 0] = s->sc->initial_x;
+            y[s->i_body + 3] = s->sc->initial_speed;
         }
     } else {
-        spin = s->sc.initial_case_speed;
+        spin = s->sc->initial_case_speed;
     }
     for (int k = 0; k < def->n_links; k++) {
         target[k] = 0.0;
@@ -243,8 +243,9 @@ void tvsim__model_initial_state(tvsim_session *s, double *y)
     for (int i = 0; i < 4; i++) {
         int w = def->wheel_link[i];
         if (w < 0) continue;
-        const tvsim_tire_params *tp = i < 2 ? &s->sc.vehicle.tire_front : &s->sc.vehicle.tire_rear;
-        target[w] = s->sc.mode == TVSIM__MODE_VEHICLE ? s->sc.initial_speed / tp->radius : spin;
+        const tvsim_tire_params *tp =
+            i < 2 ? &s->sc->vehicle.tire_front : &s->sc->vehicle.tire_rear;
+        target[w] = s->sc->mode == TVSIM__MODE_VEHICLE ? s->sc->initial_speed / tp->radius : spin;
         weight[w] = 1.0;
     }
     if (def->case_link >= 0) {

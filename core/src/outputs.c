@@ -109,10 +109,10 @@ static void element_channel_name(const tvsim__element_def *e, char *out, size_t 
 
 void tvsim__outputs_setup(tvsim_session *s)
 {
-    const tvsim__driveline_def *def = &s->sc.driveline;
+    const tvsim__driveline_def *def = &s->sc->driveline;
     char name[64];
     add_channel(s, "t", "s", TVSIM__CH_TIME, 0);
-    if (s->sc.mode == TVSIM__MODE_VEHICLE) {
+    if (s->sc->mode == TVSIM__MODE_VEHICLE) {
         static const struct {
             const char *n, *u;
             int src;
@@ -129,7 +129,7 @@ void tvsim__outputs_setup(tvsim_session *s)
                     {"steer", "rad", TVSIM__CH_STEER}};
         for (size_t i = 0; i < sizeof body / sizeof body[0]; i++)
             add_channel(s, body[i].n, body[i].u, body[i].src, 0);
-        if (s->sc.body == TVSIM__BODY_TWO_TRACK) {
+        if (s->sc->body == TVSIM__BODY_TWO_TRACK) {
             static const struct {
                 const char *stem, *u;
                 int src;
@@ -145,7 +145,7 @@ void tvsim__outputs_setup(tvsim_session *s)
                     snprintf(name, sizeof name, "%s_%s", per_wheel[c].stem, wheel_tag[i]);
                     add_channel(s, name, per_wheel[c].u, per_wheel[c].src, i);
                 }
-            if (s->sc.controller.mode != TVSIM__CTRL_OFF) {
+            if (s->sc->controller.mode != TVSIM__CTRL_OFF) {
                 add_channel(s, "yaw_moment_demand", "N*m", TVSIM__CH_MZ_DEMAND, 0);
                 add_channel(s, "tvd_saturated", "1", TVSIM__CH_SATURATED, 0);
             }
@@ -174,9 +174,9 @@ void tvsim__outputs_setup(tvsim_session *s)
     add_channel(s, "power_loss", "W", TVSIM__CH_POWER_LOSS, 0);
     add_channel(s, "energy", "J", TVSIM__CH_ENERGY, 0);
     add_channel(s, "energy_dissipated", "J", TVSIM__CH_DISSIPATED, 0);
-    if (s->sc.body == TVSIM__BODY_TWO_TRACK)
+    if (s->sc->body == TVSIM__BODY_TWO_TRACK)
         add_channel(s, "power_mesh_loss", "W", TVSIM__CH_MESH_LOSS, 0);
-    if (s->sc.mode == TVSIM__MODE_VEHICLE && s->sc.body == TVSIM__BODY_TWO_TRACK) {
+    if (s->sc->mode == TVSIM__MODE_VEHICLE && s->sc->body == TVSIM__BODY_TWO_TRACK) {
         add_channel(s, "power_motor_loss", "W", TVSIM__CH_MOTOR_LOSS, 0);
         add_channel(s, "power_rolling", "W", TVSIM__CH_P_ROLLING, 0);
         add_channel(s, "power_aero", "W", TVSIM__CH_P_AERO, 0);
@@ -185,7 +185,7 @@ void tvsim__outputs_setup(tvsim_session *s)
         add_channel(s, "power_battery", "W", TVSIM__CH_BATTERY_POWER, 0);
         add_channel(s, "energy_battery", "J", TVSIM__CH_BATTERY_ENERGY, 0);
     }
-    if (s->sc.mode == TVSIM__MODE_RIG || s->sc.body == TVSIM__BODY_TWO_TRACK)
+    if (s->sc->mode == TVSIM__MODE_RIG || s->sc->body == TVSIM__BODY_TWO_TRACK)
         for (int i = 0; i < def->n_links; i++) {
             snprintf(name, sizeof name, "link.%s.omega", def->links[i].name);
             add_channel(s, name, "rad/s", TVSIM__CH_LINK_OMEGA, i);
@@ -213,7 +213,7 @@ int tvsim__outputs_find(const tvsim_session *s, tvsim__out_kind kind, int index)
 void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsim__eval *ev,
                          const double *tc, const double *lambda, double *out)
 {
-    const tvsim__driveline_def *def = &s->sc.driveline;
+    const tvsim__driveline_def *def = &s->sc->driveline;
     /* Stuck friction elements carry -lambda (§1). */
     for (int k = 0; k < s->dl.n_friction; k++)
         if (s->dl.state[k] == TVSIM__FRICTION_STICK)
@@ -221,9 +221,11 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
     /* Half-shaft torque T_hs = J w' - (torques from the road side) (§1b): the
      * road side is tyre + rolling resistance, rig loads and service brakes. */
     double road[4] = {0};
-    int n_wheels = s->sc.mode == TVSIM__MODE_RIG ? 2 : s->sc.body == TVSIM__BODY_TWO_TRACK ? 4 : 0;
+    int n_wheels = s->sc->mode == TVSIM__MODE_RIG         ? 2
+                   : s->sc->body == TVSIM__BODY_TWO_TRACK ? 4
+                                                          : 0;
     for (int i = 0; i < n_wheels; i++)
-        road[i] = s->sc.mode == TVSIM__MODE_VEHICLE ? ev->tau_road[i] : 0.0;
+        road[i] = s->sc->mode == TVSIM__MODE_VEHICLE ? ev->tau_road[i] : 0.0;
     for (int e = 0; e < def->n_elements; e++) {
         const tvsim__element_def *el = &def->elements[e];
         if (el->role != TVSIM__ROLE_LOAD && el->role != TVSIM__ROLE_SERVICE_BRAKE) continue;
@@ -238,16 +240,16 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
         ths[i] = s->dl.inertia[w] * ev->omega_dot[w] - road[i];
     }
     const double *b = &y[s->i_body];
-    int two_track = s->sc.mode == TVSIM__MODE_VEHICLE && s->sc.body == TVSIM__BODY_TWO_TRACK;
-    int single = s->sc.body == TVSIM__BODY_SINGLE_TRACK;
+    int two_track = s->sc->mode == TVSIM__MODE_VEHICLE && s->sc->body == TVSIM__BODY_TWO_TRACK;
+    int single = s->sc->body == TVSIM__BODY_SINGLE_TRACK;
     double vx = 0, vy = 0, r = 0;
     if (two_track) {
         vx = b[3];
         vy = b[4];
         r = b[5];
     } else if (single) {
-        vx = s->sc.initial_speed * cos(b[3]);
-        vy = s->sc.initial_speed * sin(b[3]);
+        vx = s->sc->initial_speed * cos(b[3]);
+        vy = s->sc->initial_speed * sin(b[3]);
         r = b[4];
     }
     for (int c = 0; c < s->n_channels; c++) {
@@ -322,7 +324,7 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
         }
         case TVSIM__CH_YAW_MOMENT: {
             /* From the drive-torque difference (§5): (w/2 r)(dT_F cos d + dT_R), left +. */
-            const tvsim__vehicle_def *v = &s->sc.vehicle;
+            const tvsim__vehicle_def *v = &s->sc->vehicle;
             double d = 0.5 * (ev->steer[0] + ev->steer[1]);
             val = v->track_front / (2 * v->tire_front.radius) * (ths[1] - ths[0]) * cos(d) +
                   v->track_rear / (2 * v->tire_rear.radius) * (ths[3] - ths[2]);

@@ -142,7 +142,7 @@ static void emit_sample(tvsim_session *s)
 
 static double ecu_tick_time(const tvsim_session *s, long k)
 {
-    return (double)k / s->sc.controller.sample_rate;
+    return (double)k / s->sc->controller.sample_rate;
 }
 
 /* ECU mode: the controller runs at this tick and its commands are held. */
@@ -163,7 +163,7 @@ static void ecu_sample(tvsim_session *s)
 
 static double sample_time(const tvsim_session *s, long k)
 {
-    return (double)k / s->sc.sample_rate;
+    return (double)k / s->sc->sample_rate;
 }
 
 /* The next discontinuity: a table breakpoint or an ECU tick. */
@@ -234,14 +234,14 @@ static int collect_breakpoints(tvsim_session *s)
     const char *phase_name[8];
     int n_phase = tvsim__driver_phases(s, phase_t, phase_name, 8);
     size_t total = (size_t)n_phase;
-    for (int i = 0; i < s->sc.n_signals; i++)
-        total += s->sc.signals[i].table.n;
+    for (int i = 0; i < s->sc->n_signals; i++)
+        total += s->sc->signals[i].table.n;
     free(s->breakpoints);
     s->breakpoints = malloc(sizeof(double) * (total + 1));
     if (!s->breakpoints) return TVSIM_ENOMEM;
     size_t n = 0;
-    for (int i = 0; i < s->sc.n_signals; i++) {
-        const tvsim__table *tb = &s->sc.signals[i].table;
+    for (int i = 0; i < s->sc->n_signals; i++) {
+        const tvsim__table *tb = &s->sc->signals[i].table;
         if (tb->n < 2) continue;
         for (size_t k = 0; k < tb->n; k++)
             if (tb->t[k] > 0.0) s->breakpoints[n++] = tb->t[k];
@@ -271,10 +271,10 @@ static int collect_breakpoints(tvsim_session *s)
 /* Absolute tolerances per state component, scaled from solver.atol (speeds). */
 static void set_abstol(tvsim_session *s)
 {
-    double *a = N_VGetArrayPointer(s->abstol), base = s->sc.solver.atol;
+    double *a = N_VGetArrayPointer(s->abstol), base = s->sc->solver.atol;
     for (int i = 0; i < s->n_state; i++)
         a[i] = base;
-    if (s->sc.mode == TVSIM__MODE_VEHICLE) {
+    if (s->sc->mode == TVSIM__MODE_VEHICLE) {
         a[s->i_body + 0] = a[s->i_body + 1] = 100.0 * base; /* positions, m */
         for (int i = s->i_relax; i < s->i_work; i++)
             a[i] = 0.01 * base; /* slips */
@@ -337,7 +337,12 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     }
     s->events = events;
-    int rc = tvsim__scenario_copy(&s->sc, scenario);
+    s->sc = malloc(sizeof *s->sc);
+    int rc = s->sc ? tvsim__scenario_copy(s->sc, scenario) : TVSIM_ENOMEM;
+    if (rc != TVSIM_OK) {
+        free(s->sc);
+        s->sc = NULL;
+    }
     if (rc == TVSIM_OK) rc = tvsim__model_setup(s, err);
     if (rc == TVSIM_OK) rc = collect_breakpoints(s);
     if (rc == TVSIM_OK && SUNContext_Create(NULL, &s->ctx) != 0) rc = TVSIM_ENOMEM;
@@ -363,7 +368,7 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
             for (int k = 0; k < 3; k++) /* no equation reads an energy (model.c) */
                 tvsim__newton_set_passive(s->ls, s->i_work + k);
         }
-        s->cvode = CVodeCreate(s->sc.solver.adams ? CV_ADAMS : CV_BDF, s->ctx);
+        s->cvode = CVodeCreate(s->sc->solver.adams ? CV_ADAMS : CV_BDF, s->ctx);
         if (!s->ls || !s->cvode) rc = TVSIM_ENOMEM;
     }
     if (rc == TVSIM_OK) rc = start_state(s, err);
@@ -372,11 +377,11 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         int f = CVodeInit(s->cvode, rhs_fn, 0.0, s->y);
         f = f ? f : CVodeSetUserData(s->cvode, s);
         f = f ? f : CVodeSetErrHandlerFn(s->cvode, cvode_error_handler, s);
-        f = f ? f : CVodeSVtolerances(s->cvode, s->sc.solver.rtol, s->abstol);
+        f = f ? f : CVodeSVtolerances(s->cvode, s->sc->solver.rtol, s->abstol);
         f = f ? f : CVodeSetLinearSolver(s->cvode, s->ls, s->jac);
         f = f ? f : CVodeSetLinSysFn(s->cvode, linsys_fn);
-        f = f ? f : CVodeSetMaxNumSteps(s->cvode, s->sc.solver.max_steps);
-        if (!f && s->sc.solver.max_step > 0) f = CVodeSetMaxStep(s->cvode, s->sc.solver.max_step);
+        f = f ? f : CVodeSetMaxNumSteps(s->cvode, s->sc->solver.max_steps);
+        if (!f && s->sc->solver.max_step > 0) f = CVodeSetMaxStep(s->cvode, s->sc->solver.max_step);
         if (!f && s->dl.n_friction + s->dl.n_lossy > 0) {
             f = CVodeRootInit(s->cvode, s->dl.n_friction + s->dl.n_lossy, root_fn);
             f = f ? f : CVodeSetNoInactiveRootWarn(s->cvode);
@@ -413,7 +418,8 @@ void tvsim_session_free(tvsim_session *s)
     free(s->ch_lo);
     if (s->ctx) SUNContext_Free(&s->ctx);
     tvsim__driveline_release(&s->dl);
-    tvsim__scenario_release(&s->sc);
+    if (s->sc) tvsim__scenario_release(s->sc);
+    free(s->sc);
     free(s->breakpoints);
     free(s->samples);
     free(s->events);
@@ -647,10 +653,10 @@ static int advance_interpolated(tvsim_session *s, double t_end)
         }
         /* One step. tout only sizes CVODE's first step after a (re)start: the
          * same as the exact path's, so both take the same steps. */
-        if (++s->steps_since_sample > s->sc.solver.max_steps) {
+        if (++s->steps_since_sample > s->sc->solver.max_steps) {
             snprintf(s->error, sizeof s->error,
                      "%ld steps taken before reaching the next sample (solver.max_steps)",
-                     s->sc.solver.max_steps);
+                     s->sc->solver.max_steps);
             return fail(s, "CV_TOO_MUCH_WORK", s->cv_t);
         }
         double target = ts < t_end ? ts : t_end;
@@ -683,7 +689,7 @@ int tvsim_session_advance(tvsim_session *s, double t_end)
 {
     if (!s || !isfinite(t_end)) return TVSIM_EINVAL;
     if (s->failed) return TVSIM_ESTATE;
-    if (!s->sc.solver.exact_output) return advance_interpolated(s, t_end);
+    if (!s->sc->solver.exact_output) return advance_interpolated(s, t_end);
     const double eps = 1e-12 * (1.0 + fabs(t_end));
     while (s->t < t_end - eps) {
         if (s->sample_count >= s->sample_cap)
@@ -778,8 +784,8 @@ int tvsim_session_set_sample_capacity(tvsim_session *s, size_t max_samples)
 
 static int find_signal(const tvsim_session *s, const char *name)
 {
-    for (int i = 0; i < s->sc.n_signals; i++)
-        if (strcmp(s->sc.signals[i].name, name) == 0) return i;
+    for (int i = 0; i < s->sc->n_signals; i++)
+        if (strcmp(s->sc->signals[i].name, name) == 0) return i;
     return -1;
 }
 
@@ -788,7 +794,7 @@ int tvsim_session_set_input(tvsim_session *s, const char *name, double value)
     if (!s || !name) return TVSIM_EINVAL;
     int i = find_signal(s, name);
     if (i < 0) return TVSIM_ENOINPUT;
-    const tvsim__signal_def *sig = &s->sc.signals[i];
+    const tvsim__signal_def *sig = &s->sc->signals[i];
     if (!isfinite(value) || value < sig->min || value > sig->max) return TVSIM_ERANGE;
     s->in.overridden[i] = 1;
     s->in.override_value[i] = value;
@@ -808,19 +814,19 @@ int tvsim_session_get_input(const tvsim_session *s, const char *name, double *va
 
 size_t tvsim_session_input_count(const tvsim_session *s)
 {
-    return s ? (size_t)s->sc.n_signals : 0;
+    return s ? (size_t)s->sc->n_signals : 0;
 }
 
 const char *tvsim_session_input_name(const tvsim_session *s, size_t index)
 {
-    return s && index < (size_t)s->sc.n_signals ? s->sc.signals[index].name : NULL;
+    return s && index < (size_t)s->sc->n_signals ? s->sc->signals[index].name : NULL;
 }
 
 int tvsim_session_input_info(const tvsim_session *s, size_t index, const char **unit, double *min,
                              double *max, double *value)
 {
-    if (!s || index >= (size_t)s->sc.n_signals) return TVSIM_EINVAL;
-    const tvsim__signal_def *sig = &s->sc.signals[index];
+    if (!s || index >= (size_t)s->sc->n_signals) return TVSIM_EINVAL;
+    const tvsim__signal_def *sig = &s->sc->signals[index];
     if (unit) *unit = sig->unit;
     if (min) *min = sig->min;
     if (max) *max = sig->max;
@@ -853,7 +859,7 @@ int tvsim_session_channel_index(const tvsim_session *s, const char *name)
 
 double tvsim_session_sample_rate(const tvsim_session *s)
 {
-    return s ? s->sc.sample_rate : 0.0;
+    return s ? s->sc->sample_rate : 0.0;
 }
 
 double tvsim_session_time(const tvsim_session *s)
