@@ -60,4 +60,9 @@ void tvsim__newton_reset_counts(SUNLinearSolver ls);
 /* Size of the core last factored (tests, the benchmark); -1 if none. */
 int tvsim__newton_core_size(SUNLinearSolver ls);
 
+/* Give a serial vector (and every clone CVODE makes of it) this project's
+ * optimised copies of the serial operations CVODE uses, same arithmetic
+ * (nvector.c). */
+void tvsim__nvector_fast_ops(N_Vector v);
+
 #endif

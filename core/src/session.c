@@ -360,6 +360,12 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         if (!s->samples || !s->y || !s->abstol || !s->jac || !s->y_end || !s->y_tmp ||
             !s->node_out || !s->ch_lo)
             rc = TVSIM_ENOMEM;
+        else { /* CVODE clones s->y: its vectors all get the optimised operations */
+            tvsim__nvector_fast_ops(s->y);
+            tvsim__nvector_fast_ops(s->abstol);
+            tvsim__nvector_fast_ops(s->y_end);
+            tvsim__nvector_fast_ops(s->y_tmp);
+        }
     }
     if (rc == TVSIM_OK) {
         s->ls = tvsim__newton_solver(s->n_state, s->ctx); /* newton.c */
