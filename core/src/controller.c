@@ -11,6 +11,10 @@
 
 /* Slip over which the allocator fades a clutch or brake out near zero, rad/s. */
 #define TVSIM__SLIP_FADE 0.5
+/* Dead band of an axle's torque difference for a clutch or brake, N*m: below it
+ * the element stays open, so round-off in the yaw moment demand of a car going
+ * straight (~1e-9 N*m) never engages it (physics.md §5, "allocation"). */
+#define TVSIM__DT_DEADBAND 0.01
 
 /* Quasi-static gain of each actuator: d(T_R - T_L)/d(command) on its axle with
  * every wheel held and the actuator slipping forwards (s > 0), from the
@@ -137,6 +141,13 @@ static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *
     }
     (void)t;
     if (fabs(dT) < 1e-9) return 0;
+    if (best < 0 || def->elements[cs->element[a][best]].kind == TVSIM__ELEM_FRICTION) {
+        /* A continuous dead band for clutches and brakes: the capacity grows from
+         * 0 at |dT| = band, where the element's own root (capacity appears)
+         * switches it to slipping; inside it nothing is wanted (not saturated). */
+        dT = copysign(fmax(fabs(dT) - TVSIM__DT_DEADBAND, 0.0), dT);
+        if (dT == 0.0) return 0;
+    }
     if (best < 0) return 1; /* no actuator can move torque that way now */
     int sig = s->sc->axle_signals[a][best];
     const tvsim__element_def *el = &def->elements[cs->element[a][best]];

@@ -52,6 +52,45 @@ static void ayc_low_mu(void)
     tu_free(&open);
 }
 
+/* Driving straight with the yaw controller on, every clutch and brake stays
+ * open: the yaw moment demand is round-off (1e-10 N*m), inside the allocator's
+ * dead band, so no stick/slip root fires on noise and nothing saturates
+ * (physics.md §5, "dead band"). Then a steer engages the actuator. */
+static void dead_band(void)
+{
+    static const struct {
+        const char *mechanism, *params;
+    } cases[] = {{"ayc", ""},
+                 {"magna", ""},
+                 {"zf", ""},
+                 {"elsd", ""},
+                 {"ntu", ",\"params\":{\"brake_model\":\"friction\"}"}};
+    const char *fmt = "{\"vehicle\":\"awd_1700\",\"duration\":3,\"road\":{\"mu\":0.35},"
+                      "\"driveline\":{\"mechanism\":\"%s\",\"axle\":\"rear\"%s},"
+                      "\"driver\":{\"initial_speed\":6.944,\"steer\":[[0,0],[%g,0],[%g,0.1]]},"
+                      "\"controller\":{\"mode\":\"yaw_rate\",\"speed\":{\"target\":"
+                      "[[0,6.944],[10,9.722]],\"kp\":300,\"ki\":100}}}";
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        const char *m = cases[i].mechanism;
+        tu_run r = tu_run_jsonf(fmt, m, cases[i].params, 10.0, 11.0); /* no steer within 3 s */
+        tvsim_solver_stats st;
+        tvsim_session_stats(r.session, &st);
+        CHECK(st.mode_switches == 0, "%s straight: no clutch or brake engaged (%ld switches)", m,
+              st.mode_switches);
+        CHECK(max_abs(&r, "tvd_saturated", 0, 3) == 0.0, "%s straight: never saturated", m);
+        CHECK(max_abs(&r, "yaw_moment_demand", 0, 3) < 1e-6, "%s straight: demand %g N*m", m,
+              max_abs(&r, "yaw_moment_demand", 0, 3));
+        tvsim_event ev[TVSIM_EVENT_BUFFER];
+        size_t n = tvsim_session_read_events(r.session, ev, TVSIM_EVENT_BUFFER);
+        CHECK(n == 0, "%s straight: no events (%zu, first %s)", m, n, n ? ev[0].text : "");
+        tu_free(&r);
+        r = tu_run_jsonf(fmt, m, cases[i].params, 1.0, 1.5);
+        tvsim_session_stats(r.session, &st);
+        CHECK(st.mode_switches >= 1, "%s steered: a clutch or brake engages", m);
+        tu_free(&r);
+    }
+}
+
 static const char *beta_zero =
     "{\"vehicle\":\"toyota_new_ev\",\"duration\":12,\"output\":{\"rate\":20},"
     "\"driveline\":{\"mechanism\":\"superposition\",\"axle\":\"rear\"%s},"
@@ -226,6 +265,7 @@ int main(void)
 {
     live_inputs();
     ayc_low_mu();
+    dead_band();
     sideslip_control();
     yaw_rate_tracking();
     kinematic_limit();
