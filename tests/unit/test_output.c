@@ -135,8 +135,11 @@ static double compare(const char *what, tvsim_session *s, const run *ex, const r
 }
 
 /* min_saving: the fast path evaluates the model for output at most
- * 1/min_saving as often as the exact path (0: not checked). */
-static void guard(const char *what, tvsim_scenario *sc, double min_saving)
+ * 1/min_saving as often as the exact path (0: not checked). same_steps: the
+ * two paths must take exactly the same CVODE steps (every event found at the
+ * same instant); a root on round-off, such as a clutch engaged by a yaw
+ * moment demand of 1e-9 N*m, parts them (physics.md §5, "dead band"). */
+static void guard(const char *what, tvsim_scenario *sc, double min_saving, int same_steps)
 {
     run ex, ip;
     tvsim_session *s = NULL;
@@ -151,12 +154,16 @@ static void guard(const char *what, tvsim_scenario *sc, double min_saving)
     /* Same steps: CVODE takes one step at a time but the same ones. */
     CHECK(labs(ip.stats.steps - ex.stats.steps) <= 2 + ex.stats.steps / 100, "%s: steps %ld vs %ld",
           what, ip.stats.steps, ex.stats.steps);
+    if (same_steps)
+        CHECK(ip.stats.steps == ex.stats.steps, "%s: the same steps (%ld interpolated, %ld exact)",
+              what, ip.stats.steps, ex.stats.steps);
     tvsim_session_free(s);
     free(ex.data);
     free(ip.data);
 }
 
-static void guard_file(const char *path, const char *name)
+/* A bundled scenario at its own output rate (rate 0) or at another one. */
+static void guard_file(const char *path, const char *name, double rate)
 {
     tvsim_scenario *sc = NULL;
     tvsim_error err = {0};
@@ -164,7 +171,8 @@ static void guard_file(const char *path, const char *name)
         CHECK(0, "%s: %s", path, err.message);
         return;
     }
-    guard(name, sc, 0);
+    if (rate > 0) tvsim_scenario_set_sample_rate(sc, rate);
+    guard(name, sc, 0, 1);
     tvsim_scenario_free(sc);
 }
 
@@ -177,7 +185,7 @@ static void guard_json(const char *what, const char *json, double rate, double m
         return;
     }
     if (rate > 0) tvsim_scenario_set_sample_rate(sc, rate);
-    guard(what, sc, min_saving);
+    guard(what, sc, min_saving, 0);
     tvsim_scenario_free(sc);
 }
 
@@ -192,23 +200,29 @@ static void bundled(void)
     for (struct dirent *de; (de = readdir(d));) {
         size_t n = strlen(de->d_name);
         if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
-        /* Known exception (issue 15, open): CV_ONE_STEP and CV_NORMAL take
-         * different steps here (341 vs 343) and the runs part by ~1.4 % of fx's
-         * range near t = 9.3 s; the exact path itself moves as much between 50 Hz
-         * and 100 Hz output (its steps follow the output times), so it is the
-         * trajectory's sensitivity to the step sequence, not interpolation. */
-        if (!strcmp(de->d_name, "ankinovich_awd_ayc.json")) {
-            printf("%s: skipped, a known divergence of the two paths' steps\n", de->d_name);
-            count++;
-            continue;
-        }
         char path[1400];
         snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
-        guard_file(path, de->d_name);
+        guard_file(path, de->d_name, 0);
         count++;
     }
     closedir(d);
     CHECK(count >= 20, "bundled scenarios found (%d)", count);
+}
+
+/* The AYC car's clutch engages just after the steer starts, at a root of its
+ * capacity beyond the allocator's dead band: found at the same instant by both
+ * paths at any output rate, so they take the same steps. Without the dead band
+ * round-off engaged it at 0.65 s on the straight, where the two paths' roots
+ * differed by 1e-14 s and their steps (and fx_fl, by 1.4 % of its range) parted. */
+static void ayc_rates(void)
+{
+    static const double rates[] = {20, 100, 333, 1000};
+    char path[1200], what[80];
+    snprintf(path, sizeof path, "%s/scenarios/ankinovich_awd_ayc.json", TVSIM_SOURCE_DIR);
+    for (size_t i = 0; i < sizeof rates / sizeof rates[0]; i++) {
+        snprintf(what, sizeof what, "ankinovich_awd_ayc at %g Hz", rates[i]);
+        guard_file(path, what, rates[i]);
+    }
 }
 
 /* Breakpoints between samples (inside steps), stick/slip roots between
@@ -316,5 +330,6 @@ int main(void)
     live_inputs("live: 20 ms ticks, inputs between them", 0.02, 0.0037, 6.0);
     live_inputs("live: 1 ms ticks (an FMU's steps)", 0.001, 0.0, 2.0);
     bundled();
+    ayc_rates();
     return tu_finish();
 }
