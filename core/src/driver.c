@@ -83,10 +83,11 @@ static double swd_steer(const tvsim__manoeuvre_def *m, double t)
 }
 
 /* Manoeuvre amplitudes the scenario left to the linear model (§4.6), and the
- * ISO 3888-2 gates. */
+ * ISO 3888-2 gates, into the session's copy of the manoeuvre (s->driver.man:
+ * sessions share their scenario, which nothing writes). */
 void tvsim__driver_setup(tvsim_session *s)
 {
-    tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
+    tvsim__manoeuvre_def *m = &s->driver.man;
     if (m->type == TVSIM__MANOEUVRE_STEP && m->amplitude == 0.0)
         m->amplitude = tvsim__steer_for_lateral(&s->ref, m->speed, m->lateral_acceleration);
     if (m->type == TVSIM__MANOEUVRE_SWD) {
@@ -102,7 +103,7 @@ void tvsim__driver_setup(tvsim_session *s)
 void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tvsim__inputs *in,
                         double t, const double *y)
 {
-    const tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
+    const tvsim__manoeuvre_def *m = &s->driver.man;
     if (m->type == TVSIM__MANOEUVRE_NONE) return;
     const double *b = &y[s->i_body];
     int single = s->sc->body == TVSIM__BODY_SINGLE_TRACK;
@@ -171,7 +172,7 @@ void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tv
 
 int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y)
 {
-    const tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
+    const tvsim__manoeuvre_def *m = &s->driver.man;
     if (m->type == TVSIM__MANOEUVRE_NONE) return 1;
     if (m->type == TVSIM__MANOEUVRE_SWD) /* FMVSS 126: coast from the start of steer */
         return t < m->start;
@@ -183,7 +184,7 @@ int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y)
 /* Phase boundaries of the manoeuvre, for events and integrator stops. */
 int tvsim__driver_phases(const tvsim_session *s, double *times, const char **names, int max)
 {
-    const tvsim__manoeuvre_def *m = &s->sc->manoeuvre;
+    const tvsim__manoeuvre_def *m = &s->driver.man;
     int n = 0;
 #define PHASE(tt, nn)                                                                              \
     do {                                                                                           \

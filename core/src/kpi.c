@@ -159,7 +159,7 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
     k->i_omega_l = tvsim_session_channel_index(s, "omega_left");
     k->i_omega_r = tvsim_session_channel_index(s, "omega_right");
     k->battery_index = tvsim_session_channel_index(s, "energy_battery");
-    k->man = s->sc->manoeuvre;
+    k->man = s->driver.man; /* amplitudes resolved (driver.c) */
     k->dlc = s->driver.dlc;
     k->wheelbase = s->sc->vehicle.wheelbase;
     k->vehicle = s->sc->mode == TVSIM__MODE_VEHICLE;

@@ -163,6 +163,7 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err)
     s->i_omega = 0;
     s->i_body = n;
     s->relax_long = s->relax_lat = 0;
+    s->driver.man = s->sc->manoeuvre; /* the driver's own copy (driver.c resolves it) */
     if (s->sc->mode == TVSIM__MODE_VEHICLE) {
         tvsim__body_setup(s);
         tvsim__driver_setup(s);

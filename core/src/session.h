@@ -94,8 +94,9 @@ typedef struct tvsim__controller_state {
 
 /* Driver state (driver.c): the manoeuvre's geometry and its progress. */
 typedef struct tvsim__driver_state {
-    tvsim__dlc dlc; /* ISO 3888-2 gates, when that is the manoeuvre */
-    int next_phase; /* manoeuvre phases announced so far */
+    tvsim__manoeuvre_def man; /* the scenario's, with the amplitudes the linear model gives */
+    tvsim__dlc dlc;           /* ISO 3888-2 gates, when that is the manoeuvre */
+    int next_phase;           /* manoeuvre phases announced so far */
 } tvsim__driver_state;
 
 struct tvsim_session {
