@@ -399,10 +399,26 @@ struct tvsim_scenario {
     /* While tvsim_scenario_load parses: the scenario file's directory, for
      * "tir_file" (docs/tyres.md); NULL otherwise, so the server reads no path. */
     const char *source_dir;
+    /* Last, not copied (tvsim__scenario_copy): the immutable copy the scenario's
+     * sessions share (tvsim__scenario_share), made by its first session and
+     * dropped when the scenario changes or is freed; and on such a copy, how
+     * many hold it (the scenario and each session). Both atomic. */
+    struct tvsim_scenario *shared;
+    long refs;
 };
 
 int tvsim__scenario_copy(tvsim_scenario *dst, const tvsim_scenario *src);
 void tvsim__scenario_release(tvsim_scenario *sc);
+/* The immutable copy of sc that sessions share instead of a copy each (memory
+ * per live session, docs/design.md): made on the first call, then the same
+ * one, with one more holder; NULL when out of memory. Thread-safe against
+ * other calls on sc, not against changing sc. */
+const tvsim_scenario *tvsim__scenario_share(const tvsim_scenario *sc);
+/* A holder lets go of a shared copy; the last frees it. Any thread. */
+void tvsim__scenario_unshare(const tvsim_scenario *shared);
+/* After changing sc's fields in place (as tests do): its sessions keep the
+ * copy they share, the next session gets one of the new values. */
+void tvsim__scenario_changed(tvsim_scenario *sc);
 void tvsim__scenario_defaults(tvsim_scenario *sc);
 int tvsim__scenario_finalize(tvsim_scenario *sc, tvsim_error *err);
 

@@ -67,7 +67,11 @@ void tvsim__scenario_release(tvsim_scenario *sc)
 
 int tvsim__scenario_copy(tvsim_scenario *dst, const tvsim_scenario *src)
 {
-    *dst = *src;
+    /* Everything before the sharing fields: another thread may be setting
+     * src->shared (tvsim__scenario_share) while this copies. */
+    memcpy(dst, src, offsetof(tvsim_scenario, shared));
+    dst->shared = NULL;
+    dst->refs = 0;
     for (int i = 0; i < src->n_signals; i++)
         dst->signals[i].table.n = 0, dst->signals[i].table.t = dst->signals[i].table.v = NULL;
     for (int i = 0; i < src->n_signals; i++)
@@ -76,6 +80,48 @@ int tvsim__scenario_copy(tvsim_scenario *dst, const tvsim_scenario *src)
             return TVSIM_ENOMEM;
         }
     return TVSIM_OK;
+}
+
+const tvsim_scenario *tvsim__scenario_share(const tvsim_scenario *sc)
+{
+    /* The sharing fields are not part of the scenario's value: the copy is made
+     * once for the (const) scenario and remembered in it. */
+    tvsim_scenario *holder = (tvsim_scenario *)sc;
+    tvsim_scenario *sh = __atomic_load_n(&holder->shared, __ATOMIC_ACQUIRE);
+    if (!sh) {
+        tvsim_scenario *fresh = malloc(sizeof *fresh);
+        if (!fresh || tvsim__scenario_copy(fresh, sc) != TVSIM_OK) {
+            free(fresh);
+            return NULL;
+        }
+        fresh->refs = 1; /* the scenario's own hold, let go in tvsim_scenario_free */
+        tvsim_scenario *none = NULL;
+        if (__atomic_compare_exchange_n(&holder->shared, &none, fresh, 0, __ATOMIC_ACQ_REL,
+                                        __ATOMIC_ACQUIRE)) {
+            sh = fresh;
+        } else { /* another thread's copy came first */
+            tvsim__scenario_release(fresh);
+            free(fresh);
+            sh = none;
+        }
+    }
+    __atomic_add_fetch(&sh->refs, 1, __ATOMIC_RELAXED);
+    return sh;
+}
+
+void tvsim__scenario_unshare(const tvsim_scenario *shared)
+{
+    if (!shared) return;
+    tvsim_scenario *sh = (tvsim_scenario *)shared;
+    if (__atomic_sub_fetch(&sh->refs, 1, __ATOMIC_ACQ_REL) != 0) return;
+    tvsim__scenario_release(sh);
+    free(sh);
+}
+
+void tvsim__scenario_changed(tvsim_scenario *sc)
+{
+    tvsim_scenario *sh = __atomic_exchange_n(&sc->shared, NULL, __ATOMIC_ACQ_REL);
+    tvsim__scenario_unshare(sh);
 }
 
 /* ------------------------------------------------------------------------- */
@@ -294,6 +340,7 @@ int tvsim_scenario_load_all(const char *path, tvsim_scenario **out, tvsim_error 
 void tvsim_scenario_free(tvsim_scenario *sc)
 {
     if (!sc) return;
+    tvsim__scenario_changed(sc);
     tvsim__scenario_release(sc);
     free(sc);
 }
@@ -337,6 +384,7 @@ double tvsim_scenario_static_wheel_load(const tvsim_scenario *sc, int axle)
 int tvsim_scenario_set_sample_rate(tvsim_scenario *sc, double rate_hz)
 {
     if (!sc || !isfinite(rate_hz) || !(rate_hz > 0.0) || rate_hz > 1e5) return TVSIM_ERANGE;
+    if (sc->sample_rate != rate_hz) tvsim__scenario_changed(sc);
     sc->sample_rate = rate_hz;
     return TVSIM_OK;
 }

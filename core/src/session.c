@@ -337,12 +337,8 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     }
     s->events = events;
-    s->sc = malloc(sizeof *s->sc);
-    int rc = s->sc ? tvsim__scenario_copy(s->sc, scenario) : TVSIM_ENOMEM;
-    if (rc != TVSIM_OK) {
-        free(s->sc);
-        s->sc = NULL;
-    }
+    s->sc = tvsim__scenario_share(scenario); /* not a copy per session (scenario.c) */
+    int rc = s->sc ? TVSIM_OK : TVSIM_ENOMEM;
     if (rc == TVSIM_OK) rc = tvsim__model_setup(s, err);
     if (rc == TVSIM_OK) rc = collect_breakpoints(s);
     if (rc == TVSIM_OK && SUNContext_Create(NULL, &s->ctx) != 0) rc = TVSIM_ENOMEM;
@@ -424,8 +420,7 @@ void tvsim_session_free(tvsim_session *s)
     free(s->ch_lo);
     if (s->ctx) SUNContext_Free(&s->ctx);
     tvsim__driveline_release(&s->dl);
-    if (s->sc) tvsim__scenario_release(s->sc);
-    free(s->sc);
+    tvsim__scenario_unshare(s->sc);
     free(s->breakpoints);
     free(s->samples);
     free(s->events);

@@ -100,7 +100,7 @@ typedef struct tvsim__driver_state {
 } tvsim__driver_state;
 
 struct tvsim_session {
-    tvsim_scenario *sc; /* owned heap copy; signals keep the scenario's tables */
+    const tvsim_scenario *sc; /* shared with the scenario's other sessions, read only */
     tvsim__driveline dl;
     int n_state;
     int i_omega, i_body, i_relax, i_ctrl, i_work; /* offsets into y */

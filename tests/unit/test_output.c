@@ -41,6 +41,7 @@ static tvsim_session *run_scenario(tvsim_scenario *sc, int exact, run *r, tvsim_
     tvsim_session *s = NULL;
     memset(r, 0, sizeof *r);
     sc->solver.exact_output = exact;
+    tvsim__scenario_changed(sc); /* sessions share a copy of the scenario */
     if (tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
         fprintf(stderr, "session: %s\n", err.message);
         exit(2);
@@ -269,6 +270,7 @@ static void live_inputs(const char *what, double tick, double jitter, double t_s
     run r[2];
     for (int k = 0; k < 2; k++) {
         sc->solver.exact_output = k == 0;
+        tvsim__scenario_changed(sc);
         memset(&r[k], 0, sizeof r[k]);
         CHECK(tvsim_session_create(sc, &s[k], &err) == TVSIM_OK, "live session %d", k);
         r[k].width = tvsim_session_channel_count(s[k]);

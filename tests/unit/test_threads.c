@@ -16,6 +16,32 @@ static void *worker(void *arg)
     return NULL;
 }
 
+/* Sessions of one parsed scenario, made, run and freed on several threads at
+ * once: they share the scenario's copy (tvsim__scenario_share), made by the
+ * first of them, and the last to go frees it. */
+typedef struct shared_job {
+    const tvsim_scenario *sc;
+    tu_run run;
+} shared_job;
+
+static void *shared_worker(void *arg)
+{
+    shared_job *j = arg;
+    tvsim_error err = {0};
+    if (tvsim_session_create(j->sc, &j->run.session, &err) != TVSIM_OK) {
+        fprintf(stderr, "session: %s\n", err.message);
+        exit(2);
+    }
+    tu_run_session(&j->run, tvsim_scenario_duration(j->sc));
+    return NULL;
+}
+
+static void *free_worker(void *arg)
+{
+    tu_free(arg);
+    return NULL;
+}
+
 static int same(const tu_run *a, const tu_run *b)
 {
     return a->n == b->n && a->width == b->width &&
@@ -55,6 +81,33 @@ int main(void)
         pthread_join(th[i], NULL);
     CHECK(same(&both[0].run, &alone[0].run) && same(&both[1].run, &alone[0].run),
           "one scenario twice at once");
+    /* One parsed scenario, its sessions made and freed on two threads at once. */
+    for (int round = 0; round < 3; round++) {
+        char path[1024];
+        snprintf(path, sizeof path, "%s/%s", TVSIM_SOURCE_DIR, files[1]);
+        size_t len = 0;
+        char *text = tu_read_file(path, &len);
+        tvsim_scenario *sc = NULL;
+        tvsim_error err = {0};
+        if (!text || tvsim_scenario_parse(text, len, &sc, &err) != TVSIM_OK) {
+            fprintf(stderr, "%s: %s\n", path, err.message);
+            return 2;
+        }
+        free(text);
+        shared_job sj[2] = {{sc, {0}}, {sc, {0}}};
+        for (int i = 0; i < 2; i++)
+            pthread_create(&th[i], NULL, shared_worker, &sj[i]);
+        for (int i = 0; i < 2; i++)
+            pthread_join(th[i], NULL);
+        CHECK(same(&sj[0].run, &alone[1].run) && same(&sj[1].run, &alone[1].run),
+              "round %d: two threads' sessions of one parsed scenario = alone", round);
+        if (round == 1) tvsim_scenario_free(sc); /* before its sessions go */
+        for (int i = 0; i < 2; i++)
+            pthread_create(&th[i], NULL, free_worker, &sj[i].run);
+        for (int i = 0; i < 2; i++)
+            pthread_join(th[i], NULL);
+        if (round != 1) tvsim_scenario_free(sc);
+    }
     for (int i = 0; i < 2; i++) {
         tu_free(&both[i].run);
         tu_free(&alone[i].run);
