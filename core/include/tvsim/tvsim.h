@@ -133,8 +133,11 @@ char *tvsim_scenario_schema_json(void);
 
 typedef struct tvsim_session tvsim_session;
 
-/* Build a session at t = 0 from a scenario. The session copies what it needs;
- * the scenario may be freed afterwards. */
+/* Build a session at t = 0 from a scenario. The sessions of one scenario share
+ * one read-only copy of it, made by the first (memory per session); the
+ * scenario may be freed or changed afterwards: its sessions keep what they were
+ * made from. Sessions may be made from one scenario on several threads at once,
+ * while nothing changes it. */
 int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tvsim_error *err);
 
 void tvsim_session_free(tvsim_session *session);
