@@ -468,26 +468,39 @@ static void node_coefficients(const tvsim_session *s, double t, double *c)
         c[j] /= sum;
 }
 
+/* Channels per block of the interpolation: the block's sums stay in registers
+ * over every node, and each sample is written once, straight into its slot. */
+#define TVSIM__INTERP_BLOCK 8
+
 static void interpolate(const tvsim_session *s, double t, double *out)
 {
     double c[TVSIM__OUT_NODES];
     const size_t nc = (size_t)s->n_channels;
+    const int m = s->step_nodes;
     node_coefficients(s, t, c);
-    /* Node by node over contiguous rows (vectorised), summed in a local row that
-     * stays in L1, then written to the ring once. */
-    double acc[TVSIM__MAX_CHANNELS];
-    const double *row = s->node_out;
-    for (size_t k = 0; k < nc; k++)
-        acc[k] = c[0] * row[k];
-    for (int j = 1; j < s->step_nodes; j++) {
-        row += nc;
-        for (size_t k = 0; k < nc; k++)
-            acc[k] += c[j] * row[k];
+    const double *f = s->node_out;
+    size_t k = 0;
+    for (; k + TVSIM__INTERP_BLOCK <= nc; k += TVSIM__INTERP_BLOCK) {
+        double a[TVSIM__INTERP_BLOCK];
+        for (int i = 0; i < TVSIM__INTERP_BLOCK; i++)
+            a[i] = c[0] * f[k + i];
+        for (int j = 1; j < m; j++) {
+            const double *row = &f[(size_t)j * nc + k];
+            for (int i = 0; i < TVSIM__INTERP_BLOCK; i++)
+                a[i] += c[j] * row[i];
+        }
+        for (int i = 0; i < TVSIM__INTERP_BLOCK; i++)
+            out[k + i] = a[i];
     }
-    memcpy(out, acc, sizeof(double) * nc);
+    for (; k < nc; k++) {
+        double a = c[0] * f[k];
+        for (int j = 1; j < m; j++)
+            a += c[j] * f[(size_t)j * nc + k];
+        out[k] = a;
+    }
     for (int i = 0; i < s->n_copied; i++) { /* held exactly: a sum of equal values may not be */
-        int k = s->copied[i];
-        out[k] = s->channels[k].interp == TVSIM__INTERP_TIME ? t : s->node_out[k];
+        int kc = s->copied[i];
+        out[kc] = s->channels[kc].interp == TVSIM__INTERP_TIME ? t : f[kc];
     }
 }
 
