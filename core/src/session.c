@@ -775,6 +775,30 @@ size_t tvsim_session_read(tvsim_session *s, double *buf, size_t max_samples)
     return n;
 }
 
+int tvsim_session_advance_read(tvsim_session *s, double t_end, double *buf, size_t max_samples,
+                               size_t *n_read)
+{
+    if (n_read) *n_read = 0;
+    if (!s || !buf || !n_read || max_samples == 0 || !isfinite(t_end)) return TVSIM_EINVAL;
+    size_t done = tvsim_session_read(s, buf, max_samples);
+    *n_read = done;
+    if (s->failed) return TVSIM_ESTATE;
+    if (done == max_samples) return TVSIM_OK; /* full before advancing: call again */
+    /* The caller's rows after the pending ones are the ring for this advance (the
+     * ring is empty now), so each sample is written once, where it is read. */
+    double *ring = s->samples;
+    size_t cap = s->sample_cap;
+    s->samples = &buf[done * (size_t)s->n_channels];
+    s->sample_cap = max_samples - done;
+    s->sample_head = s->sample_count = 0;
+    int rc = tvsim_session_advance(s, t_end);
+    *n_read = done + s->sample_count;
+    s->samples = ring;
+    s->sample_cap = cap;
+    s->sample_head = s->sample_count = 0;
+    return rc;
+}
+
 size_t tvsim_session_sample_capacity(const tvsim_session *s)
 {
     return s ? s->sample_cap : 0;

@@ -187,6 +187,18 @@ size_t tvsim_session_pending(const tvsim_session *session);
  * buf, oldest first, and drop them from the buffer. Returns the number copied. */
 size_t tvsim_session_read(tvsim_session *session, double *buf, size_t max_samples);
 
+/* Advance and read in one call, with the samples written straight into buf
+ * (up to max_samples rows of channel_count doubles), not copied out of the
+ * session's buffer: the pending samples first, then the new ones until t_end
+ * or until buf is full (advance then stops early, as when the session's
+ * buffer is full, and the caller calls again). *n_read gets the rows written.
+ * The samples, events and state are those of tvsim_session_advance() followed
+ * by tvsim_session_read(); max_samples is not bounded by the session's buffer.
+ * Returns what tvsim_session_advance() returns (TVSIM_EINVAL for a NULL
+ * argument or max_samples 0); the samples written before a failure are kept. */
+int tvsim_session_advance_read(tvsim_session *session, double t_end, double *buf,
+                               size_t max_samples, size_t *n_read);
+
 /* Inputs are the named signals a scenario drives: driver inputs ("steer" rad,
  * "drive_torque" N*m, "throttle" 0..1, "brake" N*m), actuator commands
  * ("tv_brake" N*m, ...) and road friction ("mu"). Setting one replaces its
