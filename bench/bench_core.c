@@ -123,9 +123,13 @@ int main(int argc, char **argv)
                     if (!buf) return 1;
                 }
                 samples = 0;
+                /* The samples go straight into buf (as `tvsim run` reads them). */
                 while (tvsim_session_time(s) < duration_s || tvsim_session_pending(s)) {
-                    if (tvsim_session_advance(s, duration_s) != TVSIM_OK) break;
-                    samples += (long)tvsim_session_read(s, buf, TVSIM_SAMPLE_BUFFER);
+                    size_t got = 0;
+                    int rc =
+                        tvsim_session_advance_read(s, duration_s, buf, TVSIM_SAMPLE_BUFFER, &got);
+                    samples += (long)got;
+                    if (rc != TVSIM_OK) break;
                 }
                 tvsim_session_stats(s, &st);
                 tvsim_session_free(s);

@@ -405,8 +405,8 @@ static int cmd_run(int argc, char **argv)
     while (!rc) {
         double k_now = floor(tvsim_session_time(s) * rate + 1e-9);
         double target = fmin(t_end, (k_now + k_step) / rate);
-        int a = tvsim_session_advance(s, target);
-        size_t n = tvsim_session_read(s, buf, TVSIM_SAMPLE_BUFFER);
+        size_t n = 0; /* the samples straight into buf, not copied out of the session */
+        int a = tvsim_session_advance_read(s, target, buf, TVSIM_SAMPLE_BUFFER, &n);
         tvsim_kpi_add(kpi, buf, n);
         if (n) memcpy(last, &buf[(n - 1) * width], sizeof(double) * width);
         if (write_data &&
