@@ -472,7 +472,16 @@ static void node_coefficients(const tvsim_session *s, double t, double *c)
  * over every node, and each sample is written once, straight into its slot. */
 #define TVSIM__INTERP_BLOCK 8
 
-static void interpolate(const tvsim_session *s, double t, double *out)
+/* A 4-wide AVX2 version beside the baseline one, chosen at load time. Without
+ * FMA (not contracted): both round every product and sum alike, so the samples
+ * are the same bit for bit on every x86-64. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define TVSIM__WIDE_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define TVSIM__WIDE_CLONES
+#endif
+
+TVSIM__WIDE_CLONES static void interpolate(const tvsim_session *s, double t, double *out)
 {
     double c[TVSIM__OUT_NODES];
     const size_t nc = (size_t)s->n_channels;
