@@ -31,13 +31,14 @@ int tvsim__block_lu_init(tvsim__block_lu *f, int n)
     f->lu = malloc(sizeof(double) * un * un);
     f->leaf_jjj = malloc(sizeof(double) * un);
     f->leaf_diag = malloc(sizeof(double) * un);
+    f->inv_pivot = malloc(sizeof(double) * un);
     f->row_start = malloc(sizeof(int) * (un + 1));
     f->row_col = malloc(sizeof(int) * un * un);
     f->row_val = malloc(sizeof(double) * un * un);
     f->work = malloc(sizeof(double) * 2 * un);
     f->active = malloc(un);
     if (!f->core || !f->leaf || !f->piv || !f->jcc || !f->lu || !f->leaf_jjj || !f->leaf_diag ||
-        !f->row_start || !f->row_col || !f->row_val || !f->work || !f->active) {
+        !f->inv_pivot || !f->row_start || !f->row_col || !f->row_val || !f->work || !f->active) {
         tvsim__block_lu_release(f);
         return -1;
     }
@@ -59,6 +60,7 @@ void tvsim__block_lu_release(tvsim__block_lu *f)
     free(f->lu);
     free(f->leaf_jjj);
     free(f->leaf_diag);
+    free(f->inv_pivot);
     free(f->row_start);
     free(f->row_col);
     free(f->row_val);
@@ -156,6 +158,7 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
                 lu[p * nc + b] = t;
             }
         double inv = 1.0 / lu[k * nc + k];
+        f->inv_pivot[k] = inv; /* the solve multiplies: no division in its chain */
         const double *rk = &lu[k * nc];
         for (int i = k + 1; i < nc; i++) {
             double *ri = &lu[i * nc];
@@ -183,19 +186,20 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
         z[k] = z[p];
         z[p] = t;
     }
-    for (int i = 1; i < nc; i++) {
-        double acc = z[i];
-        const double *ri = &lu[i * nc];
-        for (int k = 0; k < i; k++)
-            acc -= ri[k] * z[k];
-        z[i] = acc;
+    /* L by columns: each z_i takes l_ik z_k in increasing k, as by rows, but
+     * the rows' updates are independent (no chain of dependent subtractions). */
+    for (int k = 0; k < nc - 1; k++) {
+        double zk = z[k];
+        for (int i = k + 1; i < nc; i++)
+            z[i] -= lu[i * nc + k] * zk;
     }
-    for (int i = nc - 1; i >= 0; i--) {
-        double acc = z[i];
-        const double *ri = &lu[i * nc];
-        for (int k = i + 1; k < nc; k++)
-            acc -= ri[k] * z[k];
-        z[i] = acc / ri[i];
+    /* U by columns too, from the last: z_k is final once its own column's
+     * updates are in, and the rows' updates are again independent. */
+    for (int k = nc - 1; k >= 0; k--) {
+        double zk = z[k] * f->inv_pivot[k];
+        z[k] = zk;
+        for (int i = 0; i < k; i++)
+            z[i] -= lu[i * nc + k] * zk;
     }
     for (int a = 0; a < nc; a++)
         x[f->core[a]] = z[a];
@@ -293,7 +297,7 @@ static sunindextype ls_last_flag(SUNLinearSolver ls)
 static int ls_space(SUNLinearSolver ls, long *lenrw, long *leniw)
 {
     long n = content(ls)->f.n;
-    *lenrw = 4 * n * n + 5 * n;
+    *lenrw = 4 * n * n + 6 * n;
     *leniw = n * n + 4 * n + 1;
     return SUNLS_SUCCESS;
 }

@@ -21,6 +21,7 @@ typedef struct tvsim__block_lu {
     double *lu;        /* [n * n] LU of M's core, row-major */
     double *leaf_jjj;  /* [n] J_jj of each peeled variable */
     double *leaf_diag; /* [n] 1 - gamma J_jj */
+    double *inv_pivot; /* [n] 1 / the core LU's pivots */
     int *row_start;    /* [n + 1] each peeled row's off-diagonal entries of J in ... */
     int *row_col;      /* [n * n] ... row_col / row_val */
     double *row_val;   /* [n * n] */
