@@ -92,7 +92,7 @@ static void xattr(xbuf *b, const char *s)
 static void xnum(xbuf *b, double v)
 {
     char num[32];
-    tvsim__format_double(num, sizeof num, v);
+    tvsim_format_double(num, sizeof num, v);
     xadd(b, num, strlen(num));
 }
 

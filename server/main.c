@@ -262,7 +262,7 @@ static int write_rows(FILE *f, const double *buf, size_t rows, size_t width, con
             fputs(*written ? ",\n  [" : "\n  [", f);
             char num[32];
             for (size_t i = 0; i < sel->n_channels; i++) {
-                size_t len = tvsim__format_double(num, sizeof num, row[i]); /* as the CSV */
+                size_t len = tvsim_format_double(num, sizeof num, row[i]); /* as the CSV */
                 if (i) fputc(',', f);
                 fwrite(num, 1, len, f);
             }

@@ -10,6 +10,7 @@
 
 #include <cjson/cJSON.h>
 
+#include "tvsim/json.h" /* tvsim_format_double */
 #include "tvsim/tvsim.h"
 
 /* Whole traces in memory, one column of doubles per channel (a MAT-file needs
@@ -37,15 +38,6 @@ void tvsim__trace_free(tvsim__trace *tr);
 const char *tvsim__channel_suggest(const tvsim_session *s, const char *name);
 int tvsim__select_channels(const tvsim_session *s, const char *list, size_t **idx, size_t *n,
                            char *err, size_t err_size);
-
-/* The shortest decimal that reads back with strtod as the same double, so a
- * CSV holds exactly what the simulation computed (out_double.c). Non-finite
- * values are written as 0, as the CLI always did. Returns the length written;
- * with size >= 32 it always fits. */
-size_t tvsim__format_double(char *buf, size_t size, double v);
-/* The same as digits * 10^exponent (digits 0 for zero, at most 17 digits, the
- * sign left out); -1 for a NaN or infinity. */
-int tvsim__shortest_decimal(double v, uint64_t *digits, int *exponent);
 
 /* CSV: the header row of names and, with units_row, a second row of units. */
 /* 1 when a spreadsheet would read the cell as a formula: it begins with = + - @,

@@ -182,7 +182,7 @@ void tvsim__csv_row(FILE *f, const double *row, size_t n)
             len = 0;
         }
         if (i) line[len++] = ',';
-        len += tvsim__format_double(line + len, 32, row[i]);
+        len += tvsim_format_double(line + len, 32, row[i]);
     }
     line[len++] = '\n';
     fwrite(line, 1, len, f);

@@ -102,7 +102,7 @@ char *tvsim__results_traces_csv(size_t n, const long *index, const char *const *
             for (size_t k = 0; k < n_cols; k++) {
                 sadd(&b, ",");
                 if (arr[k] && cJSON_IsNumber(arr[k])) {
-                    tvsim__format_double(num, sizeof num, arr[k]->valuedouble);
+                    tvsim_format_double(num, sizeof num, arr[k]->valuedouble);
                     sadd(&b, num);
                 }
                 if (arr[k]) arr[k] = arr[k]->next;

@@ -11,9 +11,8 @@ foreach(src ${TVSIM_UNIT_TESTS})
   target_link_libraries(${name} PRIVATE tvsim_core Threads::Threads)
   target_compile_definitions(${name} PRIVATE TVSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              TVSIM_PROJECT_VERSION="${PROJECT_VERSION}")
-  if(name STREQUAL "test_format_double") # the CSV formatter lives in the tvsim binary
-    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/server/out_csv.c
-                                   ${PROJECT_SOURCE_DIR}/server/out_double.c)
+  if(name STREQUAL "test_format_double") # the CSV writer lives in the tvsim binary
+    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/server/out_csv.c)
     target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/server)
     target_link_libraries(${name} PRIVATE cjson m)
   endif()

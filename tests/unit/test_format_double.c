@@ -1,4 +1,4 @@
-/* The CSV number formatter (server/out_csv.c, docs/outputs.md): every finite
+/* The CSV number formatter (core/src/format_double.c, docs/outputs.md): every finite
  * value reads back with strtod as the same double, in as few significant digits
  * as any decimal can, and non-finite values are written as 0 as before. */
 #include <float.h>
@@ -104,7 +104,7 @@ int main(void)
         {-INFINITY, "0"},
     };
     for (size_t i = 0; i < sizeof edges / sizeof edges[0]; i++) {
-        tvsim__format_double(buf, sizeof buf, edges[i].v);
+        tvsim_format_double(buf, sizeof buf, edges[i].v);
         CHECK(!strcmp(buf, edges[i].text), "%.17g: got \"%s\", want \"%s\"", edges[i].v, buf,
               edges[i].text);
         CHECK(round_trips(edges[i].v, buf), "%.17g: \"%s\" does not read back", edges[i].v, buf);
@@ -114,10 +114,10 @@ int main(void)
         char text[16];
         snprintf(text, sizeof text, "1e%d", k);
         double v = strtod(text, NULL);
-        tvsim__format_double(buf, sizeof buf, v);
+        tvsim_format_double(buf, sizeof buf, v);
         CHECK(round_trips(v, buf) && significant_digits(buf) == 1, "%s: got \"%s\"", text, buf);
     }
-    tvsim__format_double(buf, sizeof buf, 9007199254740992.0); /* 2^53 */
+    tvsim_format_double(buf, sizeof buf, 9007199254740992.0); /* 2^53 */
     CHECK(!strcmp(buf, "9007199254740992"), "2^53: got \"%s\"", buf);
     /* Subnormals and the neighbours of the edges round-trip. */
     double around[] = {DBL_MIN, DBL_MAX, 1e-22, 1e22, 9007199254740992.0, 1.0, 0.1, 5e-324};
@@ -125,18 +125,18 @@ int main(void)
         for (int step = -3; step <= 3; step++) {
             uint64_t b = to_bits(around[i]) + (uint64_t)(int64_t)step;
             double v = from_bits(b);
-            tvsim__format_double(buf, sizeof buf, v);
+            tvsim_format_double(buf, sizeof buf, v);
             CHECK(round_trips(v, buf), "%a: \"%s\" does not read back", v, buf);
         }
     for (uint64_t b = 1; b < 1000; b += 37) { /* subnormals */
-        tvsim__format_double(buf, sizeof buf, from_bits(b));
+        tvsim_format_double(buf, sizeof buf, from_bits(b));
         CHECK(round_trips(from_bits(b), buf), "subnormal %a: \"%s\"", from_bits(b), buf);
     }
     /* Integers print as integers below 10^15. */
     for (long long n = -100000; n <= 100000; n += 7) {
         char want[32];
         snprintf(want, sizeof want, "%lld", n);
-        tvsim__format_double(buf, sizeof buf, (double)n);
+        tvsim_format_double(buf, sizeof buf, (double)n);
         CHECK(!strcmp(buf, n ? want : "0"), "%lld: got \"%s\"", n, buf);
     }
 
@@ -145,7 +145,7 @@ int main(void)
     long bad = 0, longer = 0, checked_short = 0;
     for (long i = 0; i < 1000000; i++) {
         double v = from_bits(next_random(&state));
-        tvsim__format_double(buf, sizeof buf, v);
+        tvsim_format_double(buf, sizeof buf, v);
         if (!round_trips(v, buf)) {
             if (bad++ < 5) fprintf(stderr, "%a: \"%s\" does not read back\n", v, buf);
         }
@@ -166,7 +166,7 @@ int main(void)
         int e10 = (int)(r % 61) - 30;
         double v = (double)(r >> 11) / 9007199254740992.0 * pow(10.0, e10);
         if (r & 1024) v = -v;
-        tvsim__format_double(buf, sizeof buf, v);
+        tvsim_format_double(buf, sizeof buf, v);
         if (!round_trips(v, buf)) {
             if (bad_typical++ < 5) fprintf(stderr, "%a: \"%s\" does not read back\n", v, buf);
         }
@@ -191,7 +191,7 @@ int main(void)
         snprintf(text, sizeof text, "%s%llue%d", (r >> 8) & 1 ? "-" : "", (unsigned long long)d,
                  (int)((r >> 16) % 651) - 340);
         double v = strtod(text, NULL);
-        tvsim__format_double(buf, sizeof buf, v);
+        tvsim_format_double(buf, sizeof buf, v);
         if (!round_trips(v, buf) && bad_decimal++ < 5)
             fprintf(stderr, "%s = %a: \"%s\" does not read back\n", text, v, buf);
         if (isfinite(v) && v != 0.0 && d != 0 &&
@@ -209,7 +209,7 @@ int main(void)
         uint64_t b = next_random(&state);
         double v = from_bits(b);
         if (!isfinite(v) || v == 0.0 || (b & 0xfffffffffffffull) == 0) continue;
-        tvsim__format_double(buf, sizeof buf, v);
+        tvsim_format_double(buf, sizeof buf, v);
         int n = significant_digits(buf);
         char want[48];
         snprintf(want, sizeof want, "%.*e", n - 1, v);
@@ -221,7 +221,7 @@ int main(void)
           compared);
     /* A short buffer gets what fits, terminated, and the full length back. */
     char small[6];
-    size_t len = tvsim__format_double(small, sizeof small, 0.30000000000000004);
+    size_t len = tvsim_format_double(small, sizeof small, 0.30000000000000004);
     CHECK(len == 19 && !strcmp(small, "0.300"), "short buffer: %zu \"%s\"", len, small);
 
     /* Short decimals come back as written. */
@@ -229,7 +229,7 @@ int main(void)
         char want[32];
         snprintf(want, sizeof want, "0.%05d", d);
         double v = strtod(want, NULL);
-        tvsim__format_double(buf, sizeof buf, v);
+        tvsim_format_double(buf, sizeof buf, v);
         CHECK(strtod(buf, NULL) == v && significant_digits(buf) == significant_digits(want),
               "%s: got \"%s\"", want, buf);
     }

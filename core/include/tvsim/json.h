@@ -5,6 +5,8 @@
 #ifndef TVSIM_JSON_H
 #define TVSIM_JSON_H
 
+#include <stddef.h>
+
 #include <cjson/cJSON.h>
 
 #include "tvsim/tvsim.h"
@@ -24,6 +26,21 @@ int tvsim_json_check_fields(const cJSON *obj, const char *path, const char *cons
 
 /* The known name closest to name within two edits, or NULL. */
 const char *tvsim_json_suggest(const char *name, const char *const *known);
+
+/* v as the shortest decimal that reads back with strtod as the same double, in
+ * the layout of %.15g (more digits only where they are needed): every number
+ * TVSim writes for a machine (CSV, JSON, KPIs, tyre curves, report data) goes
+ * through it (docs/outputs.md "Numbers"). Non-finite values are written as 0.
+ * Returns the length written; with size >= 32 it always fits. */
+size_t tvsim_format_double(char *buf, size_t size, double v);
+
+/* item as JSON text, laid out as cJSON_Print (formatted != 0) or
+ * cJSON_PrintUnformatted would, but with every number written by
+ * tvsim_format_double, so that it reads back as the same double (cJSON 1.7.15
+ * writes 0.1 + 0.2 as 0.3: its check of %.15g allows an error of one
+ * epsilon). NaN and infinities are written as null. malloc'd; NULL when out of
+ * memory or item is NULL. */
+char *tvsim_json_print(const cJSON *item, int formatted);
 
 #ifdef __cplusplus
 }

@@ -1,15 +1,15 @@
 /* The shortest decimal that reads back as the same double (docs/outputs.md
- * "CSV"), after Ulf Adams, "Ryu: fast float-to-string conversion", PLDI 2018:
+ * "Numbers"), after Ulf Adams, "Ryu: fast float-to-string conversion", PLDI 2018:
  * the interval of decimals that round to v is scaled by a 125-bit power of five
- * (out_double_table.h, exact, generated) so that its bounds are known to the
+ * (format_double_table.h, exact, generated) so that its bounds are known to the
  * digit, then digits are removed while both bounds still differ. No division
  * by a variable, no loop over precisions, no printf: about 30 ns a value (%.17g: 250-290 ns). */
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
 
-#include "out.h"
-#include "out_double_table.h"
+#include "tvsim/json.h"
+#include "format_double_table.h"
 
 typedef unsigned __int128 u128;
 
@@ -58,7 +58,9 @@ static inline uint64_t mul_shift(uint64_t m, const uint64_t *mul, int j)
     return (uint64_t)(((b0 >> 64) + b2) >> (j - 64));
 }
 
-int tvsim__shortest_decimal(double v, uint64_t *digits, int *exponent)
+/* v as digits * 10^exponent (digits 0 for zero, at most 17 digits, the sign
+ * left out); -1 for a NaN or infinity. */
+static int shortest_decimal(double v, uint64_t *digits, int *exponent)
 {
     uint64_t bits;
     memcpy(&bits, &v, sizeof bits);
@@ -248,16 +250,16 @@ static inline void write_digits(char *end, uint64_t d)
 /* Laid out as %.*g would with precision max(digits, 15): fixed for decimal
  * exponents -4 .. precision-1, else d.ddde+XX, so that short values read as
  * before and the text of values that needed 15 or fewer digits is unchanged. */
-size_t tvsim__format_double(char *buf, size_t size, double v)
+size_t tvsim_format_double(char *buf, size_t size, double v)
 {
     char tmp[40];
     char *p = size >= 32 ? buf : tmp;
     char *start = p;
     if (!isfinite(v)) v = 0.0; /* as the CLI always wrote them (docs/outputs.md) */
     if (signbit(v)) *p++ = '-';
-    uint64_t d;
-    int q;
-    tvsim__shortest_decimal(v, &d, &q);
+    uint64_t d = 0;
+    int q = 0;
+    shortest_decimal(v, &d, &q);
     if (d == 0) {
         *p++ = '0';
     } else {
