@@ -642,8 +642,8 @@ int tvsim__serve_sweep_expand(const cJSON *sweep, size_t max, int keep_scenarios
             }
             cJSON_AddItemToObject(params, key, cJSON_Duplicate(val, 1));
         }
-        char *text = bad ? NULL : cJSON_PrintUnformatted(doc);
-        char *ptext = bad ? NULL : cJSON_PrintUnformatted(params);
+        char *text = bad ? NULL : tvsim_json_print(doc, 0);
+        char *ptext = bad ? NULL : tvsim_json_print(params, 0);
         cJSON_Delete(doc);
         cJSON_Delete(params);
         if (bad) goto out;
@@ -771,7 +771,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
                 status = tvsim__fail(err_body, 400, "bad_scenario", base, msg);
                 goto out;
             }
-            char *text = cJSON_PrintUnformatted(sc);
+            char *text = tvsim_json_print(sc, 0);
             if (!text || tvsim__expansion_add(&ex, text, NULL)) {
                 free(text);
                 status = tvsim__fail(err_body, 500, "internal", "", "out of memory");
@@ -845,7 +845,7 @@ int tvsim__serve_batch_submit(tvsim__serve_server *srv, const char *body, size_t
         status = tvsim__fail(err_body, 500, "internal", "", "no randomness for an id");
         goto out;
     }
-    char *otext = cJSON_PrintUnformatted(opts);
+    char *otext = tvsim_json_print(opts, 0);
     int src = otext ? tvsim_serve_store_batch_create(srv->store, id, otext, owner, ex.n,
                                                      ex.scenarios, ex.params)
                     : -1;
@@ -890,7 +890,7 @@ char *tvsim__serve_batch_scenario(const cJSON *options, const char *stored)
         /* Checked at submission; a failure here leaves the base value. */
         (void)tvsim__serve_json_set_pointer(doc, pv->string, pv, why, sizeof why);
     }
-    char *text = doc ? cJSON_PrintUnformatted(doc) : NULL;
+    char *text = doc ? tvsim_json_print(doc, 0) : NULL;
     cJSON_Delete(pairs);
     cJSON_Delete(doc);
     return text;

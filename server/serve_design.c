@@ -436,7 +436,7 @@ char *tvsim__sensitivity_json(size_t n, char *const *params, char *const *result
             s[r].y = y[r];
             s[r].x = cJSON_IsNumber(v) ? v->valuedouble : 0.0;
             numeric &= cJSON_IsNumber(v);
-            char *t = v ? cJSON_PrintUnformatted(v) : NULL;
+            char *t = v ? tvsim_json_print(v, 0) : NULL;
             snprintf(s[r].key, sizeof s[r].key, "%s", t ? t : "null");
             free(t);
         }
@@ -477,7 +477,7 @@ char *tvsim__sensitivity_json(size_t n, char *const *params, char *const *result
         cJSON_AddItemToArray(list, e);
     }
 done:;
-    char *text = out ? cJSON_PrintUnformatted(out) : NULL;
+    char *text = out ? tvsim_json_print(out, 0) : NULL;
     cJSON_Delete(out);
     cJSON_Delete(known);
     for (size_t r = 0; p && r < used; r++)

@@ -25,6 +25,7 @@
 #include <stdint.h>
 #include <limits.h>
 
+#include <tvsim/json.h> /* tvsim_json_print: round-trip numbers */
 #include <tvsim/tvsim.h>
 
 #include "serve_auth.h"

@@ -373,7 +373,7 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
     cJSON *doc = tvsim__resolve_scenario(r, msg, &base);
     if (!doc) return 0;
     tvsim__cap_solver_steps(doc, r->c->srv->opt.max_tick_steps);
-    char *text = cJSON_PrintUnformatted(doc);
+    char *text = tvsim_json_print(doc, 0);
     cJSON_Delete(doc);
     if (!text) {
         tvsim__serve_reply_error(r, NULL, "internal", "", "out of memory");

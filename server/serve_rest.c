@@ -485,8 +485,8 @@ int tvsim__serve_rest_run_parse(tvsim__serve_server *srv, tvsim__serve_job *job)
         const cJSON *o = cJSON_GetObjectItemCaseSensitive(root, okeys[i]);
         if (o) cJSON_AddItemToObject(opts, okeys[i], cJSON_Duplicate(o, 1));
     }
-    char *scenario = cJSON_PrintUnformatted(doc);
-    char *options = opts ? cJSON_PrintUnformatted(opts) : NULL;
+    char *scenario = tvsim_json_print(doc, 0);
+    char *options = opts ? tvsim_json_print(opts, 0) : NULL;
     cJSON_Delete(doc);
     cJSON_Delete(opts);
     cJSON_Delete(root);
@@ -696,7 +696,7 @@ static void tvsim__csv_value(tvsim__serve_buf *b, const cJSON *v)
     } else if (cJSON_IsBool(v)) {
         tvsim__serve_buf_str(b, cJSON_IsTrue(v) ? "true" : "false");
     } else if (v && !cJSON_IsNull(v)) {
-        char *t = cJSON_PrintUnformatted(v);
+        char *t = tvsim_json_print(v, 0);
         if (t) tvsim__csv_cell(b, t);
         free(t);
     }

@@ -327,7 +327,7 @@ static char *tvsim__curves(tvsim__serve_server *srv, const cJSON *root, tvsim__f
         base = ov ? "/overrides" : "/preset"; /* where a client can fix it */
     }
     if (doc && ov) tvsim__serve_merge_patch(doc, ov);
-    char *text = doc ? cJSON_PrintUnformatted(doc) : NULL;
+    char *text = doc ? tvsim_json_print(doc, 0) : NULL;
     cJSON_Delete(doc);
     if (!text) {
         tvsim__failf(f, "internal", "", "out of memory");

@@ -9,6 +9,8 @@
 
 #include <cjson/cJSON.h>
 
+#include "tvsim/json.h"
+
 #include "kpi.h"
 #include "session.h"
 
@@ -578,7 +580,7 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
     double scale = fmax(fabs(e.work) + fabs(e.dissipated) + fabs(e.kinetic0), 1e-9);
     put(o, "energy_balance_error", (e.kinetic - e.kinetic0 - e.work + e.dissipated) / scale, "1");
     if (k->truncated) cJSON_AddBoolToObject(o, "kpi_samples_truncated", 1);
-    char *text = cJSON_PrintUnformatted(o);
+    char *text = tvsim_json_print(o, 0);
     cJSON_Delete(o);
     return text;
 }

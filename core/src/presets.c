@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "params.h"
+#include "tvsim/json.h"
 
 /* Values a paper does not give are stated as typical and documented in
  * docs/scenario.md ("Presets"). */
@@ -244,7 +245,7 @@ char *tvsim_presets_json(void)
         {"split_mu_acceleration", "full throttle on mu_left / mu_right from speed"}};
     for (size_t i = 0; i < sizeof mans / sizeof mans[0]; i++)
         cJSON_AddStringToObject(man, mans[i].name, mans[i].doc);
-    char *text = cJSON_Print(root);
+    char *text = tvsim_json_print(root, 1);
     cJSON_Delete(root);
     return text;
 }

@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "params.h"
+#include "tvsim/json.h"
 
 static void describe(cJSON *o, const tvsim__param *p)
 {
@@ -506,7 +507,7 @@ char *tvsim_scenario_schema_json(void)
         cJSON_AddItemToArray(one, ref(name));
     }
     cJSON_AddItemToObject(defs, "manoeuvre", man);
-    char *text = cJSON_Print(root);
+    char *text = tvsim_json_print(root, 1);
     cJSON_Delete(root);
     return text;
 }
