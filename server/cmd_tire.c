@@ -10,6 +10,7 @@
 
 #include "cmd_common.h"
 #include "cmd_tire.h"
+#include "tvsim/json.h"
 #include "tvsim/tir.h"
 
 #define EXIT_INVALID 2
@@ -125,6 +126,30 @@ static void json_string(FILE *f, const char *s)
     fputc('"', f);
 }
 
+/* A number that reads back as the same double (docs/outputs.md "Numbers"):
+ * what a fit is checked against must be what the tyre computed. In JSON a
+ * non-finite value is null; in CSV it is 0, as every CSV of TVSim writes it. */
+static void put_number(FILE *f, double v, int json)
+{
+    char num[32];
+    if (json && !isfinite(v)) {
+        fputs("null", f);
+        return;
+    }
+    fwrite(num, 1, tvsim_format_double(num, sizeof num, v), f);
+}
+
+/* One row of fz, kappa, alpha, fx, fy: a JSON array or a CSV line. */
+static void put_row(FILE *f, const double *v, int json)
+{
+    if (json) fputc('[', f);
+    for (int i = 0; i < 5; i++) {
+        if (i) fputc(',', f);
+        put_number(f, v[i], json);
+    }
+    fputs(json ? "]" : "\n", f);
+}
+
 static const char HELP_TIRE[] =
     "usage: tvsim tire FILE.tir [--fz N,N,...] [--kappa A:STEP:B] [--alpha A:STEP:B]\n"
     "                           [--format csv|json]\n"
@@ -220,10 +245,12 @@ int tvsim__cmd_tire(int argc, char **argv)
     if (json) {
         fputs("{\"tyre\": {\"file\": ", stdout);
         json_string(stdout, file);
-        printf(", \"version\": \"%s\", \"fittyp\": %d, \"fnomin\": %.10g, "
-               "\"unloaded_radius\": %.10g, \"defaulted\": [",
-               tvsim_mf_version_name(tire->version), tire->fittyp, tire->fnomin,
-               tire->unloaded_radius);
+        printf(", \"version\": \"%s\", \"fittyp\": %d, \"fnomin\": ",
+               tvsim_mf_version_name(tire->version), tire->fittyp);
+        put_number(stdout, tire->fnomin, 1);
+        fputs(", \"unloaded_radius\": ", stdout);
+        put_number(stdout, tire->unloaded_radius, 1);
+        fputs(", \"defaulted\": [", stdout);
         for (int i = 0; i < tire->n_defaulted; i++)
             printf("%s\"%s\"", i ? ", " : "", tire->defaulted[i]);
         fputs("]},\n \"columns\": [\"fz\", \"kappa\", \"alpha\", \"fx\", \"fy\"],\n"
@@ -242,11 +269,9 @@ int tvsim__cmd_tire(int argc, char **argv)
                 tvsim_tire_force f = kp == 0.0 || al == 0.0
                                          ? tvsim_mf_forces_pure(tire, kp, al, 0.0, fz[i], 1.0)
                                          : tvsim_mf_forces(tire, kp, al, 0.0, fz[i], 1.0);
-                if (json)
-                    printf("%s[%.10g,%.10g,%.10g,%.10g,%.10g]", row ? ",\n  " : "\n  ", fz[i], kp,
-                           al, f.fx, f.fy);
-                else
-                    printf("%.10g,%.10g,%.10g,%.10g,%.10g\n", fz[i], kp, al, f.fx, f.fy);
+                const double v[5] = {fz[i], kp, al, f.fx, f.fy};
+                if (json) fputs(row ? ",\n  " : "\n  ", stdout);
+                put_row(stdout, v, json);
                 row++;
             }
         }
