@@ -13,6 +13,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "tvsim/json.h"
 #include "tvsim/tvsim.h"
 
 #define MAX_CH 160
@@ -218,6 +219,17 @@ static void case_begin(page *p, const char *id, const char *title, const char *s
           p->f);
 }
 
+/* A figure's value for the data-* attributes: the exact double, so a test
+ * compares it with a direct run's KPI by equality (docs/report.md); "nan" for a
+ * figure that could not be computed (its row fails). */
+static void number(char out[32], double v)
+{
+    if (isfinite(v))
+        tvsim_format_double(out, 32, v);
+    else
+        snprintf(out, 32, "nan");
+}
+
 /* One figure: ours beside the reference, pass or fail. `attrs` adds data-*
  * attributes that let a test find the value in a direct run. */
 static void row(page *p, const char *quantity, const run *r, double ours, const char *unit,
@@ -227,8 +239,10 @@ static void row(page *p, const char *quantity, const run *r, double ours, const 
     if (!r->ok || !isfinite(ours)) pass = 0;
     p->case_pass &= pass;
     pass ? p->n_pass++ : p->n_fail++;
-    fprintf(p->f, "<tr class=\"%s\" data-scenario=\"%s\" data-ours=\"%.10g\"%s%s><td>",
-            pass ? "pass" : "fail", r->name, ours, attrs ? " " : "", attrs ? attrs : "");
+    char num[32];
+    number(num, ours);
+    fprintf(p->f, "<tr class=\"%s\" data-scenario=\"%s\" data-ours=\"%s\"%s%s><td>",
+            pass ? "pass" : "fail", r->name, num, attrs ? " " : "", attrs ? attrs : "");
     esc(p->f, quantity);
     fprintf(p->f, "</td><td>%s</td><td>%.6g %s</td><td>", r->name, ours, unit);
     esc(p->f, reference);
@@ -388,7 +402,9 @@ static const char *const RUN_NAMES[N_RUNS] = {"chen_ntu_tb0",
 
 static void attr_at(char *buf, size_t cap, const char *ch, double t)
 {
-    snprintf(buf, cap, "data-channel=\"%s\" data-t=\"%.10g\"", ch, t);
+    char num[32];
+    number(num, t);
+    snprintf(buf, cap, "data-channel=\"%s\" data-t=\"%s\"", ch, num);
 }
 
 static void ntu_cases(page *p, run *r)
