@@ -347,7 +347,7 @@ int tvsim__serve_run_scenario(tvsim__serve_server *srv, const char *json, size_t
             tvsim__serve_buf_str(&b, ":[");
             for (size_t k = 0; k < nsamp; k++) {
                 if (k) tvsim__serve_buf_add(&b, ",", 1);
-                tvsim__serve_buf_double(&b, tr[i][k]);
+                tvsim__serve_buf_double9(&b, tr[i][k]);
             }
             tvsim__serve_buf_str(&b, "]");
         }

@@ -289,7 +289,7 @@ int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t n
             tvsim__serve_buf_str(b, rows ? ",[" : "[");
             for (size_t j = 0; j < u->n; j++) {
                 if (j) tvsim__serve_buf_add(b, ",", 1);
-                tvsim__serve_buf_double(b, row[u->idx[j]]);
+                tvsim__serve_buf_double9(b, row[u->idx[j]]);
             }
             tvsim__serve_buf_add(b, "]", 1);
             rows++;

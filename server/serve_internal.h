@@ -102,7 +102,13 @@ void tvsim__serve_buf_add(tvsim__serve_buf *b, const char *s, size_t n);
 void tvsim__serve_buf_str(tvsim__serve_buf *b, const char *s);
 void tvsim__serve_buf_printf(tvsim__serve_buf *b, const char *fmt, ...)
     __attribute__((format(printf, 2, 3)));
-void tvsim__serve_buf_double(tvsim__serve_buf *b, double v); /* null when not finite */
+/* v as the shortest decimal that reads back as the same double
+ * (tvsim_format_double, docs/outputs.md "Numbers"); null when not finite. */
+void tvsim__serve_buf_double(tvsim__serve_buf *b, double v);
+/* v with 9 significant digits (null when not finite): only for live JSON frames
+ * and stored batch traces, whose size counts (docs/protocol.md "frame",
+ * docs/rest.md "Results"); every other number uses tvsim__serve_buf_double. */
+void tvsim__serve_buf_double9(tvsim__serve_buf *b, double v);
 int tvsim__serve_fmt_double(char *out, double v); /* 9 significant digits; out: 32 bytes */
 void tvsim__serve_buf_json_str(tvsim__serve_buf *b, const char *s); /* quoted, escaped */
 

@@ -158,6 +158,17 @@ void tvsim__serve_buf_double(tvsim__serve_buf *b, double v)
         return;
     }
     char s[40];
+    size_t n = tvsim_format_double(s, sizeof s, v);
+    tvsim__serve_buf_add(b, s, n);
+}
+
+void tvsim__serve_buf_double9(tvsim__serve_buf *b, double v)
+{
+    if (!isfinite(v)) {
+        tvsim__serve_buf_add(b, "null", 4);
+        return;
+    }
+    char s[40];
     /* 9 significant digits: float-level precision for signals, exact enough for t. */
     int n = tvsim__serve_fmt_double(s, v);
     tvsim__serve_buf_add(b, s, (size_t)n);
