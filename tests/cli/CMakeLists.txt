@@ -26,3 +26,9 @@ add_test(NAME cli_options
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.py
                  $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_options PROPERTIES LABELS "cli" TIMEOUT 900)
+# Tyre curves and KPIs read back as the doubles computed (docs/outputs.md
+# "Numbers").
+add_test(NAME cli_numbers
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_numbers.py
+                 $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_numbers PROPERTIES LABELS "cli" TIMEOUT 300)

@@ -137,7 +137,11 @@ def main():
         else:
             continue
         checked += 1
-        if abs(v - ours) > 1e-8 * max(1.0, abs(v)):
+        # A KPI is the same double as the run's (both round-trip, docs/outputs.md
+        # "Numbers"); a channel at a time is interpolated here and there.
+        if "data-kpi" in r and v != ours:
+            problems.append(f"{name} {r['data-kpi']}: report {ours!r}, run {v!r} (not the same double)")
+        elif abs(v - ours) > 1e-8 * max(1.0, abs(v)):
             problems.append(f"{name} {r.get('data-kpi') or r.get('data-channel')}: report {ours}, run {v}")
     if checked < 40:
         problems.append(f"only {checked} figures checked against direct runs")

@@ -43,6 +43,8 @@ list(APPEND _tvsim_serve_tests test_cli_sweep test_docs)
 list(APPEND _tvsim_serve_tests test_store_progress)
 # Issue 15: binary frames (subscribe "encoding").
 list(APPEND _tvsim_serve_tests test_binary_frames)
+# Issue 15: every number the server writes reads back as the same double.
+list(APPEND _tvsim_serve_tests test_numbers)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
 # is listed here as SQLite-only, with the reason in a comment.
