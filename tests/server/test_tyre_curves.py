@@ -74,7 +74,8 @@ def compare_with_cli(a, srv, name, body, tir, version):
     check(bad == 0, "%s: %d values differ from `tvsim tire`" % (name, bad))
     # The usual PKY1 < 0: a positive ISO-W slip angle gives a negative F_y, and a
     # positive vehicle-axis slip angle a positive one (docs/tyres.md).
-    k = iso["alpha"].index(0.1)
+    # (the grid's values are min + k * step as computed: 0.1 is 0.10000000000000003)
+    k = min(range(len(iso["alpha"])), key=lambda i: abs(iso["alpha"][i] - 0.1))
     check(iso["axles"][0]["lateral"][1]["fy"][k] < -1000, "%s: ISO-W sign" % name)
     check(veh["axles"][0]["lateral"][1]["fy"][k] > 1000, "%s: vehicle sign" % name)
 
