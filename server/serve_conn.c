@@ -153,8 +153,10 @@ static int tvsim__writeable_one(tvsim__serve_conn *c, int *wrote)
             tvsim__serve_buf_free(&b);
             if (rc) return -1;
             *wrote = 1;
+            tvsim__serve_sub_release_held(u, TVSIM__HELD_DUE); /* they follow this frame */
             return 0;
         }
+        tvsim__serve_sub_release_held(u, TVSIM__HELD_DUE); /* nothing (more) for them to follow */
         if (r == TVSIM__FRAME_LATER) {
             tvsim__serve_sub_ready(u); /* rate-gated: try again when its period is up */
             if (w >= 0 && (wait < 0 || w < wait)) wait = w;
@@ -196,6 +198,8 @@ tvsim__serve_conn *tvsim__serve_conn_by_serial(tvsim__serve_server *srv, tvsim__
 
 void tvsim__serve_conn_closed(tvsim__serve_server *srv, tvsim__serve_conn *c)
 {
+    for (tvsim__serve_sub *u = c->subs; u; u = u->next_in_conn)
+        tvsim__serve_sub_release_held(u, TVSIM__HELD_FREE); /* nobody to read them */
     while (c->subs)
         tvsim__serve_sub_free(c->subs);
     int64_t now = tvsim__serve_mono_ns();

@@ -29,8 +29,23 @@ void tvsim__serve_sub_changed(tvsim__serve_session *s)
 
 static void tvsim__sub_unready(tvsim__serve_sub *u);
 
+void tvsim__serve_sub_release_held(tvsim__serve_sub *u, int how)
+{
+    while (u->held_head && (how != TVSIM__HELD_DUE || u->held_head->after_seq <= u->cursor)) {
+        tvsim__serve_msg *m = u->held_head;
+        u->held_head = m->next;
+        if (!u->held_head) u->held_tail = NULL;
+        m->next = NULL;
+        if (how == TVSIM__HELD_FREE)
+            free(m);
+        else
+            tvsim__serve_conn_queue(u->c, m);
+    }
+}
+
 void tvsim__serve_sub_free(tvsim__serve_sub *u)
 {
+    tvsim__serve_sub_release_held(u, TVSIM__HELD_ALL);
     tvsim__sub_unready(u);
     /* Unlink from both lists. */
     tvsim__serve_sub **pp = &u->s->subs;
@@ -313,6 +328,30 @@ int tvsim__serve_frame_build(tvsim__serve_sub *u, tvsim__serve_buf *b, int64_t n
     return tvsim__frame_sent(u, now, rows, more, wait_ns);
 }
 
+/* m to connection c, whose subscription to s (u, may be NULL) it must not
+ * overtake: held until u's frames reach m->after_seq, or behind messages held
+ * before it. */
+static void tvsim__deliver_to(tvsim__serve_conn *c, tvsim__serve_sub *u, tvsim__serve_msg *m)
+{
+    if (u && (u->held_head || (m->after_seq && u->cursor < m->after_seq))) {
+        m->next = NULL;
+        if (u->held_tail)
+            u->held_tail->next = m;
+        else
+            u->held_head = m;
+        u->held_tail = m;
+        return;
+    }
+    tvsim__serve_conn_queue(c, m);
+}
+
+static tvsim__serve_msg *tvsim__msg_copy(const tvsim__serve_msg *m)
+{
+    tvsim__serve_msg *n = tvsim__serve_msg_new((const char *)m->data + LWS_PRE, m->len, 0);
+    if (n) n->after_seq = m->after_seq;
+    return n;
+}
+
 static void tvsim__deliver(tvsim__serve_server *srv, tvsim__serve_session *s)
 {
     pthread_mutex_lock(&s->mu);
@@ -326,7 +365,7 @@ static void tvsim__deliver(tvsim__serve_server *srv, tvsim__serve_session *s)
         if (m->conn_serial) {
             tvsim__serve_conn *c = tvsim__serve_conn_by_serial(srv, s, m->conn_serial);
             if (c)
-                tvsim__serve_conn_queue(c, m);
+                tvsim__deliver_to(c, tvsim__serve_sub_find(c, s), m);
             else
                 free(m);
             continue;
@@ -335,12 +374,10 @@ static void tvsim__deliver(tvsim__serve_server *srv, tvsim__serve_session *s)
         int owner_done = 0;
         for (tvsim__serve_sub *u = s->subs; u; u = u->next_in_session) {
             if (u->c == s->owner) owner_done = 1;
-            tvsim__serve_conn_queue(u->c,
-                                    tvsim__serve_msg_new((char *)m->data + LWS_PRE, m->len, 0));
+            tvsim__serve_msg *copy = tvsim__msg_copy(m);
+            if (copy) tvsim__deliver_to(u->c, u, copy);
         }
-        if (s->owner && !owner_done)
-            tvsim__serve_conn_queue(s->owner,
-                                    tvsim__serve_msg_new((char *)m->data + LWS_PRE, m->len, 0));
+        if (s->owner && !owner_done) tvsim__serve_conn_queue(s->owner, tvsim__msg_copy(m));
         free(m);
     }
     if (st == TVSIM__SESSION_ERROR) {

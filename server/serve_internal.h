@@ -214,6 +214,10 @@ typedef struct tvsim__serve_cmd {
 typedef struct tvsim__serve_msg {
     struct tvsim__serve_msg *next;
     uint64_t conn_serial;
+    /* 0, or the session's head_seq when it was published: a subscriber of the
+     * session gets it only after the frames of every chunk before that (`finished`
+     * after the last frame, docs/protocol.md "event"). */
+    uint64_t after_seq;
     size_t len;
     unsigned char data[]; /* LWS_PRE bytes of headroom, then len bytes of JSON */
 } tvsim__serve_msg;
@@ -434,6 +438,9 @@ typedef struct tvsim__serve_sub {
     uint64_t frames;
     struct tvsim__serve_sub *ready_next; /* in the connection's ready FIFO */
     int ready;
+    /* The session's messages to this connection waiting for frames (after_seq),
+     * and any after them, in order. */
+    tvsim__serve_msg *held_head, *held_tail;
 } tvsim__serve_sub;
 
 typedef struct tvsim__serve_conn {
@@ -634,7 +641,11 @@ void tvsim__serve_ws_drain_mailbox(tvsim__serve_server *srv);
 /* The connection's subscription to s, made when it has none; NULL when out of memory. */
 tvsim__serve_sub *tvsim__serve_sub_attach(tvsim__serve_conn *c, tvsim__serve_session *s);
 tvsim__serve_sub *tvsim__serve_sub_find(tvsim__serve_conn *c, tvsim__serve_session *s);
-void tvsim__serve_sub_free(tvsim__serve_sub *u);
+void tvsim__serve_sub_free(tvsim__serve_sub *u); /* queues its held messages to its connection */
+/* Queues u's held messages whose frames have been sent (all of them with
+ * TVSIM__HELD_ALL), or frees them all (TVSIM__HELD_FREE: the connection is gone). */
+enum { TVSIM__HELD_DUE, TVSIM__HELD_ALL, TVSIM__HELD_FREE };
+void tvsim__serve_sub_release_held(tvsim__serve_sub *u, int how);
 /* The session ticks as fast as its fastest subscriber reads (call after a change). */
 void tvsim__serve_sub_changed(tvsim__serve_session *s);
 /* The connection's FIFO of subscriptions with frames to send. */

@@ -228,6 +228,15 @@ static void tvsim__outbox_push(tvsim__outbox *ob, tvsim__serve_buf *b, uint64_t 
     ob->tail = m;
 }
 
+/* The message just pushed goes to a subscriber only after this tick's frames
+ * (docs/protocol.md "event": `finished` comes after the last frame). The tick
+ * sets after_seq to the ring's head when it publishes. */
+#define TVSIM__AFTER_THIS_TICK UINT64_MAX
+static void tvsim__outbox_after_frames(tvsim__outbox *ob)
+{
+    if (ob->tail) ob->tail->after_seq = TVSIM__AFTER_THIS_TICK;
+}
+
 static const char *tvsim__state_name(tvsim__serve_run_state st)
 {
     switch (st) {
@@ -520,6 +529,7 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
     } else if (st == TVSIM__SESSION_RUNNING && t >= s->duration_s - 1e-9) {
         st = TVSIM__SESSION_FINISHED;
         tvsim__event(&ob, s, t, "finished", "the session reached its duration");
+        tvsim__outbox_after_frames(&ob);
     }
 
     int notify = 0;
@@ -530,6 +540,8 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
     } else {
         free(chunk.data);
     }
+    for (tvsim__serve_msg *m = ob.head; m; m = m->next)
+        if (m->after_seq == TVSIM__AFTER_THIS_TICK) m->after_seq = s->head_seq;
     if (ob.head) {
         if (s->out_tail)
             s->out_tail->next = ob.head;

@@ -421,6 +421,7 @@ tvsim__serve_msg *tvsim__serve_msg_new(const char *json, size_t len, uint64_t co
     if (!m) return NULL;
     m->next = NULL;
     m->conn_serial = conn_serial;
+    m->after_seq = 0;
     m->len = len;
     memcpy(m->data + LWS_PRE, json, len);
     m->data[LWS_PRE + len] = '\0';

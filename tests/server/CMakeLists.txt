@@ -45,6 +45,8 @@ list(APPEND _tvsim_serve_tests test_store_progress)
 list(APPEND _tvsim_serve_tests test_binary_frames)
 # Issue 15: every number the server writes reads back as the same double.
 list(APPEND _tvsim_serve_tests test_numbers)
+# Live messages in the simulation's order: finished after the last frame.
+list(APPEND _tvsim_serve_tests test_live_order)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
 # is listed here as SQLite-only, with the reason in a comment.
@@ -57,6 +59,8 @@ set(_tvsim_serve_sqlite_only
   test_labels
   test_schema
   test_step_budget
+  # The order of a live session's messages: no store is involved.
+  test_live_order
   # Framing on the socket: no store is involved.
   test_ws_mask
   # POST /validate and /runs bodies on the workers: REST runs are not stored.
