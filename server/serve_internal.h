@@ -301,6 +301,8 @@ typedef struct tvsim__serve_session {
     double *scratch;        /* scratch_samples * nch doubles */
     size_t scratch_samples; /* also the core's sample capacity */
     int64_t next_due_ns;
+    /* The step under way, acked when it is done (docs/protocol.md "step"). */
+    tvsim__serve_cmd *step_cmd;
 } tvsim__serve_session;
 
 typedef struct tvsim__serve_create_opts {

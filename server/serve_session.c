@@ -159,6 +159,7 @@ int tvsim__serve_session_create(tvsim__serve_server *srv, tvsim_scenario *sc,
 
 static void tvsim__cmd_free(tvsim__serve_cmd *c)
 {
+    if (!c) return;
     free(c->names);
     free(c->values);
     free(c);
@@ -188,6 +189,7 @@ void tvsim__serve_session_free(tvsim__serve_session *s)
         n = c->next;
         tvsim__cmd_free(c);
     }
+    tvsim__cmd_free(s->step_cmd);
     for (tvsim__serve_msg *m = s->out_head, *n; m; m = n) {
         n = m->next;
         free(m);
@@ -310,8 +312,22 @@ static void tvsim__anchor(tvsim__serve_session *s, int64_t now_ns)
     s->sim_anchor_s = tvsim_session_time(s->sim);
 }
 
-static void tvsim__apply(tvsim__serve_session *s, tvsim__serve_cmd *c, tvsim__serve_run_state *st,
-                         tvsim__outbox *ob, int64_t now_ns)
+/* The step under way is answered: its ack carries the time it reached and
+ * follows its frames (docs/protocol.md "step"). Also when a later command
+ * (step, resume, reset) ends it early. */
+static void tvsim__step_done(tvsim__serve_session *s, tvsim__outbox *ob, tvsim__serve_run_state st)
+{
+    if (!s->step_cmd) return;
+    tvsim__ack(ob, s, s->step_cmd, st);
+    tvsim__outbox_after_frames(ob);
+    tvsim__cmd_free(s->step_cmd);
+    s->step_cmd = NULL;
+    s->step_target_s = -1.0;
+}
+
+/* Applies c; returns 1 when the session keeps c (a step, answered when done). */
+static int tvsim__apply(tvsim__serve_session *s, tvsim__serve_cmd *c, tvsim__serve_run_state *st,
+                        tvsim__outbox *ob, int64_t now_ns)
 {
     char path[128], msg[300];
     switch (c->kind) {
@@ -322,71 +338,75 @@ static void tvsim__apply(tvsim__serve_session *s, tvsim__serve_cmd *c, tvsim__se
                 snprintf(path, sizeof path, "/set/%s", c->names[i]);
                 snprintf(msg, sizeof msg, "%s: %s, got %g", path, tvsim_strerror(rc), c->values[i]);
                 tvsim__cmd_error(ob, s, c, "bad_value", path, msg);
-                return;
+                return 0;
             }
         }
         tvsim__ack(ob, s, c, *st);
-        return;
+        return 0;
     case TVSIM__CMD_PAUSE:
         if (*st == TVSIM__SESSION_RUNNING) *st = TVSIM__SESSION_PAUSED;
         s->orphan_paused = 0;
         tvsim__ack(ob, s, c, *st);
-        return;
+        return 0;
     case TVSIM__CMD_RESUME:
         if (*st == TVSIM__SESSION_FINISHED) {
             tvsim__cmd_error(ob, s, c, "bad_state", "/type",
                              "/type: the session reached its duration; reset it to run again");
-            return;
+            return 0;
         }
+        tvsim__step_done(s, ob, *st); /* resuming ends a step under way */
         if (*st == TVSIM__SESSION_PAUSED) {
             *st = TVSIM__SESSION_RUNNING;
             tvsim__anchor(s, now_ns);
         }
         tvsim__ack(ob, s, c, *st);
-        return;
+        return 0;
     case TVSIM__CMD_RESET: {
+        tvsim__step_done(s, ob, *st); /* answered where it got to, before t = 0 */
         int rc = tvsim_session_reset(s->sim);
         if (rc < 0) {
             snprintf(msg, sizeof msg, "reset failed: %s", tvsim_strerror(rc));
             tvsim__cmd_error(ob, s, c, "internal", "", msg);
-            return;
+            return 0;
         }
         s->epoch++;
         s->step_target_s = -1.0;
         if (*st != TVSIM__SESSION_PAUSED) *st = TVSIM__SESSION_RUNNING;
         tvsim__anchor(s, now_ns);
         tvsim__ack(ob, s, c, *st);
-        return;
+        return 0;
     }
     case TVSIM__CMD_STEP:
         if (*st != TVSIM__SESSION_PAUSED) {
             tvsim__cmd_error(ob, s, c, "bad_state", "/type",
                              "/type: step needs a paused session (send pause first)");
-            return;
+            return 0;
         }
+        tvsim__step_done(s, ob, *st); /* a step under way ends where it got to */
         s->step_target_s = tvsim_session_time(s->sim) + c->value;
-        tvsim__ack(ob, s, c, *st);
-        return;
+        s->step_cmd = c;
+        return 1;
     case TVSIM__CMD_SPEED:
         if (c->value > 0) s->speed = c->value;
         if (c->pacing >= 0) s->pacing = (tvsim__serve_pacing)c->pacing;
         tvsim__anchor(s, now_ns);
         tvsim__ack(ob, s, c, *st);
-        return;
+        return 0;
     case TVSIM__CMD_ORPHAN:
         if (*st == TVSIM__SESSION_RUNNING) {
             *st = TVSIM__SESSION_PAUSED;
             s->orphan_paused = 1;
         }
-        return;
+        return 0;
     case TVSIM__CMD_ADOPT:
         if (s->orphan_paused && *st == TVSIM__SESSION_PAUSED) {
             *st = TVSIM__SESSION_RUNNING;
             tvsim__anchor(s, now_ns);
         }
         s->orphan_paused = 0;
-        return;
+        return 0;
     }
+    return 0;
 }
 
 static void tvsim__ring_push(tvsim__serve_session *s, tvsim__serve_chunk *c, size_t max_samples)
@@ -421,8 +441,7 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
     tvsim__outbox ob = {NULL, NULL};
     for (tvsim__serve_cmd *c = cmds, *n; c; c = n) {
         n = c->next;
-        if (st != TVSIM__SESSION_ERROR) tvsim__apply(s, c, &st, &ob, now_ns);
-        tvsim__cmd_free(c);
+        if (st == TVSIM__SESSION_ERROR || !tvsim__apply(s, c, &st, &ob, now_ns)) tvsim__cmd_free(c);
     }
 
     /* How far to integrate in this tick. */
@@ -493,7 +512,10 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
         if (chunk.n) chunk.k0 = llround(chunk.data[0] * s->sample_rate_hz);
         if (t > t0) atomic_fetch_add(&srv->metrics.sim_us_live, (uint64_t)llround((t - t0) * 1e6));
     }
-    if (stepping && t >= s->step_target_s - 1e-12) s->step_target_s = -1.0;
+    /* A step is done at its target, or at the duration if that comes first. */
+    int step_done =
+        stepping && (t >= s->step_target_s - 1e-12 || t >= s->duration_s - 1e-12 || rc < 0);
+    if (step_done) s->step_target_s = -1.0;
 
     tvsim_event ev[32];
     size_t nev;
@@ -531,6 +553,7 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
         tvsim__event(&ob, s, t, "finished", "the session reached its duration");
         tvsim__outbox_after_frames(&ob);
     }
+    if (step_done || st == TVSIM__SESSION_ERROR) tvsim__step_done(s, &ob, st);
 
     int notify = 0;
     pthread_mutex_lock(&s->mu);

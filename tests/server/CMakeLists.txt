@@ -45,7 +45,8 @@ list(APPEND _tvsim_serve_tests test_store_progress)
 list(APPEND _tvsim_serve_tests test_binary_frames)
 # Issue 15: every number the server writes reads back as the same double.
 list(APPEND _tvsim_serve_tests test_numbers)
-# Live messages in the simulation's order: finished after the last frame.
+# Live messages in the simulation's order: finished after the last frame, a
+# step's ack after its frames with the time it reached.
 list(APPEND _tvsim_serve_tests test_live_order)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
