@@ -300,7 +300,9 @@ class Session:
 
     async def step(self, dt=None):
         """Advances a paused session by ``dt`` seconds (default: one sample
-        period); its samples stream as usual. ``bad_state`` while running."""
+        period); its samples stream as usual. ``bad_state`` while running.
+        Returns the ack once the step is done (after its frames): its ``t`` is
+        the time the step reached."""
         msg = {"type": "step"}
         if dt is not None:
             msg["dt"] = dt
