@@ -103,6 +103,11 @@ void tvsim__model_roots(tvsim_session *s, double t, const double *y, double *g)
     tvsim__friction_roots(s, t, y, tc, g);
 }
 
+int tvsim__model_root_count(const tvsim_session *s)
+{
+    return s->dl.n_friction + s->dl.n_lossy;
+}
+
 /* A new mode after a switch; -1 (and rhs_error) if its system is singular. */
 static int enter_mode(tvsim_session *s)
 {

@@ -384,8 +384,8 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         f = f ? f : CVodeSetLinSysFn(s->cvode, linsys_fn);
         f = f ? f : CVodeSetMaxNumSteps(s->cvode, s->sc->solver.max_steps);
         if (!f && s->sc->solver.max_step > 0) f = CVodeSetMaxStep(s->cvode, s->sc->solver.max_step);
-        if (!f && s->dl.n_friction + s->dl.n_lossy > 0) {
-            f = CVodeRootInit(s->cvode, s->dl.n_friction + s->dl.n_lossy, root_fn);
+        if (!f && tvsim__model_root_count(s) > 0) {
+            f = CVodeRootInit(s->cvode, tvsim__model_root_count(s), root_fn);
             f = f ? f : CVodeSetNoInactiveRootWarn(s->cvode);
         }
         if (f) {
@@ -730,7 +730,7 @@ int tvsim_session_advance(tvsim_session *s, double t_end)
         if (flag < 0) return fail_cvode(s, flag, tret);
         s->t = tret;
         if (flag == CV_ROOT_RETURN) {
-            int roots[TVSIM__MAX_FRICTION + TVSIM__MAX_ROWS] = {0};
+            int roots[TVSIM__MAX_ROOTS] = {0};
             /* Guard against switching forever at one instant (a model inconsistency). */
             s->roots_here = tret > s->last_root_t ? 1 : s->roots_here + 1;
             s->last_root_t = tret;

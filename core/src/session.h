@@ -16,6 +16,8 @@
 /* Below this (SI units) a channel's difference is round-off: a channel that is
  * zero in exact arithmetic (a torque of an idle wheel) is noise of ~1e-16. */
 #define TVSIM__OUT_FLOOR 1e-11
+/* Root functions at most: friction elements, lossy meshes, the controller's saturation. */
+#define TVSIM__MAX_ROOTS (TVSIM__MAX_FRICTION + TVSIM__MAX_ROWS + 1)
 
 /* How interpolated output makes a channel inside a solver step (session.c). */
 typedef enum {
@@ -135,7 +137,7 @@ struct tvsim_session {
     int step_open;
     double step_t0, step_t1, cv_t; /* cv_t: where CVODE's last step ended, s */
     int step_stop;                 /* it ended at a root (2) or a stop time (1) */
-    int step_roots[TVSIM__MAX_FRICTION + TVSIM__MAX_ROWS];
+    int step_roots[TVSIM__MAX_ROOTS];
     int step_nodes; /* channels at nodes; 0: every sample from the model */
     double node_t[TVSIM__OUT_NODES];
     double node_w[TVSIM__OUT_NODES]; /* barycentric weights */
@@ -177,8 +179,10 @@ double tvsim__model_kinetic_energy(const tvsim_session *s, const double *y);
 /* Every output channel at (t, y) (outputs.c names them). Also keeps the
  * largest friction_excess and, in debug builds, asserts it within 1e-6. */
 void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *out);
-/* Root function values: one per friction element, then one per lossy mesh. */
+/* Root function values: one per friction element, then one per lossy mesh,
+ * then the controller's saturation (tvsim__model_root_count() in all). */
 void tvsim__model_roots(tvsim_session *s, double t, const double *y, double *g);
+int tvsim__model_root_count(const tvsim_session *s);
 /* Decide every friction element's state and every lossy mesh's branch at
  * (t, y); returns 1 if the mode changed (y's speeds are then projected onto
  * the new constraints), -1 on a singular mode. */
