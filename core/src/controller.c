@@ -98,20 +98,22 @@ static double clamp(double x, double lo, double hi)
 
 /* Commands for one axle's actuators that make T_R - T_L = dT, using the
  * actuator whose transfer in its present slip direction points the right way.
- * Returns 1 when the request could not be met in full (saturation). */
-static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *cs,
-                         tvsim__inputs *in, int a, double dT, const double *omega, double t)
+ * Returns the saturation margin, continuous in (t, y) while the actuator
+ * stays the same: the least of (max - |command wanted|) / max and the slip
+ * fade's |slip| / fade - 1; < 0 when the request cannot be met in full. */
+static double allocate_axle(const tvsim_session *s, const tvsim__controller_state *cs,
+                            tvsim__inputs *in, int a, double dT, const double *omega, double t)
 {
     const tvsim__driveline_def *def = &s->sc->driveline;
     int best = -1;
-    double best_gain = 0.0, cmd_max = 0.0, best_fade = 1.0;
+    double best_gain = 0.0, cmd_max = 0.0, best_fade = 1.0, best_fade_margin = 1.0;
     for (int k = 0; k < 4; k++) {
         int sig = s->sc->axle_signals[a][k], e = cs->element[a][k];
         if (sig < 0 || e < 0) continue;
         in->auto_on[sig] = 1;
         in->auto_value[sig] = 0.0; /* every other actuator of the axle rests */
         const tvsim__element_def *el = &def->elements[e];
-        double g = cs->gain[a][k], fade = 1.0;
+        double g = cs->gain[a][k], fade = 1.0, fade_margin = 1.0;
         if (el->kind == TVSIM__ELEM_FRICTION) {
             /* A clutch or brake moves torque only the way its slip allows (§1); a
              * stuck one holds whichever way is needed, up to its capacity. */
@@ -127,6 +129,7 @@ static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *
                 /* Fade out over the last TVSIM__SLIP_FADE of slip, so the clutch never
                  * locks at its kinematic limit and then drags the wrong way. */
                 fade = fmin(fabs(slip) / TVSIM__SLIP_FADE, 1.0);
+                fade_margin = fmin(fabs(slip) / TVSIM__SLIP_FADE - 1.0, 1.0);
             }
         }
         /* A motor pushes either way; a clutch or brake only along its gain. */
@@ -135,20 +138,23 @@ static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *
             best = k;
             best_gain = g;
             best_fade = fade;
+            best_fade_margin = fade_margin;
             cmd_max = s->sc->signals[sig].max;
             if (el->kind == TVSIM__ELEM_MOTOR) cmd_max = fmin(cmd_max, el->max_torque);
         }
     }
     (void)t;
-    if (fabs(dT) < 1e-9) return 0;
+    if (fabs(dT) < 1e-9) return 1.0;
     if (best < 0 || def->elements[cs->element[a][best]].kind == TVSIM__ELEM_FRICTION) {
         /* A continuous dead band for clutches and brakes: the capacity grows from
          * 0 at |dT| = band, where the element's own root (capacity appears)
          * switches it to slipping; inside it nothing is wanted (not saturated). */
-        dT = copysign(fmax(fabs(dT) - TVSIM__DT_DEADBAND, 0.0), dT);
-        if (dT == 0.0) return 0;
+        double beyond = fabs(dT) - TVSIM__DT_DEADBAND;
+        /* No actuator can move torque that way now: saturated beyond the band. */
+        if (best < 0) return -beyond / TVSIM__DT_DEADBAND;
+        if (beyond <= 0.0) return 1.0;
+        dT = copysign(beyond, dT);
     }
-    if (best < 0) return 1; /* no actuator can move torque that way now */
     int sig = s->sc->axle_signals[a][best];
     const tvsim__element_def *el = &def->elements[cs->element[a][best]];
     double want = dT / best_gain; /* positive for friction, signed for a motor */
@@ -156,8 +162,8 @@ static int allocate_axle(const tvsim_session *s, const tvsim__controller_state *
     double lo = el->kind == TVSIM__ELEM_MOTOR ? -cmd_max : 0.0;
     double cmd = clamp(el->kind == TVSIM__ELEM_MOTOR ? want : fabs(want), lo, cmd_max);
     in->auto_value[sig] = cmd * best_fade;
-    return best_fade < 1.0 ||
-           fabs(cmd - (el->kind == TVSIM__ELEM_MOTOR ? want : fabs(want))) > 1e-9 * (1 + fabs(cmd));
+    double margin = cmd_max > 0.0 ? (cmd_max - fabs(want)) / cmd_max : -1.0;
+    return fmin(margin, best_fade_margin);
 }
 
 /* Does this vehicle have anything the yaw controller can command? */
@@ -204,6 +210,7 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs,
         dc[TVSIM__CX_SPEED] = (tq_c != tq && tq * err_v > 0) ? 0.0 : err_v;
     }
 
+    ev->saturation_margin = 1.0;
     int enabled = c->mode != TVSIM__CTRL_OFF &&
                   tvsim__signal(s, cs->sig_ctrl[TVSIM__CTRL_ENABLE], t) > 0.5 &&
                   has_actuators(s, cs);
@@ -235,7 +242,7 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs,
             v->yaw_inertia * dc[TVSIM__CX_REF] - (s->a_front * fyf * cos(delta) - s->a_rear * fyr);
     }
     double mz_c = clamp(mz, -c->mz_max, c->mz_max);
-    int saturated = mz_c != mz;
+    double margin = (c->mz_max - fabs(mz)) / c->mz_max;
     ev->yaw_moment_demand = mz_c;
 
     /* Share between the axles that can act, then T_R - T_L per axle (§5):
@@ -258,8 +265,12 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *cs,
             cs->ctrl_dT[a] = dT; /* inputs.c adds -dT/2, +dT/2 to the left, right motors */
             continue;
         }
-        saturated |= allocate_axle(s, cs, in, a, dT, &y[s->i_omega], t);
+        margin = fmin(margin, allocate_axle(s, cs, in, a, dT, &y[s->i_omega], t));
     }
+    /* A continuous controller's saturation is the held state, switched at the
+     * margin's root (model.c); an ECU's is decided at each tick. */
+    int saturated = cs->sat_root ? cs->sat_held : margin < 0.0;
+    ev->saturation_margin = margin;
     ev->saturated = saturated;
     if (s->n_ctrl) {
         /* Integrate the error unless saturation would wind the integrator up. */

@@ -12,6 +12,10 @@
 
 /* Hysteresis of a lossy mesh's power-flow branch, W. */
 #define TVSIM__BRANCH_BAND 1e-3
+/* Hysteresis of the controller's saturation, relative to the limit: held
+ * until the request is 0.1 % inside it, so a demand sliding along its limit
+ * switches a few times, not at every step (physics.md §5). */
+#define TVSIM__SAT_BAND 0.001
 /* Speeds below this are floored in the reference's speed, m/s. */
 #define TVSIM__V_LOW 0.5
 
@@ -100,12 +104,31 @@ void tvsim__model_roots(tvsim_session *s, double t, const double *y, double *g)
     for (int k = 0; k < s->dl.n_lossy; k++)
         g[s->dl.n_friction + k] =
             s->dl.branch[k] * mesh_input_power(s, k, lambda, y) + TVSIM__BRANCH_BAND;
+    /* Saturation: the margin reaching 0, or the band on the way back. */
+    if (s->ctrl.sat_root)
+        g[s->dl.n_friction + s->dl.n_lossy] =
+            s->ctrl.sat_held ? TVSIM__SAT_BAND - ev.saturation_margin : ev.saturation_margin;
     tvsim__friction_roots(s, t, y, tc, g);
 }
 
 int tvsim__model_root_count(const tvsim_session *s)
 {
-    return s->dl.n_friction + s->dl.n_lossy;
+    return s->dl.n_friction + s->dl.n_lossy + s->ctrl.sat_root;
+}
+
+/* The held saturation at (t, y): it switches at its own root, and elsewhere
+ * (a breakpoint, an input, another root) when the margin is past 0 or the band. */
+static void resolve_saturation(tvsim_session *s, double t, const double *y, int own_root)
+{
+    tvsim__eval ev;
+    tvsim__model_eval(s, t, y, &ev, NULL);
+    double m = ev.saturation_margin;
+    if (own_root)
+        s->ctrl.sat_held = !s->ctrl.sat_held;
+    else if (!s->ctrl.sat_held && m < 0.0)
+        s->ctrl.sat_held = 1;
+    else if (s->ctrl.sat_held && m > TVSIM__SAT_BAND)
+        s->ctrl.sat_held = 0;
 }
 
 /* A new mode after a switch; -1 (and rhs_error) if its system is singular. */
@@ -153,6 +176,9 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
         }
     }
     tvsim__friction_events(s, t, mask0);
+    if (s->ctrl.sat_root)
+        resolve_saturation(s, t, y,
+                           at_root && roots_found && roots_found[s->dl.n_friction + s->dl.n_lossy]);
     return changed_any;
 }
 
@@ -180,6 +206,7 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err)
             const tvsim__controller_def *c = &s->sc->controller;
             s->n_ctrl = (c->mode != TVSIM__CTRL_OFF || c->speed_control) ? TVSIM__CX_COUNT : 0;
             s->ctrl.ecu_mode = s->n_ctrl && c->sample_rate > 0;
+            s->ctrl.sat_root = s->n_ctrl && c->mode != TVSIM__CTRL_OFF && !s->ctrl.ecu_mode;
             memcpy(s->ctrl.sig_ctrl, s->sc->ctrl_signals, sizeof s->ctrl.sig_ctrl);
             s->i_work = s->i_ctrl + s->n_ctrl;
         } else {

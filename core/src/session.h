@@ -59,6 +59,7 @@ typedef struct tvsim__eval {
     double mu[4];
     double yaw_moment_demand; /* the controller's wanted yaw moment, N*m */
     int saturated;            /* the allocation could not meet it */
+    double saturation_margin; /* min over the limits of (limit - |request|) / limit: < 0 beyond */
     double speed_torque;      /* the speed PI's drive torque, N*m */
 } tvsim__eval;
 
@@ -89,6 +90,11 @@ typedef struct tvsim__controller_state {
     double ctrl_dT[2];   /* in-wheel: T_R - T_L wanted per axle, N*m */
     double speed_torque; /* the speed PI's latest drive torque, N*m */
     int ecu_mode;        /* sampled controller: commands held between ticks */
+    /* Continuous controller: saturation is a discrete state, switched only at
+     * its root (saturation_margin crossing 0, or the band on the way back),
+     * so the integrator's anti-windup switch is an event (physics.md §5). */
+    int sat_root; /* 1 when the saturation root is registered */
+    int sat_held; /* the held saturation: the integrator is stopped */
     long next_ecu_tick;
     double ecu_dc[TVSIM__CX_COUNT];
     tvsim__eval ecu_ev; /* the controller's outputs at the last tick */

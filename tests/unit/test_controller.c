@@ -91,6 +91,38 @@ static void dead_band(void)
     }
 }
 
+/* The sideslip controller of hirano_r60_40kmh_beta0 runs into the control
+ * motor's 40 N*m limit while beta is still settling: its demand slides along
+ * the limit. Saturation is a held state switched at its root (with a 0.1 %
+ * band), so the integrator's anti-windup switch is an event and the flag is
+ * the same at every sample whatever the solver's tolerance; stepped over
+ * blindly it differed at 25 of 601 samples between rtol 1e-5, 1e-6 and 1e-7. */
+static void saturation_event(void)
+{
+    const char *fmt = "{\"vehicle\":\"toyota_new_ev\",\"duration\":4,\"output\":{\"rate\":20},"
+                      "\"driveline\":{\"mechanism\":\"superposition\",\"axle\":\"rear\"},"
+                      "\"driver\":{\"manoeuvre\":{\"type\":\"steady_state_circular\","
+                      "\"radius\":60,\"speed\":11.111,\"end_speed\":11.111,\"speed_rate\":0,"
+                      "\"start\":1}},\"controller\":{\"mode\":\"sideslip\"},"
+                      "\"solver\":{\"rtol\":%g,\"atol\":%g}}";
+    tu_run ref = tu_run_jsonf(fmt, 1e-5, 1e-6);
+    int c = tu_channel(&ref, "tvd_saturated"), switches = 0;
+    for (size_t i = 1; i < ref.n; i++)
+        switches +=
+            ref.data[i * ref.width + (size_t)c] != ref.data[(i - 1) * ref.width + (size_t)c];
+    CHECK(switches >= 2 && tu_last(&ref, "tvd_saturated") == 1.0,
+          "it saturates, recovers and saturates for good (%d switches)", switches);
+    for (double rtol = 1e-6; rtol > 1e-8; rtol /= 10) {
+        tu_run r = tu_run_jsonf(fmt, rtol, rtol / 10);
+        int differ = r.n != ref.n;
+        for (size_t i = 0; i < r.n && !differ; i++)
+            differ = r.data[i * r.width + (size_t)c] != ref.data[i * ref.width + (size_t)c];
+        CHECK(!differ, "rtol %g: the saturation flag is the same at every sample as at 1e-5", rtol);
+        tu_free(&r);
+    }
+    tu_free(&ref);
+}
+
 static const char *beta_zero =
     "{\"vehicle\":\"toyota_new_ev\",\"duration\":12,\"output\":{\"rate\":20},"
     "\"driveline\":{\"mechanism\":\"superposition\",\"axle\":\"rear\"%s},"
@@ -266,6 +298,7 @@ int main(void)
     live_inputs();
     ayc_low_mu();
     dead_band();
+    saturation_event();
     sideslip_control();
     yaw_rate_tracking();
     kinematic_limit();
