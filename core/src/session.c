@@ -300,6 +300,7 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     tvsim__model_initial_state(s, y);
     memset(s->in.auto_on, 0, sizeof s->in.auto_on);
     s->ctrl.speed_torque = 0.0;
+    s->ctrl.sat_held = 0;
     s->last_saturated = 0;
     s->ctrl.next_ecu_tick = 0;
     s->driver.next_phase = 0;
