@@ -120,6 +120,13 @@ static void saturation_event(void)
         CHECK(!differ, "rtol %g: the saturation flag is the same at every sample as at 1e-5", rtol);
         tu_free(&r);
     }
+    /* A reset session, saturated at its end, runs again exactly as a new one. */
+    tu_run again = {.session = ref.session};
+    CHECK(tvsim_session_reset(ref.session) == TVSIM_OK, "reset");
+    tu_run_session(&again, 4.0);
+    CHECK(again.n == ref.n && !memcmp(again.data, ref.data, sizeof(double) * ref.n * ref.width),
+          "after a reset the same samples, bit for bit");
+    free(again.data);
     tu_free(&ref);
 }
 
