@@ -163,10 +163,11 @@ typedef struct tvsim__serve_metrics {
     _Atomic uint64_t runs_ok, runs_failed, runs_cancelled, batches_accepted;
     _Atomic uint64_t ticks, sim_us_live; /* simulated microseconds advanced by live sessions */
     _Atomic uint64_t sim_us_runs, run_cpu_ns;
-    _Atomic uint64_t batch_runs_done; /* batch runs this process stored (runs/s) */
-    _Atomic uint64_t batch_store_ns;  /* wall time in claim, check and store calls */
-    tvsim__serve_hist run_duration;   /* wall time of one REST or batch run */
-    tvsim__serve_hist tick_lateness;  /* how late a live tick started after its due time */
+    _Atomic uint64_t batch_runs_done;     /* batch runs this process stored (runs/s) */
+    _Atomic uint64_t batch_store_ns;      /* wall time in claim, check and store calls */
+    _Atomic uint64_t scenario_cache_hits; /* creates that reused a parsed scenario */
+    tvsim__serve_hist run_duration;       /* wall time of one REST or batch run */
+    tvsim__serve_hist tick_lateness;      /* how late a live tick started after its due time */
     /* Service-thread-only snapshot for the real-time factor gauge. */
     int64_t rtf_last_ns;
     uint64_t rtf_last_sim_us;
@@ -239,6 +240,19 @@ typedef enum tvsim__serve_run_state {
     TVSIM__SESSION_ERROR     /* the integrator failed; the session is closed */
 } tvsim__serve_run_state;
 
+/* What every session of one scenario shows alike: its channels and inputs,
+ * made by the first session and shared by the others of the scenario cache's
+ * entry (memory per session); immutable, freed by the last holder (any thread). */
+typedef struct tvsim__serve_layout {
+    atomic_long refs;
+    size_t nch, ninputs;
+    char **ch_names, **ch_units, **input_names;
+    char *channels_json; /* [{"name":..,"unit":..},...] */
+    char *inputs_json;   /* [{"name":..,"unit":..,"min":..,"max":..,"value":..},...] */
+} tvsim__serve_layout;
+
+void tvsim__serve_layout_release(tvsim__serve_layout *l);
+
 typedef struct tvsim__serve_session {
     /* Immutable after creation. */
     char id[TVSIM__SERVE_ID_LEN];
@@ -248,6 +262,7 @@ typedef struct tvsim__serve_session {
     size_t nch;
     double sample_rate_hz;
     double duration_s;
+    tvsim__serve_layout *layout; /* holds the names and JSON below */
     char **input_names;
     size_t ninputs;
     char *inputs_json;            /* [{"name":..,"unit":..,"min":..,"max":..,"value":..},...] */
@@ -296,10 +311,9 @@ typedef struct tvsim__serve_session {
     int64_t wall_anchor_ns;
     double sim_anchor_s;
     uint32_t epoch;
-    double step_target_s;   /* < 0: no single step pending */
-    int orphan_paused;      /* the orphan pause stopped a running session */
-    double *scratch;        /* scratch_samples * nch doubles */
-    size_t scratch_samples; /* also the core's sample capacity */
+    double step_target_s; /* < 0: no single step pending */
+    int orphan_paused;    /* the orphan pause stopped a running session */
+    size_t core_samples;  /* the core's sample capacity */
     int64_t next_due_ns;
     /* The step under way, acked when it is done (docs/protocol.md "step"). */
     tvsim__serve_cmd *step_cmd;
@@ -313,10 +327,37 @@ typedef struct tvsim__serve_create_opts {
     int watchable;
 } tvsim__serve_create_opts;
 
-/* Builds a session from a validated scenario (service thread). */
+/* Builds a session from a validated scenario (service thread). *layout: the
+ * scenario's shared layout, or NULL to make one (then stored there, held by
+ * the session; the caller takes its own hold to keep it). */
 int tvsim__serve_session_create(struct tvsim__serve_server *srv, tvsim_scenario *sc,
-                                const tvsim__serve_create_opts *o, tvsim__serve_session **out,
-                                tvsim_error *err);
+                                const tvsim__serve_create_opts *o, tvsim__serve_layout **layout,
+                                tvsim__serve_session **out, tvsim_error *err);
+
+/* Parsed scenarios of live sessions by their text and sample rate (service
+ * thread): a create with the same document reuses the parsed scenario, so its
+ * sessions share the core's copy of it and their layout. Bounded, least
+ * recently used out first; an entry going leaves its sessions as they are. */
+#define TVSIM__SCN_CACHE    16
+#define TVSIM__SCN_MAX_TEXT (256 * 1024) /* longer documents are not kept */
+typedef struct tvsim__serve_scn {
+    char *text;
+    size_t len;
+    uint64_t hash;
+    double rate_hz; /* the create's sample_rate, 0 = the scenario's */
+    tvsim_scenario *sc;
+    tvsim__serve_layout *layout; /* the cache's hold, NULL until a session made one */
+    uint64_t used;               /* last use, for the eviction */
+} tvsim__serve_scn;
+
+tvsim__serve_scn *tvsim__serve_scn_find(struct tvsim__serve_server *srv, const char *text,
+                                        size_t len, double rate_hz);
+/* Keeps sc (the entry owns it) and a hold on layout; NULL when not kept (too long,
+ * out of memory): the caller still owns sc then. */
+tvsim__serve_scn *tvsim__serve_scn_add(struct tvsim__serve_server *srv, const char *text,
+                                       size_t len, double rate_hz, tvsim_scenario *sc,
+                                       tvsim__serve_layout *layout);
+void tvsim__serve_scn_free_all(struct tvsim__serve_server *srv);
 void tvsim__serve_session_free(tvsim__serve_session *s);
 /* Queues a command (any thread) and wakes the session. Takes ownership of cmd. */
 void tvsim__serve_session_command(tvsim__serve_session *s, tvsim__serve_cmd *cmd);
@@ -487,6 +528,8 @@ typedef struct tvsim__serve_server {
     /* Service thread only. */
     tvsim__serve_session **buckets;
     size_t nbuckets, nsessions;
+    tvsim__serve_scn scn[TVSIM__SCN_CACHE]; /* text NULL: a free slot */
+    uint64_t scn_clock;
     tvsim__serve_conn *conns;
     size_t nconns;
     uint64_t next_serial;

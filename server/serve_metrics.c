@@ -86,6 +86,14 @@ char *tvsim__serve_metrics_text(tvsim__serve_server *srv)
     tvsim__gauge(&b, "tvsim_ring_samples", "Samples held in all session rings.",
                  (double)ring_samples);
     tvsim__gauge(&b, "tvsim_connections", "Open WebSocket connections.", (double)srv->nconns);
+    size_t cached = 0;
+    for (size_t i = 0; i < TVSIM__SCN_CACHE; i++)
+        cached += srv->scn[i].text != NULL;
+    tvsim__gauge(&b, "tvsim_scenarios_cached",
+                 "Parsed scenarios kept for creates of the same document.", (double)cached);
+    tvsim__counter(&b, "tvsim_scenario_cache_hits_total",
+                   "Session creates that reused a parsed scenario (one copy shared).",
+                   atomic_load(&m->scenario_cache_hits));
     tvsim__counter(&b, "tvsim_sessions_created_total", "Sessions created.",
                    atomic_load(&m->sessions_created));
     tvsim__counter(&b, "tvsim_sessions_closed_total", "Sessions closed.",

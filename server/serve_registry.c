@@ -125,6 +125,69 @@ void tvsim__serve_ws_housekeep(tvsim__serve_server *srv)
     }
 }
 
+/* ---------------------------------------------------- the scenario cache */
+
+static uint64_t tvsim__text_hash(const char *s, size_t len)
+{
+    uint64_t h = 1469598103934665603ull;
+    for (size_t i = 0; i < len; i++)
+        h = (h ^ (unsigned char)s[i]) * 1099511628211ull;
+    return h;
+}
+
+tvsim__serve_scn *tvsim__serve_scn_find(tvsim__serve_server *srv, const char *text, size_t len,
+                                        double rate_hz)
+{
+    uint64_t h = tvsim__text_hash(text, len);
+    for (size_t i = 0; i < TVSIM__SCN_CACHE; i++) {
+        tvsim__serve_scn *e = &srv->scn[i];
+        if (e->text && e->hash == h && e->len == len && e->rate_hz == rate_hz &&
+            !memcmp(e->text, text, len)) {
+            e->used = ++srv->scn_clock;
+            return e;
+        }
+    }
+    return NULL;
+}
+
+static void tvsim__scn_clear(tvsim__serve_scn *e)
+{
+    free(e->text);
+    tvsim_scenario_free(e->sc); /* its sessions keep the core's copy they share */
+    tvsim__serve_layout_release(e->layout);
+    memset(e, 0, sizeof *e);
+}
+
+tvsim__serve_scn *tvsim__serve_scn_add(tvsim__serve_server *srv, const char *text, size_t len,
+                                       double rate_hz, tvsim_scenario *sc,
+                                       tvsim__serve_layout *layout)
+{
+    if (len > TVSIM__SCN_MAX_TEXT) return NULL;
+    tvsim__serve_scn *e = &srv->scn[0];
+    for (size_t i = 0; i < TVSIM__SCN_CACHE && e->text; i++) /* a free slot, or the oldest */
+        if (!srv->scn[i].text || srv->scn[i].used < e->used) e = &srv->scn[i];
+    char *copy = malloc(len + 1);
+    if (!copy) return NULL;
+    memcpy(copy, text, len);
+    copy[len] = '\0';
+    if (e->text) tvsim__scn_clear(e);
+    e->text = copy;
+    e->len = len;
+    e->hash = tvsim__text_hash(text, len);
+    e->rate_hz = rate_hz;
+    e->sc = sc;
+    if (layout) atomic_fetch_add(&layout->refs, 1);
+    e->layout = layout;
+    e->used = ++srv->scn_clock;
+    return e;
+}
+
+void tvsim__serve_scn_free_all(tvsim__serve_server *srv)
+{
+    for (size_t i = 0; i < TVSIM__SCN_CACHE; i++)
+        if (srv->scn[i].text) tvsim__scn_clear(&srv->scn[i]);
+}
+
 void tvsim__serve_ws_free_all(tvsim__serve_server *srv)
 {
     for (size_t b = 0; b < srv->nbuckets; b++) {
@@ -140,4 +203,5 @@ void tvsim__serve_ws_free_all(tvsim__serve_server *srv)
             if (tvsim__serve_pool_detach(srv->pool, s)) tvsim__serve_session_free(s);
         }
     }
+    tvsim__serve_scn_free_all(srv);
 }

@@ -382,19 +382,35 @@ static int tvsim__on_create(tvsim__serve_req *r, const cJSON *msg)
     tvsim_scenario *sc = NULL;
     tvsim_error err;
     memset(&err, 0, sizeof err);
-    int rc = tvsim_scenario_parse(text, strlen(text), &sc, &err);
-    free(text);
+    size_t len = strlen(text);
+    /* The same document as an earlier create: its parsed scenario, so the sessions
+     * share the core's copy and their layout (memory per session). */
+    tvsim__serve_scn *cached = tvsim__serve_scn_find(srv, text, len, o.sample_rate_hz);
+    int rc = cached ? TVSIM_OK : tvsim_scenario_parse(text, len, &sc, &err);
     if (rc < 0) {
+        free(text);
         char path[400];
         snprintf(path, sizeof path, "%s%s", base, err.path);
         tvsim__serve_reply_error(r, NULL, "bad_scenario", path, "%s%s%s", base,
                                  err.path[0] ? "" : ": ", err.message);
         return 0;
     }
+    if (cached) {
+        sc = cached->sc;
+        atomic_fetch_add(&srv->metrics.scenario_cache_hits, 1);
+    }
+    tvsim__serve_layout *layout = cached ? cached->layout : NULL;
     tvsim__serve_session *s = NULL;
-    rc = tvsim__serve_session_create(srv, sc, &o, &s, &err);
+    rc = tvsim__serve_session_create(srv, sc, &o, &layout, &s, &err);
     if (rc == 0) tvsim__driveline_labels(s, sc);
-    tvsim_scenario_free(sc);
+    if (cached && !cached->layout && rc == 0) {
+        atomic_fetch_add(&layout->refs, 1); /* the cache's hold */
+        cached->layout = layout;
+    }
+    if (!cached && (rc < 0 || !tvsim__serve_scn_add(srv, text, len, o.sample_rate_hz, sc,
+                                                    rc == 0 ? layout : NULL)))
+        tvsim_scenario_free(sc);
+    free(text);
     if (rc < 0) {
         char path[400];
         snprintf(path, sizeof path, "%s",

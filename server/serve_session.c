@@ -29,13 +29,105 @@ int tvsim__serve_session_channel(const tvsim__serve_session *s, const char *name
     return -1;
 }
 
+void tvsim__serve_layout_release(tvsim__serve_layout *l)
+{
+    if (!l || atomic_fetch_sub(&l->refs, 1) != 1) return;
+    for (size_t i = 0; l->ch_names && i < l->nch; i++)
+        free(l->ch_names[i]);
+    for (size_t i = 0; l->ch_units && i < l->nch; i++)
+        free(l->ch_units[i]);
+    for (size_t i = 0; l->input_names && i < l->ninputs; i++)
+        free(l->input_names[i]);
+    free(l->ch_names);
+    free(l->ch_units);
+    free(l->input_names);
+    free(l->channels_json);
+    free(l->inputs_json);
+    free(l);
+}
+
+/* The channels and inputs of a new core session, as every session of its
+ * scenario shows them; NULL when out of memory. */
+static tvsim__serve_layout *tvsim__layout_new(tvsim_session *sim)
+{
+    tvsim__serve_layout *l = calloc(1, sizeof *l);
+    if (!l) return NULL;
+    atomic_init(&l->refs, 1);
+    l->nch = tvsim_session_channel_count(sim);
+    l->ninputs = tvsim_session_input_count(sim);
+    l->input_names = calloc(l->ninputs ? l->ninputs : 1, sizeof *l->input_names);
+    l->ch_names = calloc(l->nch ? l->nch : 1, sizeof *l->ch_names);
+    l->ch_units = calloc(l->nch ? l->nch : 1, sizeof *l->ch_units);
+    int ok = l->input_names && l->ch_names && l->ch_units;
+    for (size_t i = 0; ok && i < l->nch; i++) {
+        const char *n = tvsim_session_channel_name(sim, i);
+        const char *u = tvsim_session_channel_unit(sim, i);
+        l->ch_names[i] = strdup(n ? n : "");
+        l->ch_units[i] = strdup(u ? u : "");
+        ok = l->ch_names[i] && l->ch_units[i];
+    }
+    for (size_t i = 0; ok && i < l->ninputs; i++) {
+        const char *n = tvsim_session_input_name(sim, i);
+        l->input_names[i] = strdup(n ? n : "");
+        ok = l->input_names[i] != NULL;
+    }
+    /* Input metadata, read once here (the core session is not shared yet), for
+     * clients to build their controls: unit, accepted range, value at t = 0. */
+    if (ok) {
+        tvsim__serve_buf ib;
+        tvsim__serve_buf_init(&ib, 0);
+        tvsim__serve_buf_str(&ib, "[");
+        for (size_t i = 0; i < l->ninputs; i++) {
+            const char *unit = "";
+            double lo = 0, hi = 0, v = 0;
+            tvsim_session_input_info(sim, i, &unit, &lo, &hi, &v);
+            if (i) tvsim__serve_buf_str(&ib, ",");
+            tvsim__serve_buf_str(&ib, "{\"name\":");
+            tvsim__serve_buf_json_str(&ib, l->input_names[i]);
+            tvsim__serve_buf_str(&ib, ",\"unit\":");
+            tvsim__serve_buf_json_str(&ib, unit ? unit : "");
+            tvsim__serve_buf_str(&ib, ",\"min\":");
+            tvsim__serve_buf_double(&ib, lo);
+            tvsim__serve_buf_str(&ib, ",\"max\":");
+            tvsim__serve_buf_double(&ib, hi);
+            tvsim__serve_buf_str(&ib, ",\"value\":");
+            tvsim__serve_buf_double(&ib, v);
+            tvsim__serve_buf_str(&ib, "}");
+        }
+        tvsim__serve_buf_str(&ib, "]");
+        l->inputs_json = ib.data;
+        ok = !ib.oom && l->inputs_json != NULL;
+    }
+    if (ok) {
+        tvsim__serve_buf b;
+        tvsim__serve_buf_init(&b, 0);
+        tvsim__serve_buf_str(&b, "[");
+        for (size_t i = 0; i < l->nch; i++) {
+            tvsim__serve_buf_str(&b, i ? ",{\"name\":" : "{\"name\":");
+            tvsim__serve_buf_json_str(&b, l->ch_names[i]);
+            tvsim__serve_buf_str(&b, ",\"unit\":");
+            tvsim__serve_buf_json_str(&b, l->ch_units[i]);
+            tvsim__serve_buf_str(&b, "}");
+        }
+        tvsim__serve_buf_str(&b, "]");
+        l->channels_json = b.data;
+        ok = !b.oom && l->channels_json != NULL;
+    }
+    if (!ok) {
+        tvsim__serve_layout_release(l);
+        return NULL;
+    }
+    return l;
+}
+
 int tvsim__serve_session_create(tvsim__serve_server *srv, tvsim_scenario *sc,
-                                const tvsim__serve_create_opts *o, tvsim__serve_session **out,
-                                tvsim_error *err)
+                                const tvsim__serve_create_opts *o, tvsim__serve_layout **layout,
+                                tvsim__serve_session **out, tvsim_error *err)
 {
     *out = NULL;
     memset(err, 0, sizeof *err);
     if (o->sample_rate_hz > 0) {
+        /* The same rate again (a cached scenario) keeps the core's shared copy. */
         int rc = tvsim_scenario_set_sample_rate(sc, o->sample_rate_hz);
         if (rc < 0) {
             err->code = rc;
@@ -49,86 +141,42 @@ int tvsim__serve_session_create(tvsim__serve_server *srv, tvsim_scenario *sc,
     int rc = tvsim_session_create(sc, &sim, err);
     if (rc < 0) return rc;
     tvsim__serve_session *s = calloc(1, sizeof *s);
-    if (!s) {
+    tvsim__serve_layout *l = *layout;
+    if (l)
+        atomic_fetch_add(&l->refs, 1);
+    else
+        l = tvsim__layout_new(sim);
+    if (!s || !l) {
         tvsim_session_free(sim);
+        tvsim__serve_layout_release(l);
+        free(s);
         return TVSIM_ENOMEM;
     }
+    *layout = l;
     s->srv = srv;
     s->sim = sim;
-    s->nch = tvsim_session_channel_count(sim);
+    s->layout = l;
+    s->nch = l->nch;
+    s->ninputs = l->ninputs;
+    s->ch_names = l->ch_names;
+    s->ch_units = l->ch_units;
+    s->input_names = l->input_names;
+    s->inputs_json = l->inputs_json;
+    s->channels_json = l->channels_json;
     s->sample_rate_hz = tvsim_session_sample_rate(sim);
     s->duration_s = tvsim_scenario_duration(sc);
-    s->ninputs = tvsim_session_input_count(sim);
-    s->input_names = calloc(s->ninputs ? s->ninputs : 1, sizeof *s->input_names);
     s->ring_cap = (size_t)srv->opt.ring_frames;
     s->ring = calloc(s->ring_cap, sizeof *s->ring);
     /* The core keeps only what one tick makes (the worker reads after every advance):
      * two of the longest ticks (as-fast-as-read pacing), so a real-time tick is one
      * advance; a longer catch-up tick reads and advances again. */
     double tick_samples = ceil(2.0 * TVSIM__RING_TICK_S * s->sample_rate_hz);
-    s->scratch_samples = tick_samples < TVSIM__RING_MIN_SAMPLES ? TVSIM__RING_MIN_SAMPLES
-                         : tick_samples > TVSIM_SAMPLE_BUFFER   ? TVSIM_SAMPLE_BUFFER
-                                                                : (size_t)tick_samples;
-    if (tvsim_session_set_sample_capacity(sim, s->scratch_samples) != TVSIM_OK)
-        s->scratch_samples = tvsim_session_sample_capacity(sim);
-    s->scratch = malloc(sizeof(double) * s->scratch_samples * (s->nch ? s->nch : 1));
-    s->ch_names = calloc(s->nch ? s->nch : 1, sizeof *s->ch_names);
-    s->ch_units = calloc(s->nch ? s->nch : 1, sizeof *s->ch_units);
-    int ok = s->input_names && s->ring && s->scratch && s->ch_names && s->ch_units;
-    for (size_t i = 0; ok && i < s->nch; i++) {
-        const char *n = tvsim_session_channel_name(sim, i);
-        const char *u = tvsim_session_channel_unit(sim, i);
-        s->ch_names[i] = strdup(n ? n : "");
-        s->ch_units[i] = strdup(u ? u : "");
-        ok = s->ch_names[i] && s->ch_units[i];
-    }
-    for (size_t i = 0; ok && i < s->ninputs; i++) {
-        const char *n = tvsim_session_input_name(sim, i);
-        s->input_names[i] = strdup(n ? n : "");
-        ok = s->input_names[i] != NULL;
-    }
-    /* Input metadata, read once here (the core session is not shared yet), for
-     * clients to build their controls: unit, accepted range, value at t = 0. */
-    if (ok) {
-        tvsim__serve_buf ib;
-        tvsim__serve_buf_init(&ib, 0);
-        tvsim__serve_buf_str(&ib, "[");
-        for (size_t i = 0; i < s->ninputs; i++) {
-            const char *unit = "";
-            double lo = 0, hi = 0, v = 0;
-            tvsim_session_input_info(sim, i, &unit, &lo, &hi, &v);
-            if (i) tvsim__serve_buf_str(&ib, ",");
-            tvsim__serve_buf_str(&ib, "{\"name\":");
-            tvsim__serve_buf_json_str(&ib, s->input_names[i]);
-            tvsim__serve_buf_str(&ib, ",\"unit\":");
-            tvsim__serve_buf_json_str(&ib, unit ? unit : "");
-            tvsim__serve_buf_str(&ib, ",\"min\":");
-            tvsim__serve_buf_double(&ib, lo);
-            tvsim__serve_buf_str(&ib, ",\"max\":");
-            tvsim__serve_buf_double(&ib, hi);
-            tvsim__serve_buf_str(&ib, ",\"value\":");
-            tvsim__serve_buf_double(&ib, v);
-            tvsim__serve_buf_str(&ib, "}");
-        }
-        tvsim__serve_buf_str(&ib, "]");
-        s->inputs_json = ib.data;
-        ok = !ib.oom && s->inputs_json != NULL;
-    }
-    tvsim__serve_buf b;
-    tvsim__serve_buf_init(&b, 0);
-    tvsim__serve_buf_str(&b, "[");
-    for (size_t i = 0; i < s->nch; i++) {
-        const char *n = tvsim_session_channel_name(sim, i);
-        const char *u = tvsim_session_channel_unit(sim, i);
-        tvsim__serve_buf_str(&b, i ? ",{\"name\":" : "{\"name\":");
-        tvsim__serve_buf_json_str(&b, n ? n : "");
-        tvsim__serve_buf_str(&b, ",\"unit\":");
-        tvsim__serve_buf_json_str(&b, u ? u : "");
-        tvsim__serve_buf_str(&b, "}");
-    }
-    tvsim__serve_buf_str(&b, "]");
-    s->channels_json = b.data;
-    ok = ok && !b.oom && s->channels_json;
+    s->core_samples = tick_samples < TVSIM__RING_MIN_SAMPLES ? TVSIM__RING_MIN_SAMPLES
+                      : tick_samples > TVSIM_SAMPLE_BUFFER   ? TVSIM_SAMPLE_BUFFER
+                                                             : (size_t)tick_samples;
+    if (tvsim_session_set_sample_capacity(sim, s->core_samples) != TVSIM_OK)
+        s->core_samples = tvsim_session_sample_capacity(sim);
+    int ok = s->ring != NULL;
     if (!ok || tvsim__serve_random_hex(s->id + 2, 32) || tvsim__serve_random_hex(s->token, 32)) {
         s->mu = (pthread_mutex_t)PTHREAD_MUTEX_INITIALIZER;
         tvsim__serve_session_free(s);
@@ -169,22 +217,11 @@ void tvsim__serve_session_free(tvsim__serve_session *s)
 {
     if (!s) return;
     tvsim_session_free(s->sim);
-    for (size_t i = 0; s->input_names && i < s->ninputs; i++)
-        free(s->input_names[i]);
-    free(s->input_names);
-    free(s->inputs_json);
-    for (size_t i = 0; s->ch_names && i < s->nch; i++)
-        free(s->ch_names[i]);
-    for (size_t i = 0; s->ch_units && i < s->nch; i++)
-        free(s->ch_units[i]);
-    free(s->ch_names);
-    free(s->ch_units);
+    tvsim__serve_layout_release(s->layout);
     if (s->ring)
         for (uint64_t q = s->tail_seq; q < s->head_seq; q++)
             free(s->ring[q % s->ring_cap].data);
     free(s->ring);
-    free(s->scratch);
-    free(s->channels_json);
     for (tvsim__serve_cmd *c = s->cmd_head, *n; c; c = n) {
         n = c->next;
         tvsim__cmd_free(c);
@@ -482,26 +519,27 @@ int64_t tvsim__serve_session_tick(tvsim__serve_session *s, int64_t now_ns)
     double t = t0;
     if (st != TVSIM__SESSION_ERROR && target > t0) {
         /* Each advance stops when the core's ring is full: at most max_span of samples
-         * (half the server's ring) in scratch_samples at a time. */
-        size_t max_calls = 4 + (size_t)(max_span * s->sample_rate_hz) / s->scratch_samples;
+         * (half the server's ring) in core_samples at a time. */
+        size_t max_calls = 4 + (size_t)(max_span * s->sample_rate_hz) / s->core_samples;
         for (size_t call = 0; call < max_calls; call++) {
             rc = tvsim_session_advance(s->sim, target);
-            size_t got;
-            while ((got = tvsim_session_read(s->sim, s->scratch, s->scratch_samples)) > 0) {
-                if (chunk.n + got > cap) {
-                    /* Exact on the first read (the usual case: one read per tick), so
-                     * ring memory is what the samples need. */
-                    size_t ncap = cap ? cap * 2 : got;
-                    while (ncap < chunk.n + got)
-                        ncap *= 2;
-                    double *d = realloc(chunk.data, ncap * s->nch * sizeof(double));
-                    if (!d) break;
+            size_t got = tvsim_session_pending(s->sim);
+            if (got && chunk.n + got > cap) {
+                /* Exact on the first read (the usual case: one read per tick), so
+                 * ring memory is what the samples need. */
+                size_t ncap = cap ? cap * 2 : got;
+                while (ncap < chunk.n + got)
+                    ncap *= 2;
+                double *d = realloc(chunk.data, ncap * s->nch * sizeof(double));
+                if (d) {
                     chunk.data = d;
                     cap = ncap;
                 }
-                memcpy(chunk.data + chunk.n * s->nch, s->scratch, got * s->nch * sizeof(double));
-                chunk.n += got;
             }
+            /* Straight into the ring's chunk, no read buffer per session; out of
+             * memory, they stay in the core (whose full ring stops the advance). */
+            if (got && chunk.n + got <= cap)
+                chunk.n += tvsim_session_read(s->sim, chunk.data + chunk.n * s->nch, got);
             double tn = tvsim_session_time(s->sim);
             if (rc < 0 || tn >= target - 1e-12 || tn <= t) {
                 t = tn;

@@ -48,6 +48,8 @@ list(APPEND _tvsim_serve_tests test_numbers)
 # Live messages in the simulation's order: finished after the last frame, a
 # step's ack after its frames with the time it reached.
 list(APPEND _tvsim_serve_tests test_live_order)
+# Issue 15: live sessions of one document share its parsed scenario.
+list(APPEND _tvsim_serve_tests test_shared_scenario)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
 # is listed here as SQLite-only, with the reason in a comment.
@@ -62,6 +64,8 @@ set(_tvsim_serve_sqlite_only
   test_step_budget
   # The order of a live session's messages: no store is involved.
   test_live_order
+  # Live sessions only: the scenario cache of creates, no store involved.
+  test_shared_scenario
   # Framing on the socket: no store is involved.
   test_ws_mask
   # POST /validate and /runs bodies on the workers: REST runs are not stored.
