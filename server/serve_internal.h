@@ -838,7 +838,9 @@ int tvsim__serve_batch_work_one(tvsim__serve_server *srv);
 typedef struct tvsim__serve_agent tvsim__serve_agent;
 int tvsim__serve_agent_start(tvsim__serve_server *srv);
 void tvsim__serve_agent_stop(tvsim__serve_server *srv);
-/* Appends ,"store":{...},"worker_processes":[...] to the health JSON. */
+/* Appends ,"store":{...},"worker_processes":[...] to the health JSON. srv's
+ * store must be open (it is before any request is answered); its agent may be
+ * NULL (no agent thread: only the store's own fields then). */
 void tvsim__serve_agent_health(tvsim__serve_server *srv, tvsim__serve_buf *b);
 /* Appends the store and worker series to the metrics text. */
 void tvsim__serve_agent_metrics(tvsim__serve_server *srv, tvsim__serve_buf *b);

@@ -13,6 +13,7 @@
  * back to the queue, then it exits 0. */
 #include "serve_internal.h"
 
+#include <assert.h>
 #include <errno.h>
 #include <math.h>
 #include <signal.h>
@@ -236,6 +237,10 @@ int tvsim__serve_agent_store_up(tvsim__serve_server *srv)
 
 void tvsim__serve_agent_health(tvsim__serve_server *srv, tvsim__serve_buf *b)
 {
+    /* Its one caller, GET /api/v1/health, is answered only by a server whose store
+     * is open: serve_main.c opens it before it listens (and exits when it cannot),
+     * fuzz_server.c aborts without one. The agent (srv->agent) may be absent. */
+    assert(srv && srv->store && b);
     tvsim__serve_agent *a = srv->agent;
     char uri[512];
     tvsim_serve_store_describe(srv->store, uri, sizeof uri);
