@@ -4,6 +4,7 @@
 #include "serve_design.h"
 #include "out.h"
 
+#include <dirent.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -32,6 +33,58 @@ char *tvsim__serve_error_body(const char *code, const char *path, const char *me
     return b.data;
 }
 
+/* 1 when name is one of the core's vehicle presets; else 0 with why naming the
+ * known ones and the closest bundled scenario or preset within two edits. */
+static int tvsim__vehicle_preset_known(const tvsim__serve_server *srv, const char *name, char *why,
+                                       size_t why_cap)
+{
+    char *text = tvsim_presets_json();
+    cJSON *all = text ? cJSON_Parse(text) : NULL;
+    free(text);
+    const cJSON *vehicles = cJSON_GetObjectItemCaseSensitive(all, "vehicles");
+    enum { MAX_NAMES = 256 };
+    const char *known[MAX_NAMES + 1];
+    char *owned[MAX_NAMES];
+    size_t n = 0, nowned = 0;
+    char list[300] = "";
+    const cJSON *v;
+    cJSON_ArrayForEach(v, vehicles)
+    {
+        if (!v->string || n >= MAX_NAMES) continue;
+        if (!strcmp(v->string, name)) {
+            cJSON_Delete(all);
+            return 1;
+        }
+        size_t l = strlen(list);
+        snprintf(list + l, sizeof list - l, "%s%s", l ? ", " : "", v->string);
+        known[n++] = v->string;
+    }
+    /* The bundled scenarios, for the suggestion ("toyota_step_stear"). */
+    DIR *d = opendir(srv->opt.scenarios_dir);
+    struct dirent *e;
+    while (d && n < MAX_NAMES && (e = readdir(d)) != NULL) {
+        size_t l = strlen(e->d_name);
+        if (l <= 5 || strcmp(e->d_name + l - 5, ".json")) continue;
+        char *s = strndup(e->d_name, l - 5);
+        if (!s) break;
+        owned[nowned++] = s;
+        known[n++] = s;
+    }
+    if (d) closedir(d);
+    known[n] = NULL;
+    const char *near = tvsim_json_suggest(name, known);
+    char hint[160] = "";
+    if (near) snprintf(hint, sizeof hint, " (did you mean \"%s\"?)", near);
+    snprintf(why, why_cap,
+             "no bundled scenario or vehicle preset named \"%.100s\"%s; the bundled scenarios "
+             "are listed by GET /api/v1/scenarios, the vehicle presets are %s",
+             name, hint, list[0] ? list : "(none)");
+    for (size_t i = 0; i < nowned; i++)
+        free(owned[i]);
+    cJSON_Delete(all);
+    return 0;
+}
+
 cJSON *tvsim__serve_load_preset(const tvsim__serve_server *srv, const char *name, char *why,
                                 size_t why_cap)
 {
@@ -53,7 +106,10 @@ cJSON *tvsim__serve_load_preset(const tvsim__serve_server *srv, const char *name
         if (!doc) snprintf(why, why_cap, "the bundled scenario \"%s\" is not valid JSON", name);
         return doc;
     }
-    /* Not a bundled scenario: a vehicle preset of the core, which validates the name. */
+    /* Not a bundled scenario: a vehicle preset of the core. An unknown name is the
+     * client's "preset" field that is wrong, not a field of the document it would
+     * have become (/preset, not /preset/vehicle or /overrides/vehicle). */
+    if (!tvsim__vehicle_preset_known(srv, name, why, why_cap)) return NULL;
     doc = cJSON_CreateObject();
     if (!doc) {
         snprintf(why, why_cap, "out of memory");

@@ -387,6 +387,9 @@ typedef struct tvsim__serve_job {
     char *options_json; /* {"traces":..,"sample_rate":..} */
     char owner[72];     /* the API key name the request came with, "" = none */
     char remote[64];    /* the client's address, for the audit log */
+    /* POST /runs from a preset: where its scenario's errors point, "/overrides" or
+     * "/preset" (the fields the client sent); NULL: "/scenario". */
+    const char *scenario_base;
     /* Results, written by the worker. */
     int http_status;
     char *body;

@@ -165,6 +165,23 @@ static void tvsim__job_done(tvsim__parse_slot *ps)
     tvsim__serve_job_done(ps->p->srv, ps->job);
 }
 
+/* A scenario error of a run made from a preset points at what the client sent
+ * (base: "/overrides" or "/preset"), not at "/scenario", which it did not send. */
+static void tvsim__rebase_error(tvsim_error *e, const char *base)
+{
+    static const char pre[] = "/scenario";
+    size_t n = sizeof pre - 1;
+    if (strncmp(e->path, pre, n) || (e->path[n] && e->path[n] != '/')) return;
+    char path[sizeof e->path], msg[sizeof e->message];
+    snprintf(path, sizeof path, "%s%s", base, e->path + n);
+    if (!strncmp(e->message, pre, n))
+        snprintf(msg, sizeof msg, "%s%.480s", base, e->message + n);
+    else
+        snprintf(msg, sizeof msg, "%s", e->message);
+    snprintf(e->path, sizeof e->path, "%s", path);
+    snprintf(e->message, sizeof e->message, "%s", msg);
+}
+
 static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
 {
     tvsim__parse_slot ps = {p, job};
@@ -195,6 +212,7 @@ static void tvsim__run_job(tvsim__serve_pool *p, tvsim__serve_job *job)
     int rc = tvsim__serve_run_scenario(p->srv, job->scenario_json, job->scenario_len, &opts,
                                        &result, &err);
     tvsim__serve_run_opts_free(&opts);
+    if (rc != 0 && job->scenario_base) tvsim__rebase_error(&err, job->scenario_base);
     if (rc == 0) {
         job->http_status = 200;
         job->body = result;

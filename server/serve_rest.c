@@ -473,6 +473,7 @@ int tvsim__serve_rest_run_parse(tvsim__serve_server *srv, tvsim__serve_job *job)
         char why[300];
         doc = tvsim__serve_load_preset(srv, preset->valuestring, why, sizeof why);
         if (!doc) tvsim__job_error(job, 400, "bad_value", "/preset", "/preset: %s", why);
+        job->scenario_base = ov ? "/overrides" : "/preset"; /* where a client can fix it */
     }
     if (!doc) {
         cJSON_Delete(root);

@@ -50,6 +50,8 @@ list(APPEND _tvsim_serve_tests test_numbers)
 list(APPEND _tvsim_serve_tests test_live_order)
 # Issue 15: live sessions of one document share its parsed scenario.
 list(APPEND _tvsim_serve_tests test_shared_scenario)
+# An unknown preset or a bad override: the error's path is a field the client sent.
+list(APPEND _tvsim_serve_tests test_preset_errors)
 # Every server test runs against both job store backends: server.NAME with SQLite
 # (the default) and server.pg.NAME with PostgreSQL. A new test is on both unless it
 # is listed here as SQLite-only, with the reason in a comment.
@@ -70,6 +72,7 @@ set(_tvsim_serve_sqlite_only
   test_ws_mask
   # POST /validate and /runs bodies on the workers: REST runs are not stored.
   test_big_bodies
+  test_preset_errors
   # The damaged SQLite file's test: it makes its own SQLite stores whatever the
   # backend option says.
   test_store_integrity

@@ -152,7 +152,7 @@ ERRORS = [
     ({"preset": "toyota_step_steer", "scenario": {}}, 400, "missing_field", "/scenario",
      "exactly one of"),
     ({"preset": 3}, 400, "bad_type", "/preset", "must be a string"),
-    ({"preset": "no_such_thing"}, 400, "bad_scenario", "/preset/vehicle", "no_such_thing"),
+    ({"preset": "no_such_thing"}, 400, "bad_value", "/preset", "no_such_thing"),
     ({"preset": "chen_ntu_tb0"}, 400, "bad_scenario", "/preset", "rig scenario has no tyres"),
     ({"scenario": {"mode": "vehicle", "duration": -1}}, 400, "bad_scenario",
      "/scenario/duration", "must be > 0"),
