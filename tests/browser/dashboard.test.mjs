@@ -312,6 +312,16 @@ test('a small batch runs to completion, and its KPI table has every row', async 
   if (!heads.includes('/road/mu') || !heads.some((h) => h.startsWith('max_yaw_rate'))) fail(`table columns: ${heads}`);
   const pts = await page.$eval('#kpi-plot', (b) => [Number(b.dataset.points), Number(b.dataset.series)]);
   if (pts[0] !== 3 || pts[1] !== 2) fail(`the KPI plot has ${pts[0]} x values and ${pts[1]} series (want 3 and 2)`);
+  // Its legend is a key: each series names the KPI, its unit and its group, no "--".
+  const kpi = await page.$eval('#kpi-select', (s) => s.value);
+  const unit = await page.$eval('#kpi-select', (s) => (/\(([^)]*)\)$/.exec(s.selectedOptions[0].textContent) || [])[1]);
+  const legend = await page.$$eval('#kpi-plot .u-legend .u-series', (r) => r.map((x) => x.textContent.trim()));
+  if (!unit) fail(`the KPI ${kpi} has no unit in the selector`);
+  for (const g of ['0', '40']) {
+    const want = `${kpi} (${unit}), /actuators/tv_brake = ${g}`;
+    if (!legend.includes(want)) fail(`the KPI plot's legend ${JSON.stringify(legend)} lacks "${want}"`);
+  }
+  if (legend.some((t) => t.includes('--'))) fail(`the KPI plot's legend shows "--": ${JSON.stringify(legend)}`);
   const href = await page.$eval('#batch-csv', (a) => (a.hidden ? null : a.href));
   if (!href) fail('no CSV link');
   const csv = await page.evaluate(async (u) => (await fetch(u)).text(), href);

@@ -417,12 +417,17 @@ export function initBatch(app, src) {
     const holder = document.createElement('div');
     box.append(holder);
     const width = Math.max(300, box.clientWidth - 16);
+    const shown = unit ? unitScale(unit, k).unit : '';
+    const kpiName = shown ? `${k} (${shown})` : k;
     state.plot = new uPlot({
       width, height: 260,
+      // A key, not a read-out: a live legend shows "--" for every series until the
+      // cursor is over a run; each series names the KPI, its unit and its group.
+      legend: { live: false },
       scales: { x: { time: false } },
-      axes: [{ label: p1, labelSize: 16 }, { label: unit ? unitScale(unit, k).unit : k, labelSize: 16, size: 60 }],
+      axes: [{ label: p1, labelSize: 16 }, { label: shown || k, labelSize: 16, size: 60 }],
       series: [{ label: p1 }, ...groups.map((g, i) => ({
-        label: grouped ? `${p2} = ${g}` : k, stroke: grouped ? PALETTE[i % PALETTE.length] : null, width: grouped ? 2 : 0,
+        label: grouped ? `${kpiName}, ${p2} = ${g}` : kpiName, stroke: grouped ? PALETTE[i % PALETTE.length] : null, width: grouped ? 2 : 0,
         points: { show: true, size: 7, fill: PALETTE[i % PALETTE.length] }, spanGaps: true,
       }))],
     }, data, holder);
