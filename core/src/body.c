@@ -75,7 +75,6 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
         double vxw = cd * cx + sd * cy, vyw = -sd * cx + cd * cy;
         double den = fmax(fabs(vxw), TVSIM__V_LOW);
         double kappa = (omega * tp->radius - vxw) / den; /* §1b */
-        double tan_alpha = -(vyw / den);                 /* tan(alpha) exactly: no tan(atan(.)) */
         double alpha = -atan(vyw / den);
         ev->fz[i] = fz[i] > 0.0 ? fz[i] : 0.0;
         ev->kappa[i] = kappa;
@@ -85,12 +84,11 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
         ev->mu[i] = s->sc->road_mu[i] * mu_all;
         /* Relaxed slips where this tyre has a relaxation length, else the slips now. */
         double kr = s->relax_long && tp->relaxation_long > 0 ? y[s->i_relax + i] : kappa;
-        int relaxed_lat = s->relax_lat && tp->relaxation_lat > 0;
-        double ar = relaxed_lat ? y[s->i_relax + 4 * s->relax_long + i] : alpha;
-        double tan_ar = relaxed_lat ? tan(ar) : tan_alpha;
+        double ar =
+            s->relax_lat && tp->relaxation_lat > 0 ? y[s->i_relax + 4 * s->relax_long + i] : alpha;
         /* The tyre's forces and rolling moment in one call (physics.h). */
         tvsim_wheel_force f =
-            tvsim__tire_wheel_tan(&s->tires[i], kr, ar, tan_ar, ev->fz[i], ev->mu[i], omega, vxw);
+            tvsim_tire_wheel(&s->tires[i], kr, ar, ev->fz[i], ev->mu[i], omega, vxw);
         ev->fx[i] = f.fx;
         ev->fy[i] = f.fy;
         double fbx = cd * f.fx - sd * f.fy, fby = sd * f.fx + cd * f.fy;

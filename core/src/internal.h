@@ -445,20 +445,6 @@ int tvsim__cholesky_solve(double *a, int n, double *b, int nrhs);
 /* Invert the n x n SPD matrix a in place; returns -1 if not PD. */
 int tvsim__spd_inverse(double *a, int n);
 
-/* ---------------------------------------------------------------------------
- * Tyres with tan(alpha) given (tire.c, tire_mf.c): the body knows it without
- * tan(atan(.)) (body.c); otherwise as tvsim_tire_eval(), tvsim_tire_wheel()
- * and tvsim_mf_forces().
- * ------------------------------------------------------------------------- */
-
-tvsim_tire_force tvsim__tire_eval_tan(const tvsim_tire *tire, double kappa, double alpha,
-                                      double tan_alpha, double fz, double road_mu);
-tvsim_wheel_force tvsim__tire_wheel_tan(const tvsim_tire *tire, double kappa, double alpha,
-                                        double tan_alpha, double fz, double road_mu, double omega,
-                                        double vx);
-tvsim_tire_force tvsim__mf_forces_tan(const tvsim_mf_tire *tire, double kappa, double alpha,
-                                      double tan_alpha, double gamma, double fz, double road_mu);
-
 /* Error helper: fill err with code, path and printf-style message. */
 int tvsim__fail(tvsim_error *err, int code, const char *path, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));

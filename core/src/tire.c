@@ -3,7 +3,6 @@
 
 #include <string.h>
 
-#include "internal.h"
 #include "params.h"
 
 /* Rolling resistance fades in over this wheel speed, rad/s (a smooth sign()). */
@@ -64,23 +63,13 @@ tvsim_tire_force tvsim_tire_forces(const tvsim_tire_params *params, double kappa
 tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha, double fz,
                                  double road_mu)
 {
-    if (fz <= 0.0) return (tvsim_tire_force){0.0, 0.0}; /* wheel lifted */
-    /* ISO-W slip angle = -alpha; F_x, F_y axes coincide (docs/tyres.md). */
-    if (t->params.model == TVSIM_TIRE_MF_TIR)
-        return tvsim_mf_forces(&t->params.mf, kappa, -alpha, 0.0, fz, road_mu);
-    return tvsim__tire_eval_tan(t, kappa, alpha, tan(alpha), fz, road_mu);
-}
-
-tvsim_tire_force tvsim__tire_eval_tan(const tvsim_tire *t, double kappa, double alpha,
-                                      double tan_alpha, double fz, double road_mu)
-{
     const tvsim_tire_params *tire = &t->params;
     tvsim_tire_force f = {0.0, 0.0};
     if (fz <= 0.0) return f; /* wheel lifted */
-    /* ISO-W: tan(-alpha) = -tan(alpha) (docs/tyres.md). */
+    /* ISO-W slip angle = -alpha; F_x, F_y axes coincide (docs/tyres.md). */
     if (tire->model == TVSIM_TIRE_MF_TIR)
-        return tvsim__mf_forces_tan(&tire->mf, kappa, -alpha, -tan_alpha, 0.0, fz, road_mu);
-    double slip_lat = tan_alpha;
+        return tvsim_mf_forces(&tire->mf, kappa, -alpha, 0.0, fz, road_mu);
+    double slip_lat = tan(alpha);
     if (tire->model == TVSIM_TIRE_LINEAR) {
         f.fx = tire->longitudinal_stiffness * fz * kappa;
         f.fy = tire->cornering_stiffness * fz * slip_lat;
@@ -126,15 +115,8 @@ void tvsim_tire_curve(const tvsim_tire_params *params, double fz, double road_mu
 tvsim_wheel_force tvsim_tire_wheel(const tvsim_tire *t, double kappa, double alpha, double fz,
                                    double road_mu, double omega, double vx)
 {
-    return tvsim__tire_wheel_tan(t, kappa, alpha, tan(alpha), fz, road_mu, omega, vx);
-}
-
-tvsim_wheel_force tvsim__tire_wheel_tan(const tvsim_tire *t, double kappa, double alpha,
-                                        double tan_alpha, double fz, double road_mu, double omega,
-                                        double vx)
-{
     const tvsim_tire_params *tp = &t->params;
-    tvsim_tire_force f = tvsim__tire_eval_tan(t, kappa, alpha, tan_alpha, fz, road_mu);
+    tvsim_tire_force f = tvsim_tire_eval(t, kappa, alpha, fz, road_mu);
     tvsim_wheel_force w = {f.fx, f.fy, 0.0};
     double load = fz > 0.0 ? fz : 0.0;
     double moment = tp->model == TVSIM_TIRE_MF_TIR && tp->mf.has_rolling

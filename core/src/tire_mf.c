@@ -175,18 +175,11 @@ void tvsim_mf_slip_stiffness(const tvsim_mf_tire *t, double fz, double gamma, do
 tvsim_tire_force tvsim_mf_forces(const tvsim_mf_tire *t, double kappa, double alpha, double gamma,
                                  double fz, double road_mu)
 {
-    if (!(fz > 0.0) || !(road_mu > 0.0)) return (tvsim_tire_force){0.0, 0.0};
-    return tvsim__mf_forces_tan(t, kappa, alpha, tan(alpha), gamma, fz, road_mu);
-}
-
-tvsim_tire_force tvsim__mf_forces_tan(const tvsim_mf_tire *t, double kappa, double alpha,
-                                      double tan_alpha, double gamma, double fz, double road_mu)
-{
     tvsim_tire_force f = {0.0, 0.0};
     if (!(fz > 0.0) || !(road_mu > 0.0)) return f; /* wheel lifted or no grip */
     mf_load l = mf_load_at(t, fz, gamma, road_mu);
     double g = l.gs, g2 = g * g;
-    double alpha_star = tan_alpha; /* alpha* = tan(alpha) sgn(V_cx), forward rolling (4.E3) */
+    double alpha_star = tan(alpha); /* alpha* = tan(alpha) sgn(V_cx), forward rolling (4.E3) */
     double muy;
     double fx0 = mf_fx0(t, &l, kappa);
     double fy0 = mf_fy0(t, &l, alpha_star, &muy);

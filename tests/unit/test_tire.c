@@ -1,8 +1,6 @@
 /* Tyres (physics.md §1b): Magic Formula pure-slip peak and initial slope match
- * the coefficients, combined slip stays inside the friction circle, the
- * linear tyre is linear, and the body's call with tan(alpha) given (no
- * tan(atan(.))) is the public call's. */
-#include "internal.h"
+ * the coefficients, combined slip stays inside the friction circle, and the
+ * linear tyre is linear. */
 #include "testutil.h"
 #include "tvsim/physics.h"
 
@@ -135,63 +133,8 @@ static void formula_unchanged(void)
     CHECK(pure == pure_n, "pure longitudinal force = reference: %d of %d", pure, pure_n);
 }
 
-/* tvsim__tire_wheel_tan() with tan(alpha) is tvsim_tire_wheel() bit for bit
- * (and tvsim_mf_forces() at -alpha for a .tir tyre),
- * and with the body's tan(-atan(q)) = -q within round-off, for the simple and
- * the Magic Formula 6.1 (.tir) tyres, both signs of slip. */
-static void tan_given(void)
-{
-    tvsim_tire_params params[2] = {tvsim_default_tire_params(), tvsim_default_tire_params()};
-    params[1].model = TVSIM_TIRE_MF_TIR;
-    tvsim_mf_tire *mf = &params[1].mf;
-    tvsim_mf_defaults(mf);
-    /* Grip and stiffness (the defaults have none), combined slip on. */
-    mf->pcx1 = 1.6;
-    mf->pdx1 = 1.1;
-    mf->pkx1 = 20.0;
-    mf->pcy1 = 1.3;
-    mf->pdy1 = 1.0;
-    mf->pey1 = -0.5;
-    mf->pky1 = -15.0;
-    mf->pky2 = 1.7;
-    mf->rbx1 = 12.0;
-    mf->rby1 = 10.0;
-    mf->rvy1 = 0.05;
-    mf->rvy5 = 1.9;
-    mf->rvy6 = 10.0;
-    for (int m = 0; m < 2; m++) {
-        tvsim_tire t;
-        tvsim_tire_init(&t, &params[m]);
-        int same = 1, close = 1;
-        double worst = 0.0;
-        for (int i = 0; i < 2000; i++) {
-            double q = 0.6 * sin(0.37 * i) * (i % 3 ? 1.0 : 1e-3); /* vy / vx at the wheel */
-            double kappa = 0.2 * cos(0.11 * i), fz = 1000.0 + 3.0 * i, omega = 30.0, vx = 20.0;
-            double alpha = -atan(q);
-            tvsim_wheel_force ref = tvsim_tire_wheel(&t, kappa, alpha, fz, 0.9, omega, vx);
-            tvsim_wheel_force a =
-                tvsim__tire_wheel_tan(&t, kappa, alpha, tan(alpha), fz, 0.9, omega, vx);
-            tvsim_wheel_force b = tvsim__tire_wheel_tan(&t, kappa, alpha, -q, fz, 0.9, omega, vx);
-            same &= memcmp(&a, &ref, sizeof a) == 0;
-            if (m == 1) { /* the .tir tyre at the ISO-W angle -alpha, as before */
-                tvsim_tire_force iso = tvsim_mf_forces(mf, kappa, -alpha, 0.0, fz, 0.9);
-                same &= iso.fx == ref.fx && iso.fy == ref.fy;
-            }
-            double scale = 1.0 + fabs(ref.fx) + fabs(ref.fy);
-            double d = fmax(fabs(b.fx - ref.fx), fabs(b.fy - ref.fy)) / scale;
-            worst = fmax(worst, d);
-            close &= d <= 1e-12 && b.rolling_moment == ref.rolling_moment;
-        }
-        double fy = tvsim_tire_wheel(&t, 0.0, 0.05, 4000.0, 0.9, 30.0, 20.0).fy;
-        CHECK(fy > 100.0, "tyre %d: F_y %.6g N > 0 at alpha 0.05 (the body's sign)", m, fy);
-        CHECK(same, "tyre %d: tan(alpha) given is tvsim_tire_wheel() bit for bit", m);
-        CHECK(close, "tyre %d: -q for tan(-atan(q)) within round-off (worst %.3g)", m, worst);
-    }
-}
-
 int main(void)
 {
-    tan_given();
     formula_unchanged();
     pure_slip();
     combined_slip();
