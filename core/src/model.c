@@ -217,7 +217,8 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err)
         s->i_relax = s->i_work = s->i_body;
     }
     s->n_state = s->i_work + 3; /* work, dissipated, battery energy */
-    tvsim__outputs_setup(s);
+    if (tvsim__outputs_setup(s) != TVSIM_OK)
+        return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     return tvsim__controller_setup(s, &s->ctrl, err);
 }
 

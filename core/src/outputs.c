@@ -2,6 +2,7 @@
  * channel's value from the right-hand side's quantities at one (t, y). */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "session.h"
@@ -107,10 +108,14 @@ static void element_channel_name(const tvsim__element_def *e, char *out, size_t 
     }
 }
 
-void tvsim__outputs_setup(tvsim_session *s)
+int tvsim__outputs_setup(tvsim_session *s)
 {
     const tvsim__driveline_def *def = &s->sc->driveline;
     char name[64];
+    /* Room for the most, then only what this driveline has (memory per session). */
+    s->channels = malloc(sizeof *s->channels * TVSIM__MAX_CHANNELS);
+    if (!s->channels) return TVSIM_ENOMEM;
+    s->n_channels = 0;
     add_channel(s, "t", "s", TVSIM__CH_TIME, 0);
     if (s->sc->mode == TVSIM__MODE_VEHICLE) {
         static const struct {
@@ -196,6 +201,9 @@ void tvsim__outputs_setup(tvsim_session *s)
         snprintf(name, sizeof name, "mesh.%s", def->rows[r].name);
         add_channel(s, name, def->rows[r].force_row ? "N" : "N*m", TVSIM__CH_MESH, r);
     }
+    tvsim__channel *fit = realloc(s->channels, sizeof *s->channels * (size_t)s->n_channels);
+    if (fit) s->channels = fit;
+    return TVSIM_OK;
 }
 
 int tvsim__outputs_find(const tvsim_session *s, tvsim__out_kind kind, int index)

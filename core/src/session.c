@@ -423,6 +423,7 @@ void tvsim_session_free(tvsim_session *s)
     tvsim__driveline_release(&s->dl);
     tvsim__scenario_unshare(s->sc);
     free(s->breakpoints);
+    free(s->channels);
     free(s->samples);
     free(s->events);
     free(s);

@@ -166,8 +166,8 @@ struct tvsim_session {
 
     /* Outputs */
     int n_channels;
-    tvsim__channel channels[TVSIM__MAX_CHANNELS];
-    double *samples; /* ring of sample_cap * n_channels */
+    tvsim__channel *channels; /* n_channels of them (outputs.c) */
+    double *samples;          /* ring of sample_cap * n_channels */
     size_t sample_cap, sample_head, sample_count;
     tvsim_event *events; /* ring of TVSIM_EVENT_BUFFER, malloc'd (memory per session) */
     size_t event_head, event_count;
@@ -239,7 +239,8 @@ double tvsim__friction_excess(const tvsim_session *s, double t, const double *st
 void tvsim__friction_events(tvsim_session *s, double t, uint32_t stuck_before);
 
 /* outputs.c: output channels. */
-void tvsim__outputs_setup(tvsim_session *s);
+/* The channel table of this scenario; TVSIM_ENOMEM when out of memory. */
+int tvsim__outputs_setup(tvsim_session *s);
 /* The channel of element e's torque, of its slip power, or of link e's speed; -1 if none. */
 typedef enum {
     TVSIM__OUT_ELEMENT_TORQUE,
