@@ -27,8 +27,8 @@ void tvsim__body_setup(tvsim_session *s)
     s->ref.a_rear = s->a_rear;
     s->ref.c_front = v->tire_front.cornering_stiffness * w * v->front_weight_fraction;
     s->ref.c_rear = v->tire_rear.cornering_stiffness * w * (1.0 - v->front_weight_fraction);
-    for (int i = 0; i < 4; i++)
-        tvsim_tire_init(&s->tires[i], i < 2 ? &v->tire_front : &v->tire_rear);
+    tvsim_tire_init(&s->tires[0], &v->tire_front);
+    tvsim_tire_init(&s->tires[1], &v->tire_rear);
 }
 
 /* Steer angles, wheel loads, tyre slips and forces, and their sums on the body. */
@@ -88,7 +88,7 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
             s->relax_lat && tp->relaxation_lat > 0 ? y[s->i_relax + 4 * s->relax_long + i] : alpha;
         /* The tyre's forces and rolling moment in one call (physics.h). */
         tvsim_wheel_force f =
-            tvsim_tire_wheel(&s->tires[i], kr, ar, ev->fz[i], ev->mu[i], omega, vxw);
+            tvsim_tire_wheel(&s->tires[i >> 1], kr, ar, ev->fz[i], ev->mu[i], omega, vxw);
         ev->fx[i] = f.fx;
         ev->fy[i] = f.fy;
         double fbx = cd * f.fx - sd * f.fy, fby = sd * f.fx + cd * f.fy;

@@ -118,7 +118,7 @@ struct tvsim_session {
     double wheel_x[4], wheel_y[4];                /* wheel positions in the body frame, m */
     double fz_static[4];                          /* N */
     tvsim_single_track ref;                       /* linear reference of this vehicle */
-    tvsim_tire tires[4];                          /* fl, fr, rl, rr with precomputed peaks */
+    tvsim_tire tires[2]; /* front, rear (wheel i >> 1), precomputed peaks */
 
     tvsim__inputs in;
     tvsim__controller_state ctrl;
