@@ -52,14 +52,30 @@ static void cvode_error_handler(int code, const char *module, const char *functi
     if (code < 0) snprintf(s->error, sizeof s->error, "%s: %s", function, msg);
 }
 
+/* The event ring grows on demand, doubling up to TVSIM_EVENT_BUFFER: most
+ * sessions have a few events between reads (memory per session). */
+static void grow_events(tvsim_session *s)
+{
+    size_t cap = s->event_cap * 2 < TVSIM_EVENT_BUFFER ? s->event_cap * 2 : TVSIM_EVENT_BUFFER;
+    tvsim_event *ring = malloc(sizeof *ring * cap);
+    if (!ring) return; /* out of memory: the ring stays as it is and drops the oldest */
+    for (size_t i = 0; i < s->event_count; i++) /* oldest first, from slot 0 */
+        ring[i] = s->events[(s->event_head + i) % s->event_cap];
+    free(s->events);
+    s->events = ring;
+    s->event_cap = cap;
+    s->event_head = 0;
+}
+
 void tvsim__session_event(tvsim_session *s, double t, tvsim_event_kind kind, const char *fmt, ...)
 {
     size_t slot;
-    if (s->event_count == TVSIM_EVENT_BUFFER) { /* full: drop the oldest */
-        s->event_head = (s->event_head + 1) % TVSIM_EVENT_BUFFER;
+    if (s->event_count == s->event_cap && s->event_cap < TVSIM_EVENT_BUFFER) grow_events(s);
+    if (s->event_count == s->event_cap) { /* full: drop the oldest */
+        s->event_head = (s->event_head + 1) % s->event_cap;
         s->event_count--;
     }
-    slot = (s->event_head + s->event_count) % TVSIM_EVENT_BUFFER;
+    slot = (s->event_head + s->event_count) % s->event_cap;
     tvsim_event *e = &s->events[slot];
     e->t = t;
     e->kind = kind;
@@ -329,15 +345,15 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         return tvsim__fail(err, TVSIM_EINVAL, NULL, "scenario and out must not be NULL");
     *out = NULL;
     tvsim_session *s = calloc(1, sizeof *s);
-    /* Not calloc: a slot is written before it is read, and the pages of slots a
-     * session never uses stay untouched (the ring restarts at 0 when drained). */
-    tvsim_event *events = s ? malloc(sizeof *events * TVSIM_EVENT_BUFFER) : NULL;
+    /* Not calloc: a slot is written before it is read. It grows when full. */
+    tvsim_event *events = s ? malloc(sizeof *events * TVSIM__EVENTS_FIRST) : NULL;
     if (!s || !events) {
         free(s);
         free(events);
         return tvsim__fail(err, TVSIM_ENOMEM, NULL, "out of memory");
     }
     s->events = events;
+    s->event_cap = TVSIM__EVENTS_FIRST;
     s->sc = tvsim__scenario_share(scenario); /* not a copy per session (scenario.c) */
     int rc = s->sc ? TVSIM_OK : TVSIM_ENOMEM;
     if (rc == TVSIM_OK) rc = tvsim__model_setup(s, err);
@@ -926,8 +942,8 @@ size_t tvsim_session_read_events(tvsim_session *s, tvsim_event *buf, size_t max)
     if (!s || !buf) return 0;
     size_t n = s->event_count < max ? s->event_count : max;
     for (size_t i = 0; i < n; i++)
-        buf[i] = s->events[(s->event_head + i) % TVSIM_EVENT_BUFFER];
-    s->event_head = (s->event_head + n) % TVSIM_EVENT_BUFFER;
+        buf[i] = s->events[(s->event_head + i) % s->event_cap];
+    s->event_head = (s->event_head + n) % s->event_cap;
     s->event_count -= n;
     if (s->event_count == 0) s->event_head = 0; /* as the sample ring: few pages touched */
     return n;

@@ -12,6 +12,7 @@
 #include "driveline.h"
 
 #define TVSIM__MAX_CHANNELS 160
+#define TVSIM__EVENTS_FIRST 8 /* event ring slots at first; it doubles when full */
 #define TVSIM__OUT_NODES    7 /* interpolation nodes per step, at most (6) + a check */
 /* Below this (SI units) a channel's difference is round-off: a channel that is
  * zero in exact arithmetic (a torque of an idle wheel) is noise of ~1e-16. */
@@ -169,8 +170,8 @@ struct tvsim_session {
     tvsim__channel *channels; /* n_channels of them (outputs.c) */
     double *samples;          /* ring of sample_cap * n_channels */
     size_t sample_cap, sample_head, sample_count;
-    tvsim_event *events; /* ring of TVSIM_EVENT_BUFFER, malloc'd (memory per session) */
-    size_t event_head, event_count;
+    tvsim_event *events; /* ring of event_cap <= TVSIM_EVENT_BUFFER (memory per session) */
+    size_t event_cap, event_head, event_count;
 
     int failed;
     char error[256];
