@@ -1,14 +1,22 @@
 """200 concurrent sessions stream for several seconds with no gaps in their sample
-times (8 connections x 25 sessions, 20 frames/s each)."""
+times (8 connections x 25 sessions, 20 frames/s each). Every REST answer and
+WebSocket message is checked against docs/api/*.json, as in every server test
+(harness.py, contracts.py: frames get their field rules each, the full schema the
+first of each session and every 1000th).
+
+What it asserts is the server's: no sample lost between the session and the
+socket. A client that falls behind loses frames by design (policy "drop", 16
+ring frames, 0.8 s at 20 ticks/s); this one, parsing and checking 4000 frames a
+second beside a loaded machine, may stall for longer, so the server keeps 100
+ring frames (5 s) here and the wait for SECONDS of samples is bounded by 120 s
+(x TVSIM_TEST_TIME_SCALE), not by the wall clock of a quiet machine."""
 import asyncio
 import time
 
 import harness
 from harness import check
 
-# A load test: the contract checks (harness.py, contracts.py) cost the client
-# more than 200 real-time sessions leave it; every other test has them.
-harness.CHECK_CONTRACTS = False
+RING_FRAMES = 100
 
 N_CONN = 8
 # Under ThreadSanitizer (TVSIM_TEST_TIME_SCALE > 1) the server runs several
@@ -19,7 +27,7 @@ SECONDS = 4.0
 
 
 async def main(a):
-    srv = harness.Server(a.tvsim, a.source).start()
+    srv = harness.Server(a.tvsim, a.source, "--ring-frames", str(RING_FRAMES)).start()
     try:
         clients = [await harness.Client.open(srv) for _ in range(N_CONN)]
         sub = {"channels": ["t", "yaw_rate", "vx"], "rate": 20}
