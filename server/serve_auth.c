@@ -184,11 +184,11 @@ int tvsim__serve_auth_key(tvsim__serve_server *srv, const char *key, tvsim__serv
     return 0;
 }
 
-int tvsim__serve_auth_request(tvsim__serve_server *srv, struct lws *wsi, tvsim__serve_who *who,
-                              char *why, size_t why_cap)
+/* The key of an Authorization header copied into hdr (n: lws_hdr_copy's result,
+ * total: the header's length): NULL without one, "" for another scheme than
+ * Bearer, "!" (never valid) for one too long to copy. */
+static const char *tvsim__bearer_key(char *hdr, int n, int total)
 {
-    char hdr[320] = "";
-    int n = lws_hdr_copy(wsi, hdr, sizeof hdr, WSI_TOKEN_HTTP_AUTHORIZATION);
     const char *key = NULL;
     if (n > 0) {
         char *p = hdr + strspn(hdr, " \t");
@@ -201,10 +201,29 @@ int tvsim__serve_auth_request(tvsim__serve_server *srv, struct lws *wsi, tvsim__
         } else {
             key = ""; /* another scheme: no key */
         }
-    } else if (n < 0 && lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_AUTHORIZATION) > 0) {
+    } else if (n < 0 && total > 0) {
         key = "!"; /* longer than any key: not valid */
     }
-    return tvsim__serve_auth_key(srv, key, who, why, why_cap);
+    return key;
+}
+
+int tvsim__serve_auth_request(tvsim__serve_server *srv, struct lws *wsi, tvsim__serve_who *who,
+                              char *why, size_t why_cap)
+{
+    char hdr[320] = "";
+    int n = lws_hdr_copy(wsi, hdr, sizeof hdr, WSI_TOKEN_HTTP_AUTHORIZATION);
+    int total = n < 0 ? lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_AUTHORIZATION) : n;
+    return tvsim__serve_auth_key(srv, tvsim__bearer_key(hdr, n, total), who, why, why_cap);
+}
+
+int tvsim__serve_auth_header(tvsim__serve_server *srv, const char *value, tvsim__serve_who *who,
+                             char *why, size_t why_cap)
+{
+    char hdr[320] = "";
+    int total = value ? (int)strlen(value) : 0;
+    int n = total < (int)sizeof hdr ? total : -1;
+    if (n > 0) memcpy(hdr, value, (size_t)n + 1);
+    return tvsim__serve_auth_key(srv, tvsim__bearer_key(hdr, n, total), who, why, why_cap);
 }
 
 int tvsim__serve_auth_owns(const tvsim__serve_who *who, const char *owner)

@@ -585,6 +585,10 @@ int tvsim__serve_auth_key(tvsim__serve_server *srv, const char *key, tvsim__serv
 /* The same for a request's Authorization: Bearer header. */
 int tvsim__serve_auth_request(tvsim__serve_server *srv, struct lws *wsi, tvsim__serve_who *who,
                               char *why, size_t why_cap);
+/* The same for an Authorization header's value (NULL: none), as an in-process
+ * request (tvsim__serve_http_request) carries it. */
+int tvsim__serve_auth_header(tvsim__serve_server *srv, const char *value, tvsim__serve_who *who,
+                             char *why, size_t why_cap);
 /* 1 when who may see what owner (a key name, "" none) owns: its own, or any for
  * admin, or anything while access control is off. */
 int tvsim__serve_auth_owns(const tvsim__serve_who *who, const char *owner);

@@ -1494,9 +1494,11 @@ static int tvsim__http_authorize(struct lws *wsi, tvsim__serve_server *srv, tvsi
         h->method == TVSIM__M_OPTIONS)
         return 0;
     char why[300];
-    /* In-process requests carry no key (the fuzz harness runs without keys). */
+    /* An in-process request (the fuzz harness) has its headers in srv->http_in. */
     int rc = wsi ? tvsim__serve_auth_request(srv, wsi, &h->who, why, sizeof why)
-                 : tvsim__serve_auth_key(srv, NULL, &h->who, why, sizeof why);
+                 : tvsim__serve_auth_header(
+                       srv, srv->http_in ? srv->http_in->hdr[WSI_TOKEN_HTTP_AUTHORIZATION] : NULL,
+                       &h->who, why, sizeof why);
     int has_body =
         h->method == TVSIM__M_POST || h->method == TVSIM__M_PUT || h->method == TVSIM__M_PATCH;
     const char *action = tvsim__audit_action(h);
