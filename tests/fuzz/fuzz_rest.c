@@ -13,7 +13,14 @@
  * status docs/api/openapi.json documents; an error (>= 400) has the JSON body
  * {"error":{"code":..,"message":..}}; a JSON answer is one JSON value; a 202 has a
  * batch Location. POST /api/v1/report (it starts the whole validation report) is
- * left out. */
+ * left out.
+ *
+ * The server has API keys (access control "auto" is then on): "fuzz-admin"
+ * (admin) and "fuzz-runner" (runner), whose keys "$K0" and "$K1" stand for. Half
+ * the inputs (by a hash of the input) carry a valid key on every request that has
+ * no Authorization header, one key per input, so that the authenticated handlers
+ * are fuzzed as much as the refusals of the other half; TVSIM_FUZZ_NO_KEYS=1 runs
+ * the server without keys (access control off), as before. */
 #include "fuzz_server.h"
 
 #include <stdio.h>
@@ -37,6 +44,14 @@ static int g_documented[600]; /* statuses docs/api/openapi.json names */
 static char g_batches[FUZZ_MAX_IDS][TVSIM__SERVE_ID_LEN];
 static int g_nbatches;
 static int g_trace; /* TVSIM_FUZZ_TRACE=1: print every request and answer */
+/* The server's API keys (access control on) and their Authorization headers;
+ * g_nkeys 0 with TVSIM_FUZZ_NO_KEYS=1. g_key_for_input: the key the input's
+ * requests without an Authorization header carry, -1 for none. */
+#define FUZZ_KEYS 2
+static char g_keys[FUZZ_KEYS][TVSIM__KEY_CHARS + 1];
+static char g_bearer[FUZZ_KEYS][TVSIM__KEY_CHARS + 16];
+static int g_nkeys;
+static int g_key_for_input;
 
 static void fuzz_fail(const char *what, const char *text, size_t len)
 {
@@ -99,21 +114,46 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     o->max_tick_steps = 500;
     fuzz_server_start(srv, "fuzz-rest", 1);
     g_trace = getenv("TVSIM_FUZZ_TRACE") != NULL;
+    if (!getenv("TVSIM_FUZZ_NO_KEYS")) {
+        static const char *const names[FUZZ_KEYS] = {"fuzz-admin", "fuzz-runner"};
+        static const char *const roles[FUZZ_KEYS] = {"admin", "runner"};
+        for (int i = 0; i < FUZZ_KEYS; i++) {
+            char hash[TVSIM__KEY_HASH_HEX + 1];
+            if (tvsim__auth_new_key(g_keys[i], sizeof g_keys[i]) ||
+                tvsim__auth_hash(g_keys[i], strlen(g_keys[i]), hash) ||
+                tvsim_serve_store_key_add(srv->store, names[i], roles[i], hash) != 0) {
+                fprintf(stderr, "fuzz_rest: cannot add the API key %s\n", names[i]);
+                abort();
+            }
+            snprintf(g_bearer[i], sizeof g_bearer[i], "Bearer %s", g_keys[i]);
+        }
+        g_nkeys = FUZZ_KEYS;
+        if (tvsim__serve_auth_on(srv) != 1) {
+            fprintf(stderr, "fuzz_rest: access control is not on with keys in the store\n");
+            abort();
+        }
+    }
     g_srv = srv;
     atexit(fuzz_teardown);
     return 0;
 }
 
-/* A copy of text with $Bn replaced by the batch ids (NUL-terminated; *out_len). */
+/* A copy of text with $Bn replaced by the batch ids and $Kn by the API keys
+ * (NUL-terminated; *out_len). */
 static char *fuzz_substitute(const char *text, size_t len, size_t *out_len)
 {
-    char *out = malloc(len * (TVSIM__SERVE_ID_LEN / 3 + 1) + 1);
+    size_t grow = TVSIM__SERVE_ID_LEN > TVSIM__KEY_CHARS ? TVSIM__SERVE_ID_LEN : TVSIM__KEY_CHARS;
+    char *out = malloc(len * (grow / 3 + 1) + 1);
     if (!out) abort();
     size_t n = 0;
     for (size_t i = 0; i < len; i++) {
-        if (text[i] == '$' && i + 2 < len && text[i + 1] == 'B' && text[i + 2] >= '0' &&
-            text[i + 2] - '0' < g_nbatches) {
-            const char *v = g_batches[text[i + 2] - '0'];
+        const char *v = NULL;
+        if (text[i] == '$' && i + 2 < len && text[i + 2] >= '0') {
+            int k = text[i + 2] - '0';
+            if (text[i + 1] == 'B' && k < g_nbatches) v = g_batches[k];
+            if (text[i + 1] == 'K' && k < g_nkeys) v = g_keys[k];
+        }
+        if (v) {
             memcpy(out + n, v, strlen(v));
             n += strlen(v);
             i += 2;
@@ -224,14 +264,17 @@ static void fuzz_request(tvsim__serve_server *srv, char *text, size_t len)
         }
         p = nl ? nl + 1 : end;
     }
+    if (!in.hdr[WSI_TOKEN_HTTP_AUTHORIZATION] && g_key_for_input >= 0)
+        in.hdr[WSI_TOKEN_HTTP_AUTHORIZATION] = g_bearer[g_key_for_input];
     char cl[32];
     if (!in.hdr[WSI_TOKEN_HTTP_CONTENT_LENGTH] && body_len) {
         snprintf(cl, sizeof cl, "%zu", body_len);
         in.hdr[WSI_TOKEN_HTTP_CONTENT_LENGTH] = cl;
     }
     if (g_trace)
-        fprintf(stderr, "-> %s %s%s%s (%zu body bytes)\n", text, target, query ? "?" : "",
-                query ? query : "", body_len);
+        fprintf(stderr, "-> %s %s%s%s (%zu body bytes%s)\n", text, target, query ? "?" : "",
+                query ? query : "", body_len,
+                in.hdr[WSI_TOKEN_HTTP_AUTHORIZATION] ? ", Authorization" : "");
     tvsim__serve_http_out out;
     if (tvsim__serve_http_request(srv, &in, target, body, body_len, &out)) abort();
     if (g_trace)
@@ -245,6 +288,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     tvsim__serve_server *srv = g_srv;
     g_nbatches = 0;
+    /* Half the inputs carry a key (FNV-1a of the input: a mutation anywhere may
+     * flip it), the admin's or the runner's. */
+    uint32_t h = 2166136261u;
+    for (size_t i = 0; i < size; i++)
+        h = (h ^ data[i]) * 16777619u;
+    g_key_for_input = g_nkeys && (h & 1) ? (int)((h >> 1) % (uint32_t)g_nkeys) : -1;
     const char *p = (const char *)data, *end = p + size;
     for (int k = 0; k < FUZZ_MAX_REQUESTS && p <= end; k++) {
         const char *nul = memchr(p, '\0', (size_t)(end - p));
