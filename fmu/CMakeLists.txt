@@ -66,10 +66,12 @@ extern const char tvsim__fmu_cjson_soname[];
 const char tvsim__fmu_cjson_soname[] = \"${_cjson_soname}\";
 ")
 configure_file(${_blobs}.in ${_blobs} COPYONLY)
-target_sources(tvsim PRIVATE ${_blobs})
-# Source properties are per directory: set it where the tvsim target lives.
+# Source properties are per directory: set it where the tvsim targets live.
 set_source_files_properties(${_blobs} DIRECTORY ${PROJECT_SOURCE_DIR}/server
                             PROPERTIES OBJECT_DEPENDS ${_fmu_so})
-add_dependencies(tvsim tvsim_fmu)
-target_include_directories(tvsim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+foreach(_bin ${TVSIM_BINARIES}) # tvsim and tvsim-full (server/CMakeLists.txt)
+  target_sources(${_bin} PRIVATE ${_blobs})
+  add_dependencies(${_bin} tvsim_fmu)
+  target_include_directories(${_bin} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endforeach()
 set(TVSIM_WITH_FMU ON PARENT_SCOPE)

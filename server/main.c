@@ -1,10 +1,12 @@
 /* tvsim: the command line. `tvsim run`, `validate`, `presets`, and `serve`
  * (the server, in serve_*.c). Exit codes: 0 success, 2 invalid scenario or
  * bad arguments, 3 simulation failure. */
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "cmd_common.h"
 #include "cmd_keys.h"
@@ -25,6 +27,33 @@ int tvsim_sweep_main(int argc, char **argv) __attribute__((weak));
 /* `tvsim fmu` (cmd_fmu.c), `tvsim presets` (cmd_presets.c), `tvsim sweep` (cmd_sweep.c). */
 int tvsim__fmu_main(int argc, char **argv);
 int tvsim__cmd_presets(int argc, char **argv);
+
+/* main's own argv, for handing a command to tvsim-full unchanged. */
+static char **main_argv;
+
+/* This binary has the CLI's commands with the core's libraries only
+ * (server/CMakeLists.txt): the server's commands and MAT-files run the binary
+ * tvsim-full beside it (the same directory), with the same arguments and the
+ * same process. Returns only when it cannot. */
+static int run_full(const char *what)
+{
+#ifdef TVSIM_FULL_EXE
+    char path[4096];
+    ssize_t n = readlink("/proc/self/exe", path, sizeof path - sizeof TVSIM_FULL_EXE - 1);
+    if (n > 0) path[n] = '\0';
+    char *slash = n > 0 ? strrchr(path, '/') : NULL;
+    if (slash) {
+        memcpy(slash + 1, TVSIM_FULL_EXE, sizeof TVSIM_FULL_EXE);
+        execv(path, main_argv);
+        fprintf(stderr, "tvsim %s: cannot run %s: %s\n", what, path, strerror(errno));
+    } else
+        fprintf(stderr, "tvsim %s: cannot find this binary's directory (/proc/self/exe)\n", what);
+    return EXIT_INVALID;
+#else
+    fprintf(stderr, "tvsim %s: this build has no server\n", what);
+    return EXIT_INVALID;
+#endif
+}
 
 static void usage(FILE *f)
 {
@@ -321,6 +350,9 @@ static int cmd_run(int argc, char **argv)
     run_options o;
     int prc = parse_run_args(argc, argv, &o);
     if (prc) return prc > 0 ? 0 : EXIT_INVALID;
+#ifdef TVSIM_FULL_EXE
+    if (o.format == FORMAT_MAT && !tvsim__mat_available()) return run_full("run --format mat");
+#endif
     tvsim_scenario *sc = NULL;
     if (load(o.scenario, &sc)) return EXIT_INVALID;
     if (o.rate > 0) tvsim_scenario_set_sample_rate(sc, o.rate);
@@ -542,10 +574,7 @@ static int cmd_schema(int argc, char **argv)
 
 static int server_command(int (*entry)(int, char **), int argc, char **argv)
 {
-    if (!entry) {
-        fprintf(stderr, "tvsim %s: this build has no server\n", argv[0]);
-        return EXIT_INVALID;
-    }
+    if (!entry) return run_full(argv[0]);
     return entry(argc, argv);
 }
 
@@ -555,6 +584,7 @@ int main(int argc, char **argv)
         usage(stderr);
         return EXIT_INVALID;
     }
+    main_argv = argv;
     const char *cmd = argv[1];
     int n = argc - 1;
     char **v = argv + 1; /* v[0] is the command */
@@ -565,7 +595,11 @@ int main(int argc, char **argv)
     if (strcmp(cmd, "presets") == 0) return tvsim__cmd_presets(n, v);
     if (strcmp(cmd, "tire") == 0) return tvsim__cmd_tire(n, v);
     if (strcmp(cmd, "report") == 0) return tvsim__cmd_report(n, v);
+#if defined(TVSIM_FULL_EXE) && !defined(TVSIM_HAVE_SERVER)
+    if (strcmp(cmd, "keys") == 0) return run_full("keys"); /* the job store's keys */
+#else
     if (strcmp(cmd, "keys") == 0) return tvsim__cmd_keys(n, v);
+#endif
     if (strcmp(cmd, "serve") == 0) return server_command(tvsim_serve_main, n, v);
     if (strcmp(cmd, "worker") == 0) return server_command(tvsim_worker_main, n, v);
     if (strcmp(cmd, "sweep") == 0) return server_command(tvsim_sweep_main, n, v);

@@ -32,3 +32,9 @@ add_test(NAME cli_numbers
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_numbers.py
                  $<TARGET_FILE:tvsim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_numbers PROPERTIES LABELS "cli" TIMEOUT 300)
+# tvsim loads only the core's libraries and hands the server's commands and
+# MAT-files to tvsim-full (server/CMakeLists.txt, docs/cli.md "Two binaries").
+add_test(NAME cli_two_binaries
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_two_binaries.sh $<TARGET_FILE:tvsim>
+                 ${PROJECT_SOURCE_DIR} ${TVSIM_WITH_SERVER})
+set_tests_properties(cli_two_binaries PROPERTIES LABELS "cli" TIMEOUT 120)
