@@ -16,7 +16,7 @@ RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DTVSIM_WERROR=ON \
     && cmake --build build -j"$(nproc)" --target tvsim
 
 FROM debian:bookworm-slim
-# The shared libraries the binary links (libpq5: the PostgreSQL store; libssl3:
+# The shared libraries the binaries link (libpq5: the PostgreSQL store; libssl3:
 # libcrypto's SHA-256 of API keys), and curl
 # for the health check.
 RUN apt-get update && apt-get install -y --no-install-recommends \
@@ -24,7 +24,9 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
         libsundials-sunlinsol3 libsundials-sunmatrix4 libsqlite3-0 libmatio11 libpq5 libssl3 \
         curl ca-certificates \
     && rm -rf /var/lib/apt/lists/*
+# tvsim runs tvsim-full, beside it, for serve, worker, sweep, keys and MAT-files.
 COPY --from=build /src/build/server/tvsim /usr/local/bin/tvsim
+COPY --from=build /src/build/server/tvsim-full /usr/local/bin/tvsim-full
 COPY --from=build /src/scenarios /usr/share/tvsim/scenarios
 COPY --from=build /src/web /usr/share/tvsim/web
 # An unprivileged user owns the data directory (the SQLite store and its keys);

@@ -11,6 +11,7 @@ install the Debian package of every shared library the binary links directly. Th
 build stage must install every library -dev package tests/install-deps.sh does.
 Prints each problem and "N problem(s)"; exit 1 when there is any.
 """
+import os
 import re
 import shlex
 import subprocess
@@ -130,13 +131,27 @@ def main():
         if name.startswith("TVSIM_") and name[6:] not in options and name != "TVSIM_CONFIG":
             problems.append("runtime stage: ENV %s is not a `tvsim serve` option" % name)
 
+    # tvsim hands the server's commands to tvsim-full beside it (docs/cli.md "Two
+    # binaries"): the image holds both, in one directory, with both one's libraries.
+    binaries = [binary]
+    full = os.path.join(os.path.dirname(binary), "tvsim-full")
+    if os.path.exists(full):
+        binaries.append(full)
+        copies = [a.split() for i, a in final if i == "COPY"]
+        dest = {os.path.basename(c[-2]): c[-1] for c in copies if len(c) >= 2}
+        if "tvsim-full" not in dest:
+            problems.append("runtime stage: no COPY of tvsim-full (tvsim runs it for serve)")
+        elif os.path.dirname(dest["tvsim-full"]) != os.path.dirname(dest.get("tvsim", "")):
+            problems.append("runtime stage: tvsim-full (%s) is not beside tvsim (%s)"
+                            % (dest["tvsim-full"], dest.get("tvsim")))
     runtime = apt_packages(final)
-    for so, pkg in sorted(linked_packages(binary).items()):
-        if pkg is None:
-            problems.append("%s links %s, which no Debian package provides here" % (binary, so))
-        elif pkg not in ESSENTIAL and pkg not in runtime:
-            problems.append("runtime stage: %s links %s (package %s), not installed"
-                            % (binary.rsplit("/", 1)[-1], so, pkg))
+    for b in binaries:
+        for so, pkg in sorted(linked_packages(b).items()):
+            if pkg is None:
+                problems.append("%s links %s, which no Debian package provides here" % (b, so))
+            elif pkg not in ESSENTIAL and pkg not in runtime:
+                problems.append("runtime stage: %s links %s (package %s), not installed"
+                                % (b.rsplit("/", 1)[-1], so, pkg))
 
     deps = re.search(r"packages=\((.*?)\)", open(install_deps).read(), re.S)
     wanted = {p for p in (deps.group(1).split() if deps else [])
