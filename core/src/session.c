@@ -219,7 +219,9 @@ static int reinit(tvsim_session *s, int at_root, const int *roots)
     s->stats_done.reinits++;
     set_next_stop(s);
     s->need_reinit = 0;
-    s->step_open = 0; /* the old step's polynomial is gone */
+    s->step_open = 0;    /* the old step's polynomial is gone */
+    s->start_smooth = 0; /* the next step starts at a discontinuity */
+    s->end_row = -1;
     s->cv_t = s->t;
     return TVSIM_OK;
 }
@@ -329,6 +331,8 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     s->next_breakpoint = 0;
     s->need_reinit = 0;
     s->step_open = 0;
+    s->start_smooth = 0;
+    s->end_row = -1;
     s->cv_t = 0.0;
     s->y_stale = 0;
     s->steps_since_sample = 0;
@@ -547,7 +551,10 @@ static long step_samples(const tvsim_session *s)
 
 /* Nodes for the open step, or step_nodes = 0 when its samples are better
  * evaluated one by one: few of them, a flag that changes inside the step, or
- * a kink (a clamp or saturation) that the check point shows. */
+ * a kink (a clamp or saturation) that the check point shows. A step that
+ * neither starts nor ends at a stop takes Chebyshev-Lobatto nodes, both ends
+ * included, so that its end node is the next step's start node: CVODE's new
+ * polynomial passes through the old step's end (docs/scenario.md). */
 static void step_prepare(tvsim_session *s)
 {
     int q = 1;
@@ -556,29 +563,49 @@ static void step_prepare(tvsim_session *s)
      * speeds, yaw rate, positions, energies) exactly; at least a cubic. */
     int m = q + 1 < 4 ? 4 : q + 1 > TVSIM__OUT_NODES - 1 ? TVSIM__OUT_NODES - 1 : q + 1;
     long n = step_samples(s);
+    const int lobatto = !s->step_stop && s->start_smooth;
+    const int shared = lobatto && s->end_row >= 0; /* node 0: the last step's end node */
+    const int prev_end = s->end_row, prev_sat = s->end_sat;
+    s->end_row = -1;
     s->step_nodes = 0;
-    if (n <= m + 3) { /* hardly cheaper than the samples themselves */
+    if (n <= m + 3 - shared) { /* hardly cheaper than the samples themselves */
         if (n > 0) s->stats_done.exact_steps++;
         return;
     }
     const size_t nc = (size_t)s->n_channels;
+    if (shared && prev_end > 0)
+        memmove(s->node_out, &s->node_out[(size_t)prev_end * nc], sizeof(double) * nc);
     const double mid = 0.5 * (s->step_t0 + s->step_t1), half = 0.5 * (s->step_t1 - s->step_t0);
+    const double pi = 3.14159265358979323846;
     double t_check = mid; /* between the two middle nodes (the largest gap) */
     int sat[TVSIM__OUT_NODES];
     for (int j = 0; j <= m; j++) {
         double t;
-        if (j < m) { /* Chebyshev points of the first kind: inside, never at a stop */
-            double a = 3.14159265358979323846 * (2 * j + 1) / (2.0 * m);
+        if (j < m && lobatto) { /* Chebyshev points of the second kind: the ends exactly */
+            t = j == 0 ? s->step_t0 : j == m - 1 ? s->step_t1 : mid - half * cos(pi * j / (m - 1));
+            s->node_t[j] = t;
+            s->node_w[j] = (j & 1 ? -1.0 : 1.0) * (j == 0 || j == m - 1 ? 0.5 : 1.0);
+        } else if (j < m) { /* Chebyshev points of the first kind: inside, never at a stop */
+            double a = pi * (2 * j + 1) / (2.0 * m);
             t = mid - half * cos(a);
             s->node_t[j] = t;
             s->node_w[j] = (j & 1 ? -1.0 : 1.0) * sin(a);
         } else
             t = t_check = m & 1 ? 0.5 * (s->node_t[m / 2] + s->node_t[m / 2 + 1]) : mid;
+        if (j == 0 && shared) {
+            sat[0] = prev_sat;
+            continue;
+        }
         CVodeGetDky(s->cvode, t, 0, s->y_tmp);
         tvsim__model_outputs(s, t, N_VGetArrayPointer(s->y_tmp), &s->node_out[(size_t)j * nc]);
         sat[j] = s->sample_saturated;
     }
-    s->stats_done.output_evals += m + 1;
+    if (lobatto) { /* whatever this step's samples take, its end node is exact */
+        s->end_row = m - 1;
+        s->end_sat = sat[m - 1];
+    }
+    s->stats_done.output_evals += m + 1 - shared;
+    s->stats_done.shared_nodes += shared;
     for (int j = 1; j <= m; j++)
         if (sat[j] != sat[0]) goto exact;
     for (int j = 0; j <= m; j++)
@@ -672,7 +699,8 @@ static int advance_interpolated(tvsim_session *s, double t_end)
             N_VScale(1.0, s->y_end, s->y);
             s->y_stale = 0;
             s->step_open = 0;
-            if (s->step_stop == 2) { /* a stick/slip root */
+            s->start_smooth = !s->step_stop; /* the next step starts where this one ended */
+            if (s->step_stop == 2) {         /* a stick/slip root */
                 /* Guard against switching forever at one instant (a model inconsistency). */
                 s->roots_here = s->t > s->last_root_t ? 1 : s->roots_here + 1;
                 s->last_root_t = s->t;

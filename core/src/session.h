@@ -149,7 +149,9 @@ struct tvsim_session {
     double node_t[TVSIM__OUT_NODES];
     double node_w[TVSIM__OUT_NODES]; /* barycentric weights */
     int node_saturated;              /* the allocation's flag, the same at every node */
-    int n_copied;                    /* channels copied, not interpolated: t, flags, constants */
+    int start_smooth;                /* the open step starts where the last ended, no stop */
+    int end_row, end_sat; /* node_out's row of the channels at step_t1 and its flag, or -1 */
+    int n_copied;         /* channels copied, not interpolated: t, flags, constants */
     short copied[TVSIM__MAX_CHANNELS];
     double *node_out;      /* TVSIM__OUT_NODES * n_channels */
     double *ch_lo, *ch_hi; /* each channel's range so far */

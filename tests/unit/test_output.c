@@ -129,9 +129,9 @@ static double compare(const char *what, tvsim_session *s, const run *ex, const r
               a->text, b->kind, b->t, b->text);
     }
     printf("%-44s %6zu samples %3zu events, worst %.3f of the bound (%s); model evals for "
-           "output %ld vs %ld, exact steps %ld of %ld\n",
+           "output %ld vs %ld (%ld nodes shared), exact steps %ld of %ld\n",
            what, ex->n, ex->n_ev, worst, worst_name, ex->stats.output_evals, ip->stats.output_evals,
-           ip->stats.exact_steps, ip->stats.steps);
+           ip->stats.shared_nodes, ip->stats.exact_steps, ip->stats.steps);
     return worst;
 }
 
@@ -252,6 +252,53 @@ static void between_samples(void)
                333, 0);
 }
 
+/* Steps that neither start nor end at a stop share their end node with the
+ * next step (Chebyshev-Lobatto nodes): with BDF and with Adams, long chains of
+ * such steps (a steady corner) with steer and brake ramps (breakpoints) inside
+ * them, at rates where steps hold few and many samples. */
+static void shared_nodes(void)
+{
+    static const char *const json[] = {
+        "{\"vehicle\":\"generic_sedan\",\"duration\":12,\"driveline\":{\"mechanism\":"
+        "\"in_wheel\"},\"solver\":{\"method\":\"%s\"},\"driver\":{\"initial_speed\":22.2,"
+        "\"steer\":[[0,0],[1.00371,0],[1.10713,0.03],[6.5017,0.03],[6.9031,-0.01]],"
+        "\"drive_torque\":200}}",
+        "{\"vehicle\":\"toyota_new_ev\",\"duration\":8,\"driveline\":{\"mechanism\":\"ntu\","
+        "\"params\":{\"brake_model\":\"friction\",\"case_inertia\":0.1}},\"solver\":{\"method\":"
+        "\"%s\"},\"driver\":{\"initial_speed\":16.7,\"steer\":[[0,0],[1.0037,0],[1.1037,0.03]],"
+        "\"drive_torque\":8},\"actuators\":{\"tv_brake\":[[0,0],[4.00311,0],[4.1071,20]]}}",
+    };
+    static const char *const method[] = {"bdf", "adams"};
+    static const double rate[] = {1000, 100, 37};
+    for (size_t j = 0; j < sizeof json / sizeof json[0]; j++)
+        for (size_t k = 0; k < 2; k++)
+            for (size_t r = 0; r < sizeof rate / sizeof rate[0]; r++) {
+                char text[1024], what[96];
+                snprintf(text, sizeof text, json[j], method[k]);
+                snprintf(what, sizeof what, "shared nodes: %s, %s, %g Hz",
+                         j ? "ntu brake" : "in-wheel steer", method[k], rate[r]);
+                tvsim_scenario *sc = NULL;
+                tvsim_error err = {0};
+                if (tvsim_scenario_parse(text, strlen(text), &sc, &err) != TVSIM_OK) {
+                    CHECK(0, "%s: %s", what, err.message);
+                    continue;
+                }
+                tvsim_scenario_set_sample_rate(sc, rate[r]);
+                run ex, ip;
+                tvsim_session *s = NULL;
+                run_scenario(sc, 1, &ex, &s);
+                run_scenario(sc, 0, &ip, NULL);
+                compare(what, s, &ex, &ip);
+                if (rate[r] >= 1000) CHECK(ip.stats.shared_nodes > 0, "%s: no node shared", what);
+                CHECK(ip.stats.shared_nodes <= ip.stats.steps, "%s: %ld nodes shared in %ld steps",
+                      what, ip.stats.shared_nodes, ip.stats.steps);
+                tvsim_session_free(s);
+                free(ex.data);
+                free(ip.data);
+                tvsim_scenario_free(sc);
+            }
+}
+
 /* Live: advance to odd times (20 ms ticks with a jitter, or 1 ms as an FMU
  * importer does), set inputs between advances, and compare the samples and
  * the state at every advance's end. */
@@ -329,6 +376,7 @@ static void live_inputs(const char *what, double tick, double jitter, double t_s
 int main(void)
 {
     between_samples();
+    shared_nodes();
     live_inputs("live: 20 ms ticks, inputs between them", 0.02, 0.0037, 6.0);
     live_inputs("live: 1 ms ticks (an FMU's steps)", 0.001, 0.0, 2.0);
     bundled();

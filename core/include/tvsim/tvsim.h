@@ -252,6 +252,7 @@ typedef struct tvsim_solver_stats {
     long mode_switches; /* stick/slip changes */
     long output_evals;  /* model evaluations made for output samples (nodes or samples) */
     long exact_steps;   /* steps whose samples were all evaluated from the model */
+    long shared_nodes;  /* output nodes taken from the previous step's end, not evaluated */
 } tvsim_solver_stats;
 
 void tvsim_session_stats(const tvsim_session *session, tvsim_solver_stats *stats);
