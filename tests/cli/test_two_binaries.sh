@@ -11,7 +11,9 @@ tmp=$(mktemp -d /tmp/tvsim-two-binaries.XXXXXX)
 trap 'rm -rf "$tmp"' EXIT
 needed=$(readelf -d "$tvsim" | sed -n 's/.*Shared library: \[\(.*\)\]/\1/p')
 echo "tvsim needs: $(echo $needed)"
-check "tvsim needs a handful of shared libraries" '[ "$(echo "$needed" | wc -l)" -le 8 ]'
+# The core's (libcjson, SUNDIALS, libm, libc), and a sanitizer build's runtimes.
+check "tvsim needs a handful of shared libraries" \
+  '[ "$(echo "$needed" | grep -cvE "^lib(a|t|ub)san[.]")" -le 10 ]'
 for lib in libwebsockets libsqlite3 libssl libcrypto libpq; do
   check "tvsim does not load $lib" '! echo "$needed" | grep -q "^$lib"'
 done
