@@ -497,7 +497,9 @@ static void node_coefficients(const tvsim_session *s, double t, double *c)
 /* A 4-wide AVX2 version beside the baseline one, chosen at load time. Without
  * FMA (not contracted): both round every product and sum alike, so the samples
  * are the same bit for bit on every x86-64. */
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+/* Not under ThreadSanitizer: the clones' resolver runs while the program is
+ * relocated, before TSan's runtime is up, and crashes it. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
 #define TVSIM__WIDE_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define TVSIM__WIDE_CLONES
