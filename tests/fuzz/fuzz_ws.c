@@ -38,6 +38,11 @@ static tvsim__serve_server *g_srv;
 /* This input's created sessions, in order (for $Sn and $Tn). */
 static char g_ids[FUZZ_MAX_IDS][TVSIM__SERVE_ID_LEN], g_tokens[FUZZ_MAX_IDS][TVSIM__SERVE_ID_LEN];
 static int g_nids;
+/* The ids of the requests each connection sent. An ack applied at the next
+ * tick comes after the frames before it (docs/protocol.md), so it may come
+ * with a later request's reply: it must echo an id its connection sent. */
+static cJSON *g_sent[2][FUZZ_MAX_MESSAGES];
+static int g_nsent[2];
 static int g_trace; /* TVSIM_FUZZ_TRACE=1: print every message and reply */
 
 static void fuzz_fail(const char *what, const char *text, size_t len)
@@ -107,8 +112,17 @@ static cJSON *fuzz_check_json(const char *text, size_t len)
     return m;
 }
 
-/* Takes every queued reply of c; with want_id, each must echo it. */
-static void fuzz_take_replies(tvsim__serve_conn *c, const cJSON *want_id)
+/* Whether id is one that connection `which` sent. */
+static int fuzz_sent_id(int which, const cJSON *id)
+{
+    for (int k = 0; k < g_nsent[which]; k++)
+        if (cJSON_Compare(id, g_sent[which][k], 1)) return 1;
+    return 0;
+}
+
+/* Takes every queued reply of c (connection `which`); with want_id, each must
+ * echo it or an earlier request's id (a deferred ack). */
+static void fuzz_take_replies(tvsim__serve_conn *c, int which, const cJSON *want_id)
 {
     while (c->out_head) {
         tvsim__serve_msg *m = c->out_head;
@@ -128,9 +142,14 @@ static void fuzz_take_replies(tvsim__serve_conn *c, const cJSON *want_id)
             snprintf(g_tokens[g_nids], sizeof g_tokens[0], "%s", tok->valuestring);
             g_nids++;
         }
-        if (want_id) {
-            const cJSON *id = cJSON_GetObjectItemCaseSensitive(reply, "id");
-            if (!id || !cJSON_Compare(id, want_id, 1))
+        /* Messages of the session's own (its events, and a close the server
+         * makes) carry no id; held until the frames before them are sent,
+         * they may come after any request. */
+        const cJSON *id = cJSON_GetObjectItemCaseSensitive(reply, "id");
+        int unasked =
+            !id && (!strcmp(type->valuestring, "event") || !strcmp(type->valuestring, "closed"));
+        if (want_id && !unasked) {
+            if (!id || !(cJSON_Compare(id, want_id, 1) || fuzz_sent_id(which, id)))
                 fuzz_fail("a reply without the request's id", text, m->len);
         }
         cJSON_Delete(reply);
@@ -208,9 +227,9 @@ static void fuzz_service(tvsim__serve_server *srv, tvsim__serve_conn **conns, in
     tvsim__serve_ws_drain_mailbox(srv);
     for (int i = 0; i < n; i++) {
         if (!conns[i]) continue;
-        fuzz_take_replies(conns[i], NULL);
+        fuzz_take_replies(conns[i], i, NULL);
         int cut = fuzz_take_frames(conns[i]);
-        fuzz_take_replies(conns[i], NULL);
+        fuzz_take_replies(conns[i], i, NULL);
         if (cut || conns[i]->close_code) {
             /* The server closes it; lws then reports it closed. */
             tvsim__serve_conn_closed(srv, conns[i]);
@@ -244,7 +263,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             const cJSON *want = fuzz_request_id(copy, len, &doc);
             if (g_trace) fprintf(stderr, "%c -> %.*s\n", "AB"[which], (int)len, copy);
             tvsim__serve_ws_handle_message(c, copy, len);
-            fuzz_take_replies(c, want);
+            fuzz_take_replies(c, which, want);
+            if (want && g_nsent[which] < FUZZ_MAX_MESSAGES)
+                g_sent[which][g_nsent[which]++] = cJSON_Duplicate(want, 1);
             cJSON_Delete(doc);
             free(copy);
         }
@@ -253,6 +274,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     for (int i = 0; i < 2; i++)
         if (conns[i]) tvsim__serve_conn_closed(srv, conns[i]);
+    for (int i = 0; i < 2; i++)
+        while (g_nsent[i] > 0)
+            cJSON_Delete(g_sent[i][--g_nsent[i]]);
     /* The orphans' grace period (0) is over: housekeeping closes them. */
     tvsim__serve_ws_housekeep(srv);
     tvsim__serve_ws_free_all(srv);
