@@ -70,19 +70,20 @@ typedef struct tvsim_serve_options {
     char allowed_origins[1024]; /* WebSocket Origins beside the server's own (comma list) */
     char allowed_hosts[1024];   /* Host names beside the bound name and loopback */
     int quiet;
-    char store[1024];          /* job store URI; "" = DATA_DIR/tvsim.db (docs/deploy.md) */
-    int batch_workers;         /* workers that run batch runs; -1 = all, 0 = none */
-    double lease_s;            /* a claimed batch run is held this long without a heartbeat */
-    char node_id[33];          /* this node's id (several nodes behind a proxy), "" = none */
-    char public_url[512];      /* the WebSocket URL clients reach this node by, "" = ours */
-    char auth[16];             /* none, required or auto (required once a key exists) */
-    char audit_log[PATH_MAX];  /* audit lines go here ("" = stderr) */
-    int key_max_sessions;      /* live sessions one API key owns */
-    long key_max_queued_runs;  /* batch runs of one key waiting in the queue */
-    double key_cpu_per_hour;   /* CPU seconds one key's runs may use in an hour */
-    int key_max_conns;         /* WebSocket connections of one key */
-    double key_recheck_s;      /* open WebSockets' keys are checked against the store this often */
-    int max_conns_per_addr;    /* WebSocket connections from one remote address */
+    char store[1024];         /* job store URI; "" = DATA_DIR/tvsim.db (docs/deploy.md) */
+    int batch_workers;        /* workers that run batch runs; -1 = all, 0 = none */
+    double lease_s;           /* a claimed batch run is held this long without a heartbeat */
+    char node_id[33];         /* this node's id (several nodes behind a proxy), "" = none */
+    char public_url[512];     /* the WebSocket URL clients reach this node by, "" = ours */
+    char auth[16];            /* none, required or auto (required once a key exists) */
+    char audit_log[PATH_MAX]; /* audit lines go here ("" = stderr) */
+    int key_max_sessions;     /* live sessions one API key owns */
+    long key_max_queued_runs; /* batch runs of one key waiting in the queue */
+    double key_cpu_per_hour;  /* CPU seconds one key's runs may use in an hour */
+    int key_max_conns;        /* WebSocket connections of one key */
+    double key_recheck_s;     /* open WebSockets' keys are checked against the store this often */
+    double heap_trim_s;     /* freed heap memory is returned to the system this often, 0 = never */
+    int max_conns_per_addr; /* WebSocket connections from one remote address */
     int max_sessions_per_addr; /* live sessions owned from one remote address */
     char tls_cert[1024];       /* PEM certificate chain: https:// and wss:// (docs/security.md) */
     char tls_key[1024];        /* PEM private key of tls_cert */
@@ -166,6 +167,10 @@ typedef struct tvsim__serve_metrics {
     _Atomic uint64_t batch_runs_done;     /* batch runs this process stored (runs/s) */
     _Atomic uint64_t batch_store_ns;      /* wall time in claim, check and store calls */
     _Atomic uint64_t scenario_cache_hits; /* creates that reused a parsed scenario */
+    _Atomic uint64_t heap_trims;          /* malloc_trim passes of the agent thread */
+    _Atomic uint64_t heap_trim_ns;        /* wall time spent in them */
+    _Atomic uint64_t heap_released;       /* bytes of resident memory they gave back */
+    _Atomic uint64_t heap_in_use;         /* heap bytes in use at the last pass (mallinfo2) */
     tvsim__serve_hist run_duration;       /* wall time of one REST or batch run */
     tvsim__serve_hist tick_lateness;      /* how late a live tick started after its due time */
     /* Service-thread-only snapshot for the real-time factor gauge. */

@@ -135,6 +135,9 @@ static const tvsim__opt tvsim__opts[] = {
     {"key-recheck", TVSIM__OPT_DBL, TVSIM__O(key_recheck_s), 0, 0.05, 3600,
      "seconds between checks of open WebSockets' API keys: revoked ones are closed "
      "(default 2)"},
+    {"heap-trim", TVSIM__OPT_DBL, TVSIM__O(heap_trim_s), 0, 0, 3600,
+     "seconds between returns of freed heap memory to the system (malloc_trim, on the "
+     "agent thread), 0: never (default 1)"},
     {"max-conns-per-addr", TVSIM__OPT_INT, TVSIM__O(max_conns_per_addr), 0, 1, 1000000,
      "WebSocket connections from one remote address (default 64)"},
     {"max-sessions-per-addr", TVSIM__OPT_INT, TVSIM__O(max_sessions_per_addr), 0, 1, 1000000,
@@ -191,6 +194,7 @@ void tvsim__serve_default_options(tvsim_serve_options *o)
     o->key_cpu_per_hour = 7200;
     o->key_max_conns = 64;
     o->key_recheck_s = 2;
+    o->heap_trim_s = 1;
     o->max_conns_per_addr = 64;
     o->max_sessions_per_addr = 250;
     tvsim__serve_budget_defaults(o);

@@ -94,6 +94,16 @@ char *tvsim__serve_metrics_text(tvsim__serve_server *srv)
     tvsim__counter(&b, "tvsim_scenario_cache_hits_total",
                    "Session creates that reused a parsed scenario (one copy shared).",
                    atomic_load(&m->scenario_cache_hits));
+    tvsim__counter(&b, "tvsim_heap_trims_total",
+                   "Passes that returned freed heap memory to the system (--heap-trim).",
+                   atomic_load(&m->heap_trims));
+    tvsim__gauge(&b, "tvsim_heap_trim_seconds_total", "Wall time spent in those passes.",
+                 (double)atomic_load(&m->heap_trim_ns) * 1e-9);
+    tvsim__counter(&b, "tvsim_heap_released_bytes_total",
+                   "Resident memory those passes gave back to the system.",
+                   atomic_load(&m->heap_released));
+    tvsim__gauge(&b, "tvsim_heap_in_use_bytes", "Heap bytes in use at the last pass.",
+                 (double)atomic_load(&m->heap_in_use));
     tvsim__counter(&b, "tvsim_sessions_created_total", "Sessions created.",
                    atomic_load(&m->sessions_created));
     tvsim__counter(&b, "tvsim_sessions_closed_total", "Sessions closed.",

@@ -15,6 +15,7 @@
 
 #include <assert.h>
 #include <errno.h>
+#include <malloc.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -163,6 +164,36 @@ static void tvsim__beat(tvsim__serve_agent *a)
     if (srv->pool && (requeued > 0 || queued > 0)) tvsim__serve_pool_batch_kick(srv->pool);
 }
 
+/* Resident bytes of this process, from /proc/self/statm; 0 when unreadable. */
+static uint64_t tvsim__resident_bytes(void)
+{
+    FILE *f = fopen("/proc/self/statm", "r");
+    unsigned long size = 0, resident = 0;
+    int n = f ? fscanf(f, "%lu %lu", &size, &resident) : 0;
+    if (f) fclose(f);
+    return n == 2 ? (uint64_t)resident * (uint64_t)sysconf(_SC_PAGESIZE) : 0;
+}
+
+/* Give freed heap memory back to the system. Live sessions come and go and
+ * their rings grow and shrink, on several threads' arenas: glibc keeps the
+ * freed pages between live chunks resident (at 2,500 sessions about half the
+ * RSS, bench/load/README.md), and only malloc_trim returns them. It walks
+ * every arena, so it runs here, never on the service thread. */
+static void tvsim__heap_trim(tvsim__serve_server *srv)
+{
+    tvsim__serve_metrics *m = &srv->metrics;
+    uint64_t before = tvsim__resident_bytes();
+    int64_t t0 = tvsim__serve_mono_ns();
+    malloc_trim(0);
+    int64_t t1 = tvsim__serve_mono_ns();
+    uint64_t after = tvsim__resident_bytes();
+    struct mallinfo2 mi = mallinfo2();
+    atomic_fetch_add(&m->heap_trims, 1);
+    atomic_fetch_add(&m->heap_trim_ns, (uint64_t)(t1 - t0));
+    if (before > after) atomic_fetch_add(&m->heap_released, before - after);
+    atomic_store(&m->heap_in_use, (uint64_t)(mi.uordblks + mi.hblkhd));
+}
+
 static void *tvsim__agent_main(void *arg)
 {
     tvsim__serve_agent *a = arg;
@@ -171,6 +202,8 @@ static void *tvsim__agent_main(void *arg)
     int64_t beat_ns = (int64_t)(fmin(1.0, lease / 3.0) * 1e9);
     int64_t next_beat = 0, next_keys = 0;
     int64_t keys_ns = (int64_t)(srv->opt.key_recheck_s * 1e9);
+    int64_t trim_ns = (int64_t)(srv->opt.heap_trim_s * 1e9);
+    int64_t next_trim = tvsim__serve_mono_ns() + trim_ns;
     while (!atomic_load(&a->stop)) {
         int64_t now = tvsim__serve_mono_ns();
         if (now >= next_beat) {
@@ -181,7 +214,12 @@ static void *tvsim__agent_main(void *arg)
             tvsim__recheck_keys(a);
             next_keys = now + keys_ns;
         }
+        if (trim_ns > 0 && now >= next_trim) {
+            tvsim__heap_trim(srv);
+            next_trim = tvsim__serve_mono_ns() + trim_ns;
+        }
         int64_t due = a->serving && keys_ns > 0 && next_keys < next_beat ? next_keys : next_beat;
+        if (trim_ns > 0 && next_trim < due) due = next_trim;
         int64_t left_ms = (due - tvsim__serve_mono_ns()) / 1000000;
         int wait_ms = left_ms < TVSIM__AGENT_WAIT_MS ? (int)(left_ms > 1 ? left_ms : 1)
                                                      : TVSIM__AGENT_WAIT_MS;

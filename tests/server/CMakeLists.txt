@@ -81,6 +81,12 @@ set(_tvsim_serve_sqlite_only
   test_cli_sweep
   # Compiled-in documents: no store is involved.
   test_docs)
+# Issue 15: freed heap memory returned to the system (--heap-trim); sanitizer
+# builds have their own allocator, which the test is told of.
+list(APPEND _tvsim_serve_tests test_heap_trim)
+list(APPEND _tvsim_serve_sqlite_only
+  # The server's heap: no store is involved.
+  test_heap_trim)
 set(_tvsim_serve_pg_tests ${_tvsim_serve_tests})
 list(REMOVE_ITEM _tvsim_serve_pg_tests ${_tvsim_serve_sqlite_only})
 foreach(t ${_tvsim_serve_tests})
@@ -90,6 +96,9 @@ foreach(t ${_tvsim_serve_tests})
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(server.${t} PROPERTIES LABELS "server" TIMEOUT ${_tvsim_serve_timeout})
 endforeach()
+if(TVSIM_SANITIZE OR TVSIM_TSAN)
+  set_tests_properties(server.test_heap_trim PROPERTIES ENVIRONMENT TVSIM_SANITIZED=1)
+endif()
 foreach(t ${_tvsim_serve_pg_tests})
   add_test(NAME server.pg.${t}
            COMMAND ${TVSIM_SERVE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py
