@@ -3,7 +3,9 @@
  * output, with CVODE's statistics and the cost per output sample. Prints
  * figures and optionally writes them as JSON (bench/README.md); asserts nothing.
  *
- * usage: tvsim_bench [--runs N] [--duration S] [--json FILE] [--label L] [RUNS] */
+ * usage: tvsim_bench [--runs N] [--duration S] [--json FILE] [--label L]
+ *                    [--case ID] [--rate HZ] [RUNS]
+ * --case and --rate keep one driveline or one output rate (to profile one). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -56,6 +58,8 @@ int main(int argc, char **argv)
     double duration_s = 10.0;
     const char *json_path = NULL;
     char label[128] = "unlabelled";
+    const char *only_case = NULL;
+    double only_rate = 0.0;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--runs") && i + 1 < argc)
             reps = atoi(argv[++i]);
@@ -65,11 +69,16 @@ int main(int argc, char **argv)
             json_path = argv[++i];
         else if (!strcmp(argv[i], "--label") && i + 1 < argc)
             snprintf(label, sizeof label, "%s", argv[++i]);
+        else if (!strcmp(argv[i], "--case") && i + 1 < argc)
+            only_case = argv[++i];
+        else if (!strcmp(argv[i], "--rate") && i + 1 < argc)
+            only_rate = strtod(argv[++i], NULL);
         else if (argv[i][0] != '-')
             reps = atoi(argv[i]);
         else {
             fprintf(stderr,
-                    "usage: tvsim_bench [--runs N] [--duration S] [--json FILE] [--label L]\n");
+                    "usage: tvsim_bench [--runs N] [--duration S] [--json FILE] [--label L] "
+                    "[--case in_wheel|ntu] [--rate HZ]\n");
             return 2;
         }
     }
@@ -97,6 +106,9 @@ int main(int argc, char **argv)
     int first = 1;
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++)
         for (size_t r = 0; r < sizeof rates_hz / sizeof rates_hz[0]; r++) {
+            if ((only_case && strcmp(only_case, cases[c].id)) ||
+                (only_rate > 0 && only_rate != rates_hz[r]))
+                continue;
             char text[1024];
             snprintf(text, sizeof text, cases[c].json, duration_s);
             tvsim_scenario *sc;

@@ -50,6 +50,14 @@ for c in cases:
     check(cv.get("steps", 0) > 0 and cv.get("rhs_evals", 0) >= cv.get("steps", 0),
           f"{name}: steps {cv.get('steps')}, rhs_evals {cv.get('rhs_evals')}")
 
+# --case and --rate keep one case (to profile it).
+one = os.path.join(out_dir, "bench_shape_one.json")
+subprocess.run([bench, "--runs", "1", "--duration", "0.2", "--case", "ntu", "--rate", "1000",
+                "--json", one], check=True, timeout=120, stdout=subprocess.DEVNULL)
+with open(one) as f:
+    kept = sorted((c.get("driveline"), c.get("rate_hz")) for c in json.load(f).get("cases", []))
+check(kept == [("ntu", 1000)], f"--case ntu --rate 1000: got {kept}")
+
 for p in problems:
     print("FAIL:", p)
 print(f"{len(cases)} cases, {len(problems)} problem(s)")
