@@ -16,23 +16,43 @@
 
 /* ---- figures of a signal linear between its samples (kpi.h) ---- */
 
-void tvsim__kpi_stat_add(tvsim__kpi_stat *st, double t, double x)
+/* max(m, v) as fmax gives it (a NaN v leaves m), without fmax's call. */
+static inline double max_of(double m, double v)
 {
+    return v > m || isnan(m) ? v : m;
+}
+
+/* Inline here: one call per signal per sample. */
+static inline void stat_add(tvsim__kpi_stat *st, double t, double x)
+{
+    double ax = fabs(x);
     if (st->n == 0) {
         st->t_first = t;
-        st->peak = fabs(x);
+        st->peak = ax;
     } else if (t > st->t_last) {
         double dt = t - st->t_last, a = st->x_last, b = x;
         st->integral += dt * (a + b) / 2;
-        st->integral_sq += dt * (a * a + a * b + b * b) / 3;
+        /* Divided by 3 once at the end (tvsim__kpi_stat_integral_sq). */
+        st->integral_sq3 += dt * (a * a + a * b + b * b);
         /* A sign change inside the segment splits it at the zero crossing. */
-        st->integral_abs += a * b >= 0 ? dt * (fabs(a) + fabs(b)) / 2
-                                       : dt * (a * a + b * b) / (2 * (fabs(a) + fabs(b)));
+        double aa = fabs(a);
+        st->integral_abs +=
+            a * b >= 0 ? dt * (aa + ax) / 2 : dt * (a * a + b * b) / (2 * (aa + ax));
     }
-    st->peak = fmax(st->peak, fabs(x));
+    st->peak = max_of(st->peak, ax);
     st->t_last = t;
     st->x_last = x;
     st->n++;
+}
+
+void tvsim__kpi_stat_add(tvsim__kpi_stat *st, double t, double x)
+{
+    stat_add(st, t, x);
+}
+
+double tvsim__kpi_stat_integral_sq(const tvsim__kpi_stat *st)
+{
+    return st->integral_sq3 / 3;
 }
 
 double tvsim__kpi_stat_duration(const tvsim__kpi_stat *st)
@@ -43,18 +63,12 @@ double tvsim__kpi_stat_duration(const tvsim__kpi_stat *st)
 double tvsim__kpi_stat_rms(const tvsim__kpi_stat *st)
 {
     double d = tvsim__kpi_stat_duration(st);
-    return d > 0 ? sqrt(st->integral_sq / d) : NAN;
+    return d > 0 ? sqrt(tvsim__kpi_stat_integral_sq(st) / d) : NAN;
 }
 
 typedef struct span {
     double lo, hi; /* fractions of the segment */
 } span;
-
-static int by_lo(const void *a, const void *b)
-{
-    double d = ((const span *)a)->lo - ((const span *)b)->lo;
-    return d < 0 ? -1 : d > 0;
-}
 
 /* The part of [0, 1] where a + (b - a) s >= level, as one span (or none). */
 static int above(double a, double b, double level, span *out)
@@ -77,11 +91,21 @@ double tvsim__kpi_limit_time(double t0, double t1, int n, const double *a, const
     int m = 0;
     if (!(t1 > t0)) return 0.0;
     for (int k = 0; k < n && k < MAX_SIGNALS; k++) {
-        double level = fmax(limit[k], 0.0);
+        double level = limit[k] > 0.0 ? limit[k] : 0.0;
+        /* Both ends inside the band: no span (the usual case, so no sort). */
+        if (fabs(a[k]) < level && fabs(b[k]) < level) continue;
         m += above(a[k], b[k], level, &spans[m]);   /* x >= +limit */
         m += above(-a[k], -b[k], level, &spans[m]); /* x <= -limit */
     }
-    qsort(spans, (size_t)m, sizeof spans[0], by_lo);
+    if (m == 0) return 0.0;
+    /* At most 2 spans a signal and few signals: an insertion sort by lo. */
+    for (int i = 1; i < m; i++) {
+        span v = spans[i];
+        int j = i;
+        for (; j > 0 && spans[j - 1].lo > v.lo; j--)
+            spans[j] = spans[j - 1];
+        spans[j] = v;
+    }
     double covered = 0.0, lo = 0.0, hi = -1.0;
     for (int i = 0; i < m; i++) {
         if (spans[i].lo > hi) {
@@ -89,7 +113,7 @@ double tvsim__kpi_limit_time(double t0, double t1, int n, const double *a, const
             lo = spans[i].lo;
             hi = spans[i].hi;
         } else {
-            hi = fmax(hi, spans[i].hi);
+            hi = max_of(hi, spans[i].hi);
         }
     }
     if (hi > lo) covered += hi - lo;
@@ -140,6 +164,7 @@ struct tvsim_kpi {
     double saturation_time, limit_time; /* s */
     double t_prev, sat_prev;
     double act_prev[TVSIM__KPI_MAX_ACTUATORS];
+    double limit[TVSIM__KPI_MAX_ACTUATORS]; /* act[i].limit, as one array */
     int have_prev;
 };
 
@@ -192,6 +217,7 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
         k->n_friction += el->kind == TVSIM__ELEM_FRICTION;
         k->n_prescribed += a->prescribed;
         k->n_motor += el->kind == TVSIM__ELEM_MOTOR && a->omega >= 0;
+        k->limit[k->n_act] = a->limit;
         k->n_act++;
     }
     return k;
@@ -203,34 +229,39 @@ static void track(tvsim_kpi *k, const double *row)
     double t = row[k->index[K_T]];
     if (k->vehicle && k->index[K_YAW] >= 0) {
         if (k->controller && k->i_yaw_ref >= 0)
-            tvsim__kpi_stat_add(&k->yaw_error, t, row[k->i_yaw_ref] - row[k->index[K_YAW]]);
-        if (k->index[K_BETA] >= 0) tvsim__kpi_stat_add(&k->sideslip, t, row[k->index[K_BETA]]);
-        if (k->i_yaw_moment >= 0) tvsim__kpi_stat_add(&k->yaw_moment, t, row[k->i_yaw_moment]);
+            stat_add(&k->yaw_error, t, row[k->i_yaw_ref] - row[k->index[K_YAW]]);
+        if (k->index[K_BETA] >= 0) stat_add(&k->sideslip, t, row[k->index[K_BETA]]);
+        if (k->i_yaw_moment >= 0) stat_add(&k->yaw_moment, t, row[k->i_yaw_moment]);
     }
-    double slip = 0.0, motor = 0.0, torque[TVSIM__KPI_MAX_ACTUATORS],
-           limit[TVSIM__KPI_MAX_ACTUATORS];
-    for (int i = 0; i < k->n_act; i++) {
-        kpi_actuator *a = &k->act[i];
-        torque[i] = row[a->torque];
-        limit[i] = a->limit;
-        tvsim__kpi_stat_add(&a->stat, t, torque[i]);
-        if (a->power >= 0) slip += row[a->power];
-        if (a->omega >= 0) motor += torque[i] * a->ratio * row[a->omega];
+    double torque[TVSIM__KPI_MAX_ACTUATORS];
+    if (k->n_act > 0) {
+        double slip = 0.0, motor = 0.0;
+        for (int i = 0; i < k->n_act; i++) {
+            kpi_actuator *a = &k->act[i];
+            torque[i] = row[a->torque];
+            stat_add(&a->stat, t, torque[i]);
+            if (a->power >= 0) slip += row[a->power];
+            if (a->omega >= 0) motor += torque[i] * a->ratio * row[a->omega];
+        }
+        /* Only the sums a KPI reports (tracking_kpis): no motor, no motor power. */
+        if (k->n_friction) stat_add(&k->slip_power, t, slip);
+        if (k->n_motor) stat_add(&k->motor_power, t, motor);
     }
-    tvsim__kpi_stat_add(&k->slip_power, t, slip);
-    tvsim__kpi_stat_add(&k->motor_power, t, motor);
     double sat = k->i_saturated >= 0 ? row[k->i_saturated] : 0.0;
     if (k->have_prev) {
         /* The flag is known at the samples only: it switches midway between two
          * that differ (the 0/1 interpolant crosses 1/2 there). */
         const double half = 0.5;
-        k->saturation_time += tvsim__kpi_limit_time(k->t_prev, t, 1, &k->sat_prev, &sat, &half);
-        k->limit_time += tvsim__kpi_limit_time(k->t_prev, t, k->n_act, k->act_prev, torque, limit);
+        if (k->i_saturated >= 0)
+            k->saturation_time += tvsim__kpi_limit_time(k->t_prev, t, 1, &k->sat_prev, &sat, &half);
+        if (k->n_act > 0)
+            k->limit_time +=
+                tvsim__kpi_limit_time(k->t_prev, t, k->n_act, k->act_prev, torque, k->limit);
     }
     k->have_prev = 1;
     k->t_prev = t;
     k->sat_prev = sat;
-    memcpy(k->act_prev, torque, sizeof(double) * (size_t)k->n_act);
+    if (k->n_act > 0) memcpy(k->act_prev, torque, sizeof(double) * (size_t)k->n_act);
 }
 
 void tvsim_kpi_add(tvsim_kpi *k, const double *samples, size_t n)
@@ -239,7 +270,7 @@ void tvsim_kpi_add(tvsim_kpi *k, const double *samples, size_t n)
     for (size_t j = 0; j < n; j++) {
         const double *row = &samples[j * (size_t)k->n_channels];
         if (k->i_omega_l >= 0)
-            k->max_dw = fmax(k->max_dw, fabs(row[k->i_omega_r] - row[k->i_omega_l]));
+            k->max_dw = max_of(k->max_dw, fabs(row[k->i_omega_r] - row[k->i_omega_l]));
         if (k->battery_index >= 0) k->battery_last = row[k->battery_index];
         if (k->index[K_T] >= 0) track(k, row);
         if (k->n == k->cap) {
@@ -494,7 +525,7 @@ static void tracking_kpis(const tvsim_kpi *k, cJSON *o)
                           "control motor of its mechanism)";
     double sq = 0.0, peak = 0.0, duration = 0.0;
     for (int i = 0; i < k->n_act; i++) {
-        sq += k->act[i].stat.integral_sq;
+        sq += tvsim__kpi_stat_integral_sq(&k->act[i].stat);
         peak = fmax(peak, k->act[i].stat.peak);
         duration = tvsim__kpi_stat_duration(&k->act[i].stat);
     }

@@ -12,12 +12,14 @@ typedef struct tvsim__kpi_stat {
     double x_last;       /* the last sample */
     double integral;     /* int x dt */
     double integral_abs; /* int |x| dt: the IAE of an error */
-    double integral_sq;  /* int x^2 dt */
+    double integral_sq3; /* 3 int x^2 dt (tvsim__kpi_stat_integral_sq divides once) */
     double peak;         /* max |x| (a linear segment peaks at a sample) */
 } tvsim__kpi_stat;
 
 /* Add the sample x at time t (t non-decreasing; a repeated t adds no area). */
 void tvsim__kpi_stat_add(tvsim__kpi_stat *st, double t, double x);
+/* int x^2 dt. */
+double tvsim__kpi_stat_integral_sq(const tvsim__kpi_stat *st);
 /* sqrt(int x^2 dt / duration); NAN before two distinct times. */
 double tvsim__kpi_stat_rms(const tvsim__kpi_stat *st);
 /* t_last - t_first, 0 before two samples. */

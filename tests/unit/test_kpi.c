@@ -115,10 +115,108 @@ static void test_limit_time(void)
     CHECK(tvsim__kpi_limit_time(1, 1, 1, &hi, &hi, &one) == 0.0, "zero-length segment");
 }
 
+/* The straightforward reference: every time a signal meets a limit splits the
+ * segment; a piece is at the limit when any signal is at its midpoint. */
+static double limit_time_reference(double t0, double t1, int n, const double *a, const double *b,
+                                   const double *limit)
+{
+    if (!(t1 > t0)) return 0.0;
+    double cut[2 + 4 * 32];
+    int m = 0;
+    cut[m++] = 0.0;
+    cut[m++] = 1.0;
+    for (int k = 0; k < n; k++)
+        for (int side = -1; side <= 1; side += 2) {
+            double level = side * fmax(limit[k], 0.0);
+            if (b[k] != a[k]) {
+                double s = (level - a[k]) / (b[k] - a[k]);
+                if (s > 0.0 && s < 1.0) cut[m++] = s;
+            }
+        }
+    for (int i = 1; i < m; i++) /* sort the cuts */
+        for (int j = i; j > 0 && cut[j - 1] > cut[j]; j--) {
+            double c = cut[j];
+            cut[j] = cut[j - 1];
+            cut[j - 1] = c;
+        }
+    double covered = 0.0;
+    for (int i = 1; i < m; i++) {
+        double s = 0.5 * (cut[i - 1] + cut[i]);
+        int at = 0;
+        for (int k = 0; k < n; k++)
+            at |= fabs(a[k] + (b[k] - a[k]) * s) >= fmax(limit[k], 0.0);
+        if (at) covered += cut[i] - cut[i - 1];
+    }
+    return covered * (t1 - t0);
+}
+
+/* Uniform in [lo, hi) from a fixed-seed generator (the test is repeatable). */
+static double uniform(unsigned long long *state, double lo, double hi)
+{
+    *state = *state * 6364136223846793005ull + 1442695040888963407ull;
+    return lo + (hi - lo) * (double)(*state >> 11) / 9007199254740992.0;
+}
+
+static void test_limit_time_reference(void)
+{
+    /* Hand-made cases: overlapping and touching spans, a signal through both
+     * limits, a signal exactly at its limit, many actuators, zero length. */
+    struct {
+        const char *what;
+        int n;
+        double a[16], b[16], limit[16];
+    } cases[] = {
+        {"overlapping spans", 2, {0.0, 3.0}, {3.0, 0.0}, {1.0, 1.0}},
+        {"touching spans", 2, {0.0, 2.0}, {2.0, 0.0}, {1.0, 1.0}},
+        {"disjoint spans", 2, {0.0, 4.0}, {4.0, 0.0}, {3.0, 3.0}},
+        {"both limits in one segment", 1, {-3.0}, {3.0}, {1.0}},
+        {"both limits, falling", 1, {2.0}, {-5.0}, {1.5}},
+        {"at the limit throughout", 1, {1.0}, {1.0}, {1.0}},
+        {"at the limit at one end", 1, {0.0}, {1.0}, {1.0}},
+        {"inside the band", 3, {0.1, -0.2, 0.3}, {0.2, -0.1, 0.0}, {1.0, 1.0, 1.0}},
+        {"a zero limit", 1, {0.0}, {0.0}, {0.0}},
+        {"a negative limit", 1, {0.5}, {-0.5}, {-1.0}},
+        {"one inside another", 2, {-4.0, 0.0}, {4.0, 1.5}, {1.0, 1.0}},
+        {"many actuators",
+         16,
+         {0.0, 1.0, 2.0, 3.0, -1.0, -2.0, -3.0, 0.5, 0.0, 1.0, 2.0, 3.0, -1.0, -2.0, -3.0, 0.5},
+         {3.0, 2.0, 1.0, 0.0, -3.0, 2.0, 3.0, -0.5, 1.0, -1.0, 0.0, 2.5, 1.0, -2.5, 0.0, 4.0},
+         {2.5, 2.5, 2.5, 2.5, 2.5, 2.5, 2.5, 2.5, 3.5, 1.5, 1.0, 2.0, 3.0, 2.0, 2.9, 3.9}},
+    };
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        double got =
+            tvsim__kpi_limit_time(1.0, 3.0, cases[c].n, cases[c].a, cases[c].b, cases[c].limit);
+        double want =
+            limit_time_reference(1.0, 3.0, cases[c].n, cases[c].a, cases[c].b, cases[c].limit);
+        CHECK_NEAR(got, want, 1e-12, cases[c].what);
+        CHECK(tvsim__kpi_limit_time(2.0, 2.0, cases[c].n, cases[c].a, cases[c].b, cases[c].limit) ==
+                  0.0,
+              "%s: a segment of zero length", cases[c].what);
+    }
+    /* Random segments, 1 to 16 signals each, many near their limits. */
+    unsigned long long state = 15;
+    int agree = 0, trials = 20000;
+    for (int i = 0; i < trials; i++) {
+        int n = 1 + (int)uniform(&state, 0.0, 16.0);
+        double a[16], b[16], limit[16];
+        for (int k = 0; k < n; k++) {
+            limit[k] = uniform(&state, 0.0, 2.0);
+            a[k] = uniform(&state, -2.5, 2.5);
+            b[k] = uniform(&state, 0.0, 1.0) < 0.1 ? a[k] : uniform(&state, -2.5, 2.5);
+        }
+        double t0 = uniform(&state, 0.0, 10.0), dt = uniform(&state, 0.0, 0.01);
+        double got = tvsim__kpi_limit_time(t0, t0 + dt, n, a, b, limit);
+        double want = limit_time_reference(t0, t0 + dt, n, a, b, limit);
+        agree += fabs(got - want) <= 1e-12 * dt + 1e-300;
+    }
+    CHECK(agree == trials, "random segments: %d of %d agree with the reference", agree, trials);
+}
+
 int main(void)
 {
     test_sine();
     test_piecewise_linear();
     test_limit_time();
+    test_limit_time_reference();
     return tu_finish();
 }
