@@ -120,9 +120,31 @@ double tvsim__kpi_limit_time(double t0, double t1, int n, const double *a, const
     return covered * (t1 - t0);
 }
 
-/* The series the manoeuvre KPIs need, one entry per sample. */
+/* The values of a sample the manoeuvre KPIs read. They are taken as the
+ * samples arrive (streaming), so no series of the whole run is kept; only the
+ * step steer keeps the record highs of its yaw rate (step_add). */
 enum { K_T = 0, K_YAW, K_STEER, K_AY, K_X, K_Y, K_PSI, K_BETA, K_VX, K_SERIES };
+/* The bound on the step steer's stored records (kpi_samples_truncated beyond). */
 #define TVSIM__KPI_MAX_SAMPLES 2000000
+
+/* A value of the series at a time known before the run, linear between the
+ * samples around it (the first sample's value before the first sample, NAN
+ * when the run ends before it). */
+typedef struct kpi_probe {
+    double t; /* s */
+    int done;
+    double v[K_SERIES];
+} kpi_probe;
+
+/* The record highs of +yaw_rate or -yaw_rate after the steer's 50 % point:
+ * the first sample at or beyond a level found after the run is a record. */
+typedef struct kpi_records {
+    size_t n, cap;
+    double *t, *r; /* s, rad/s (signed as the records' side) */
+    double high;   /* the highest so far */
+} kpi_records;
+
+#define TVSIM__KPI_MAX_CONES 200
 
 /* The torque-vectoring actuators: the mechanism's own clutches, brakes and
  * control motors (TVSIM__ROLE_ACTUATOR). */
@@ -142,8 +164,10 @@ struct tvsim_kpi {
     int n_channels;
     int index[K_SERIES];
     int i_omega_l, i_omega_r;
-    size_t n, cap;
-    double *series; /* n x K_SERIES */
+    size_t n;               /* samples seen */
+    double first[K_SERIES]; /* the first sample */
+    double last[K_SERIES];  /* the last sample */
+    double max_yaw, max_beta, max_ay, distance;
     double max_dw;
     tvsim__manoeuvre_def man;
     tvsim__dlc dlc;
@@ -166,11 +190,74 @@ struct tvsim_kpi {
     double act_prev[TVSIM__KPI_MAX_ACTUATORS];
     double limit[TVSIM__KPI_MAX_ACTUATORS]; /* act[i].limit, as one array */
     int have_prev;
+    /* The manoeuvre's own figures, streaming. */
+    int n_probes;
+    kpi_probe probe[4];
+    double t50;                          /* step: the steer's 50 % point, s */
+    double step_peak[2], step_t_peak[2]; /* step: highest +yaw and -yaw after t50 */
+    kpi_records step_rec[2];             /* step: record highs of +yaw and -yaw */
+    double swd_peak;                     /* rad/s */
+    int n_cones, n_hit, reached_end;     /* dlc */
+    double cones[TVSIM__KPI_MAX_CONES][2];
+    unsigned char hit[TVSIM__KPI_MAX_CONES];
+    double half_len, half_w, dlc_dev; /* dlc: m */
+    double c_sx, c_sy, c_sxx, c_sxy;  /* circle: the fit's sums */
+    int c_n;
 };
+
+enum { P_SWD_COS1 = 0, P_SWD_COS175, P_SWD_BOS, P_SWD_BOS107 };
+enum { P_DLC_ENTRY = 0 };
 
 static double at_battery(const tvsim_kpi *k)
 {
     return k->battery_last;
+}
+
+/* The times the manoeuvre's KPIs read and the cones of the lane change, known
+ * before the run. */
+static void manoeuvre_setup(tvsim_kpi *k)
+{
+    const tvsim__manoeuvre_def *m = &k->man;
+    k->step_peak[0] = k->step_peak[1] = 0.0;
+    k->step_t_peak[0] = k->step_t_peak[1] = NAN;
+    k->step_rec[0].high = k->step_rec[1].high = -INFINITY;
+    switch (m->type) {
+    case TVSIM__MANOEUVRE_STEP:
+        k->t50 = m->start + 0.5 * m->rise_time;
+        break;
+    case TVSIM__MANOEUVRE_SWD: {
+        double bos = m->start, cos_t = m->start + 1.0 / m->frequency + m->dwell;
+        k->probe[P_SWD_COS1].t = cos_t + 1.0;
+        k->probe[P_SWD_COS175].t = cos_t + 1.75;
+        k->probe[P_SWD_BOS].t = bos;
+        k->probe[P_SWD_BOS107].t = bos + 1.07;
+        k->n_probes = 4;
+        break;
+    }
+    case TVSIM__MANOEUVRE_DLC: {
+        /* ISO 3888-2: cones on the lane edges of sections 1, 3 and 5, every 2 m
+         * or less. */
+        const tvsim__dlc *d = &k->dlc;
+        for (int sec = 0; sec < 3; sec++) {
+            double x0 = d->x[2 * sec], x1 = d->x[2 * sec + 1];
+            int n = (int)ceil((x1 - x0) / 2.0);
+            for (int i = 0; i <= n && k->n_cones + 2 <= TVSIM__KPI_MAX_CONES; i++) {
+                double x = x0 + (x1 - x0) * i / n;
+                k->cones[k->n_cones][0] = x;
+                k->cones[k->n_cones++][1] = d->centre[sec] + d->width[sec] / 2;
+                k->cones[k->n_cones][0] = x;
+                k->cones[k->n_cones++][1] = d->centre[sec] - d->width[sec] / 2;
+            }
+        }
+        k->half_len = (k->wheelbase + 1.8) / 2;
+        k->half_w = m->vehicle_width / 2;
+        k->probe[P_DLC_ENTRY].t = 0.0;
+        k->n_probes = 1;
+        break;
+    }
+    default:
+        break;
+    }
 }
 
 tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
@@ -220,6 +307,7 @@ tvsim_kpi *tvsim_kpi_create(const tvsim_session *s)
         k->limit[k->n_act] = a->limit;
         k->n_act++;
     }
+    manoeuvre_setup(k);
     return k;
 }
 
@@ -264,6 +352,135 @@ static void track(tvsim_kpi *k, const double *row)
     if (k->n_act > 0) memcpy(k->act_prev, torque, sizeof(double) * (size_t)k->n_act);
 }
 
+static void records_add(tvsim_kpi *k, kpi_records *rc, double t, double r)
+{
+    if (!(r > rc->high)) return;
+    rc->high = r;
+    if (rc->n == rc->cap) {
+        if (rc->cap >= TVSIM__KPI_MAX_SAMPLES) {
+            k->truncated = 1;
+            return;
+        }
+        size_t cap = rc->cap ? 2 * rc->cap : 256;
+        double *gt = realloc(rc->t, sizeof(double) * cap);
+        if (gt) rc->t = gt;
+        double *gr = gt ? realloc(rc->r, sizeof(double) * cap) : NULL;
+        if (!gr) {
+            k->truncated = 1;
+            return;
+        }
+        rc->r = gr;
+        rc->cap = cap;
+    }
+    rc->t[rc->n] = t;
+    rc->r[rc->n++] = r;
+}
+
+/* ISO 7401 after the steer's 50 % point: the peak of either sign (the sign is
+ * that of the final yaw rate, known at the end) and the record highs. */
+static void step_add(tvsim_kpi *k, const double *v)
+{
+    double t = v[K_T];
+    if (t < k->t50) return;
+    for (int side = 0; side < 2; side++) {
+        double r = side ? -v[K_YAW] : v[K_YAW];
+        if (r > k->step_peak[side]) {
+            k->step_peak[side] = r;
+            k->step_t_peak[side] = t;
+        }
+        records_add(k, &k->step_rec[side], t, r);
+    }
+}
+
+/* FMVSS 126: the peak yaw rate of the steering reversal. */
+static void swd_add(tvsim_kpi *k, const double *v)
+{
+    const tvsim__manoeuvre_def *m = &k->man;
+    double t = v[K_T], bos = m->start, cos_t = m->start + 1.0 / m->frequency + m->dwell;
+    if (t >= bos + 0.25 / m->frequency && t <= cos_t + 1.0)
+        k->swd_peak = max_of(k->swd_peak, -m->direction * v[K_YAW]);
+}
+
+/* ISO 3888-2: the cones inside the body outline at this sample, the path
+ * deviation inside the course. */
+static void dlc_add(tvsim_kpi *k, const double *v)
+{
+    const tvsim__dlc *d = &k->dlc;
+    double x = v[K_X], y = v[K_Y], c = cos(v[K_PSI]), s = sin(v[K_PSI]);
+    if (x >= d->x[0] && x <= d->x[5])
+        k->dlc_dev = max_of(k->dlc_dev, fabs(y - tvsim__dlc_path(d, x)));
+    if (x >= d->x[5]) k->reached_end = 1;
+    for (int i = 0; i < k->n_cones; i++) {
+        double dx = k->cones[i][0] - x, dy = k->cones[i][1] - y;
+        double lx = c * dx + s * dy, ly = -s * dx + c * dy;
+        if (!k->hit[i] && fabs(lx) <= k->half_len && fabs(ly) <= k->half_w) {
+            k->hit[i] = 1;
+            k->n_hit++;
+        }
+    }
+}
+
+/* ISO 4138: the sums of the least-squares fit over 0.5 .. 4 m/s^2. */
+static void circle_add(tvsim_kpi *k, const double *v)
+{
+    double ay = fabs(v[K_AY]), vx = fabs(v[K_VX]);
+    if (v[K_T] < k->man.start || ay < 0.5 || ay > 4.0 || vx < 1.0) return;
+    double d = fabs(v[K_STEER]) - k->wheelbase * fabs(v[K_YAW]) / vx;
+    k->c_sx += ay;
+    k->c_sy += d;
+    k->c_sxx += ay * ay;
+    k->c_sxy += ay * d;
+    k->c_n++;
+}
+
+/* The series' figures of one sample v, the previous one in k->last. */
+static void series_add(tvsim_kpi *k, const double *v)
+{
+    if (k->n == 0) {
+        memcpy(k->first, v, sizeof k->first);
+        for (int p = 0; p < k->n_probes; p++)
+            if (k->probe[p].t <= v[K_T]) {
+                memcpy(k->probe[p].v, v, sizeof k->probe[p].v);
+                k->probe[p].done = 1;
+            }
+    } else {
+        const double *u = k->last;
+        double dx = v[K_X] - u[K_X], dy = v[K_Y] - u[K_Y];
+        /* Not hypot: the steps are metres, far from overflow or underflow. */
+        k->distance += sqrt(dx * dx + dy * dy);
+        for (int p = 0; p < k->n_probes; p++) {
+            kpi_probe *q = &k->probe[p];
+            if (q->done || !(v[K_T] >= q->t)) continue;
+            double t0 = u[K_T], t1 = v[K_T];
+            double w = t1 > t0 ? (q->t - t0) / (t1 - t0) : 1.0;
+            for (int i = 0; i < K_SERIES; i++)
+                q->v[i] = u[i] + w * (v[i] - u[i]);
+            q->done = 1;
+        }
+    }
+    k->max_yaw = max_of(k->max_yaw, fabs(v[K_YAW]));
+    k->max_beta = max_of(k->max_beta, fabs(v[K_BETA]));
+    k->max_ay = max_of(k->max_ay, fabs(v[K_AY]));
+    switch (k->man.type) {
+    case TVSIM__MANOEUVRE_STEP:
+        step_add(k, v);
+        break;
+    case TVSIM__MANOEUVRE_SWD:
+        swd_add(k, v);
+        break;
+    case TVSIM__MANOEUVRE_DLC:
+        dlc_add(k, v);
+        break;
+    case TVSIM__MANOEUVRE_CIRCLE:
+        if (k->man.speed_rate > 0) circle_add(k, v);
+        break;
+    default:
+        break;
+    }
+    memcpy(k->last, v, sizeof k->last);
+    k->n++;
+}
+
 void tvsim_kpi_add(tvsim_kpi *k, const double *samples, size_t n)
 {
     if (!k || !samples) return;
@@ -273,44 +490,17 @@ void tvsim_kpi_add(tvsim_kpi *k, const double *samples, size_t n)
             k->max_dw = max_of(k->max_dw, fabs(row[k->i_omega_r] - row[k->i_omega_l]));
         if (k->battery_index >= 0) k->battery_last = row[k->battery_index];
         if (k->index[K_T] >= 0) track(k, row);
-        if (k->n == k->cap) {
-            if (k->cap >= TVSIM__KPI_MAX_SAMPLES) {
-                k->truncated = 1;
-                continue;
-            }
-            size_t cap = k->cap ? 2 * k->cap : 1024;
-            double *grown = realloc(k->series, sizeof(double) * K_SERIES * cap);
-            if (!grown) {
-                k->truncated = 1;
-                continue;
-            }
-            k->series = grown;
-            k->cap = cap;
-        }
-        double *dst = &k->series[k->n * K_SERIES];
+        double v[K_SERIES];
         for (int i = 0; i < K_SERIES; i++)
-            dst[i] = k->index[i] >= 0 ? row[k->index[i]] : 0.0;
-        k->n++;
+            v[i] = k->index[i] >= 0 ? row[k->index[i]] : 0.0;
+        series_add(k, v);
     }
 }
 
-static double at(const tvsim_kpi *k, size_t i, int what)
+/* A probe's value of the series (NAN when the run ended before its time). */
+static double probed(const tvsim_kpi *k, int p, int what)
 {
-    return k->series[i * K_SERIES + what];
-}
-
-/* Linear interpolation of a series at time t. */
-static double interp(const tvsim_kpi *k, int what, double t)
-{
-    if (k->n == 0) return NAN;
-    if (t <= at(k, 0, K_T)) return at(k, 0, what);
-    for (size_t i = 1; i < k->n; i++)
-        if (at(k, i, K_T) >= t) {
-            double t0 = at(k, i - 1, K_T), t1 = at(k, i, K_T);
-            double w = t1 > t0 ? (t - t0) / (t1 - t0) : 1.0;
-            return at(k, i - 1, what) + w * (at(k, i, what) - at(k, i - 1, what));
-        }
-    return NAN; /* the run ended before t */
+    return k->probe[p].done ? k->probe[p].v[what] : NAN;
 }
 
 /* A KPI {"value": x, "unit": u}; one that cannot be computed for this run is
@@ -344,19 +534,16 @@ static void put_bool(cJSON *o, const char *name, int ok, const char *why)
  * from the instant the steer reaches half its final value. */
 static void step_kpis(const tvsim_kpi *k, cJSON *o)
 {
-    const tvsim__manoeuvre_def *m = &k->man;
-    double t50 = m->start + 0.5 * m->rise_time;
-    double yaw_ss = at(k, k->n - 1, K_YAW), steer_ss = at(k, k->n - 1, K_STEER);
-    double peak = 0.0, t_peak = NAN, t90 = NAN;
-    for (size_t i = 0; i < k->n; i++) {
-        double t = at(k, i, K_T), r = at(k, i, K_YAW) * (yaw_ss < 0 ? -1 : 1);
-        if (t < t50) continue;
-        if (isnan(t90) && r >= 0.9 * fabs(yaw_ss)) t90 = t;
-        if (r > peak) {
-            peak = r;
-            t_peak = t;
+    double yaw_ss = k->last[K_YAW], steer_ss = k->last[K_STEER];
+    int side = yaw_ss < 0; /* the records of -yaw_rate when the final yaw rate is negative */
+    double peak = k->step_peak[side], t_peak = k->step_t_peak[side], t90 = NAN;
+    double t50 = k->t50, level = 0.9 * fabs(yaw_ss);
+    const kpi_records *rc = &k->step_rec[side];
+    for (size_t i = 0; i < rc->n; i++)
+        if (rc->r[i] >= level) {
+            t90 = rc->t[i];
+            break;
         }
-    }
     put(o, "yaw_rate_steady", yaw_ss, "rad/s");
     put_why(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s",
             "the steer at the end of the run is zero");
@@ -367,7 +554,7 @@ static void step_kpis(const tvsim_kpi *k, cJSON *o)
             "the yaw rate did not reach 90 % of its final value after the steer's 50 % point");
     put_why(o, "yaw_rate_peak_response_time", t_peak - t50, "s",
             "no yaw-rate peak after the steer's 50 % point");
-    put(o, "lateral_acceleration_steady", at(k, k->n - 1, K_AY), "m/s^2");
+    put(o, "lateral_acceleration_steady", k->last[K_AY], "m/s^2");
 }
 
 /* FMVSS 126 S5.2: yaw-rate ratios 1.0 s and 1.75 s after the completion of
@@ -379,23 +566,19 @@ static void swd_kpis(const tvsim_kpi *k, cJSON *o)
     const tvsim__manoeuvre_def *m = &k->man;
     double bos = m->start, cos_t = m->start + 1.0 / m->frequency + m->dwell;
     double sign = -m->direction; /* the reversal turns the other way */
-    double peak = 0.0;
-    for (size_t i = 0; i < k->n; i++) {
-        double t = at(k, i, K_T);
-        if (t >= bos + 0.25 / m->frequency && t <= cos_t + 1.0)
-            peak = fmax(peak, sign * at(k, i, K_YAW));
-    }
-    double yrr1 = peak > 0 ? 100.0 * sign * interp(k, K_YAW, cos_t + 1.0) / peak : NAN;
-    double yrr175 = peak > 0 ? 100.0 * sign * interp(k, K_YAW, cos_t + 1.75) / peak : NAN;
-    double y0 = interp(k, K_Y, bos), x0 = interp(k, K_X, bos), psi0 = interp(k, K_PSI, bos);
-    double dx = interp(k, K_X, bos + 1.07) - x0, dy = interp(k, K_Y, bos + 1.07) - y0;
+    double peak = k->swd_peak;
+    double yrr1 = peak > 0 ? 100.0 * sign * probed(k, P_SWD_COS1, K_YAW) / peak : NAN;
+    double yrr175 = peak > 0 ? 100.0 * sign * probed(k, P_SWD_COS175, K_YAW) / peak : NAN;
+    double y0 = probed(k, P_SWD_BOS, K_Y), x0 = probed(k, P_SWD_BOS, K_X);
+    double psi0 = probed(k, P_SWD_BOS, K_PSI);
+    double dx = probed(k, P_SWD_BOS107, K_X) - x0, dy = probed(k, P_SWD_BOS107, K_Y) - y0;
     double lateral = m->direction * (-sin(psi0) * dx + cos(psi0) * dy);
     put(o, "swd_amplitude", m->amplitude, "rad");
     put(o, "swd_steer_at_0.3g", m->steer_03g, "rad");
     /* A run too short for a ratio gives no verdict at all, not a failure. */
     char short1[160], short175[160], short107[160];
     const char *no_peak = "no yaw-rate peak of the steering reversal (the yaw rate never turned)";
-    double t_end = k->n ? at(k, k->n - 1, K_T) : 0.0;
+    double t_end = k->n ? k->last[K_T] : 0.0;
     snprintf(short1, sizeof short1,
              "the run ends at %.4g s, before COS + 1.0 s = %.4g s (FMVSS 126 S5.2.1)", t_end,
              cos_t + 1.0);
@@ -420,48 +603,16 @@ static void swd_kpis(const tvsim_kpi *k, cJSON *o)
     put_bool(o, "swd_pass", stable && responsive, why_stable ? why_stable : why_resp);
 }
 
-/* ISO 3888-2: cones on the lane edges of sections 1, 3 and 5, every 2 m or
- * less; a cone is hit when it lies inside the body outline (wheelbase + 1.8 m
- * long, the lane width's W wide) at any sample. */
+/* ISO 3888-2: a cone is hit when it lies inside the body outline (wheelbase
+ * + 1.8 m long, the lane width's W wide) at any sample (dlc_add). */
 static void dlc_kpis(const tvsim_kpi *k, cJSON *o)
 {
-    const tvsim__dlc *d = &k->dlc;
-    double cones[200][2];
-    int n_cones = 0;
-    for (int sec = 0; sec < 3; sec++) {
-        double x0 = d->x[2 * sec], x1 = d->x[2 * sec + 1];
-        int n = (int)ceil((x1 - x0) / 2.0);
-        for (int i = 0; i <= n && n_cones + 2 <= 200; i++) {
-            double x = x0 + (x1 - x0) * i / n;
-            cones[n_cones][0] = x;
-            cones[n_cones++][1] = d->centre[sec] + d->width[sec] / 2;
-            cones[n_cones][0] = x;
-            cones[n_cones++][1] = d->centre[sec] - d->width[sec] / 2;
-        }
-    }
-    int hit[200] = {0}, n_hit = 0;
-    double half_len = (k->wheelbase + 1.8) / 2, half_w = k->man.vehicle_width / 2;
-    double dev = 0.0;
-    int reached_end = 0;
-    for (size_t i = 0; i < k->n; i++) {
-        double x = at(k, i, K_X), y = at(k, i, K_Y), psi = at(k, i, K_PSI);
-        if (x >= d->x[0] && x <= d->x[5]) dev = fmax(dev, fabs(y - tvsim__dlc_path(d, x)));
-        if (x >= d->x[5]) reached_end = 1;
-        for (int c = 0; c < n_cones; c++) {
-            double dx = cones[c][0] - x, dy = cones[c][1] - y;
-            double lx = cos(psi) * dx + sin(psi) * dy, ly = -sin(psi) * dx + cos(psi) * dy;
-            if (!hit[c] && fabs(lx) <= half_len && fabs(ly) <= half_w) {
-                hit[c] = 1;
-                n_hit++;
-            }
-        }
-    }
-    put(o, "dlc_cones", n_cones, "1");
-    put(o, "dlc_cones_hit", n_hit, "1");
-    put(o, "dlc_max_path_deviation", dev, "m");
-    put(o, "dlc_entry_speed", interp(k, K_VX, 0.0), "m/s");
-    put_bool(o, "dlc_completed", reached_end, NULL);
-    put_bool(o, "dlc_pass", reached_end && n_hit == 0, NULL);
+    put(o, "dlc_cones", k->n_cones, "1");
+    put(o, "dlc_cones_hit", k->n_hit, "1");
+    put(o, "dlc_max_path_deviation", k->dlc_dev, "m");
+    put(o, "dlc_entry_speed", probed(k, P_DLC_ENTRY, K_VX), "m/s");
+    put_bool(o, "dlc_completed", k->reached_end, NULL);
+    put_bool(o, "dlc_pass", k->reached_end && k->n_hit == 0, NULL);
 }
 
 /* ISO 4138 constant radius: the slope of (road-wheel steer - l/R) over the
@@ -470,18 +621,8 @@ static void dlc_kpis(const tvsim_kpi *k, cJSON *o)
  * radius errors do not enter the gradient. */
 static void circle_kpis(const tvsim_kpi *k, cJSON *o)
 {
-    double sx = 0, sy = 0, sxx = 0, sxy = 0;
-    int n = 0;
-    for (size_t i = 0; i < k->n; i++) {
-        double ay = fabs(at(k, i, K_AY)), v = fabs(at(k, i, K_VX));
-        if (at(k, i, K_T) < k->man.start || ay < 0.5 || ay > 4.0 || v < 1.0) continue;
-        double d = fabs(at(k, i, K_STEER)) - k->wheelbase * fabs(at(k, i, K_YAW)) / v;
-        sx += ay;
-        sy += d;
-        sxx += ay * ay;
-        sxy += ay * d;
-        n++;
-    }
+    double sx = k->c_sx, sy = k->c_sy, sxx = k->c_sxx, sxy = k->c_sxy;
+    int n = k->c_n;
     double slope = n > 2 ? (n * sxy - sx * sy) / (n * sxx - sx * sx) : NAN;
     const char *why = "fewer than 3 samples with 0.5 <= a_y <= 4 m/s^2 after the start of the ramp";
     put_why(o, "understeer_gradient", slope, "rad/(m/s^2)", why);
@@ -556,23 +697,16 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
     cJSON *o = cJSON_CreateObject();
     tvsim_energy e;
     tvsim_session_energy(s, &e);
-    double t0 = k->n ? at(k, 0, K_T) : 0.0, t1 = k->n ? at(k, k->n - 1, K_T) : 0.0;
+    double t0 = k->n ? k->first[K_T] : 0.0, t1 = k->n ? k->last[K_T] : 0.0;
     put(o, "duration", t1 - t0, "s");
     put(o, "samples", (double)k->n, "1");
     if (k->index[K_YAW] >= 0 && k->n) {
-        double max_yaw = 0, max_beta = 0, max_ay = 0, dist = 0;
-        for (size_t i = 0; i < k->n; i++) {
-            max_yaw = fmax(max_yaw, fabs(at(k, i, K_YAW)));
-            max_beta = fmax(max_beta, fabs(at(k, i, K_BETA)));
-            max_ay = fmax(max_ay, fabs(at(k, i, K_AY)));
-            if (i)
-                dist += hypot(at(k, i, K_X) - at(k, i - 1, K_X), at(k, i, K_Y) - at(k, i - 1, K_Y));
-        }
-        put(o, "max_yaw_rate", max_yaw, "rad/s");
-        put(o, "max_sideslip", max_beta, "rad");
-        put(o, "max_lateral_acceleration", max_ay, "m/s^2");
-        put(o, "initial_speed", at(k, 0, K_VX), "m/s");
-        put(o, "final_speed", at(k, k->n - 1, K_VX), "m/s");
+        double dist = k->distance;
+        put(o, "max_yaw_rate", k->max_yaw, "rad/s");
+        put(o, "max_sideslip", k->max_beta, "rad");
+        put(o, "max_lateral_acceleration", k->max_ay, "m/s^2");
+        put(o, "initial_speed", k->first[K_VX], "m/s");
+        put(o, "final_speed", k->last[K_VX], "m/s");
         put(o, "distance", dist, "m");
         const char *why_d = "the car moved less than 1 m";
         put_why(o, "energy_per_distance", dist > 1.0 ? e.work / 3.6e6 / (dist / 1000.0) : NAN,
@@ -619,6 +753,9 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
 void tvsim_kpi_free(tvsim_kpi *k)
 {
     if (!k) return;
-    free(k->series);
+    for (int side = 0; side < 2; side++) {
+        free(k->step_rec[side].t);
+        free(k->step_rec[side].r);
+    }
     free(k);
 }
