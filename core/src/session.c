@@ -378,6 +378,7 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
             !s->node_out || !s->ch_lo)
             rc = TVSIM_ENOMEM;
         else { /* CVODE clones s->y: its vectors all get the optimised operations */
+            tvsim__session_set_output_isa(s, -1);
             tvsim__nvector_fast_ops(s->y);
             tvsim__nvector_fast_ops(s->abstol);
             tvsim__nvector_fast_ops(s->y_end);
@@ -472,69 +473,162 @@ int tvsim_session_reset(tvsim_session *s)
  * channel range: 10x under the accuracy guard's bounds (tests/unit/test_output.c). */
 static const double check_rel[] = {[TVSIM__INTERP_SMOOTH] = 1e-6, [TVSIM__INTERP_TIGHT] = 1e-7};
 
-/* Barycentric coefficients of the step's interpolant at t (sum to 1). */
-static void node_coefficients(const tvsim_session *s, double t, double *c)
+/* Lagrange coefficients of the step's interpolant at t, in the first form
+ * l_j(t) = w_j prod_{i != j} (t - t_i) with w_j = 1 / prod_{i != j} (t_j - t_i)
+ * from step_prepare: products before and after j, no division per sample. */
+static inline __attribute__((always_inline)) void node_coefficients(const tvsim_session *s,
+                                                                    double t, double *c)
 {
-    double sum = 0.0;
-    for (int j = 0; j < s->step_nodes; j++) {
-        double d = t - s->node_t[j];
-        if (d == 0.0) { /* at a node: its value */
-            for (int i = 0; i < s->step_nodes; i++)
-                c[i] = i == j;
-            return;
-        }
-        c[j] = s->node_w[j] / d;
-        sum += c[j];
+    const int m = s->step_nodes;
+    double d[TVSIM__OUT_NODES], before = 1.0, after = 1.0;
+    for (int j = 0; j < m; j++) {
+        d[j] = t - s->node_t[j];
+        c[j] = before;
+        before *= d[j];
     }
-    for (int j = 0; j < s->step_nodes; j++)
-        c[j] /= sum;
+    for (int j = m - 1; j >= 0; j--) {
+        c[j] *= after * s->node_w[j];
+        after *= d[j];
+    }
 }
 
 /* Channels per block of the interpolation: the block's sums stay in registers
  * over every node, and each sample is written once, straight into its slot. */
 #define TVSIM__INTERP_BLOCK 8
 
-/* A 4-wide AVX2 version beside the baseline one, chosen at load time. Without
- * FMA (not contracted): both round every product and sum alike, so the samples
- * are the same bit for bit on every x86-64. */
-/* Not under ThreadSanitizer: the clones' resolver runs while the program is
- * relocated, before TSan's runtime is up, and crashes it. */
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
-#define TVSIM__WIDE_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define TVSIM__WIDE_CLONES
-#endif
+/* A block as one vector (GCC's vector extension): four xmm registers on the
+ * baseline, two ymm with AVX2, one zmm with AVX-512; element by element the
+ * same operations, whatever the registers. */
+typedef double tvsim__block_v __attribute__((vector_size(8 * TVSIM__INTERP_BLOCK)));
 
-TVSIM__WIDE_CLONES static void interpolate(const tvsim_session *s, double t, double *out)
+/* One block of channels from k: the same operations in the same order
+ * wherever the block starts, so blocks may overlap. */
+static inline __attribute__((always_inline)) void interp_block(const double *f, size_t nc, size_t k,
+                                                               const double *c, int m, double *out)
+{
+    tvsim__block_v a, row;
+    memcpy(&row, &f[k], sizeof row); /* unaligned loads and stores */
+    a = c[0] * row;
+    for (int j = 1; j < m; j++) {
+        memcpy(&row, &f[(size_t)j * nc + k], sizeof row);
+        a += c[j] * row;
+    }
+    memcpy(&out[k], &a, sizeof a);
+}
+
+/* Every channel that is not copied from m nodes, in the step's blocks
+ * (step_prepare); m a constant where inlined, so the loop over the nodes
+ * unrolls and the coefficients stay in registers. */
+static inline __attribute__((always_inline)) void
+interp_channels(const tvsim_session *s, const double *c, int m, double *out)
+{
+    const double *f = s->node_out;
+    const size_t nc = (size_t)s->n_channels;
+    if (nc < TVSIM__INTERP_BLOCK) {
+        for (size_t k = 0; k < nc; k++) {
+            double a = c[0] * f[k];
+            for (int j = 1; j < m; j++)
+                a += c[j] * f[(size_t)j * nc + k];
+            out[k] = a;
+        }
+        return;
+    }
+    const short *block = s->block;
+    const int n_blocks = s->n_blocks;
+    for (int b = 0; b < n_blocks; b++)
+        interp_block(f, nc, (size_t)block[b], c, m, out);
+}
+
+static inline __attribute__((always_inline)) void interpolate_body(const tvsim_session *s, double t,
+                                                                   double *out)
 {
     double c[TVSIM__OUT_NODES];
-    const size_t nc = (size_t)s->n_channels;
-    const int m = s->step_nodes;
-    node_coefficients(s, t, c);
     const double *f = s->node_out;
-    size_t k = 0;
-    for (; k + TVSIM__INTERP_BLOCK <= nc; k += TVSIM__INTERP_BLOCK) {
-        double a[TVSIM__INTERP_BLOCK];
-        for (int i = 0; i < TVSIM__INTERP_BLOCK; i++)
-            a[i] = c[0] * f[k + i];
-        for (int j = 1; j < m; j++) {
-            const double *row = &f[(size_t)j * nc + k];
-            for (int i = 0; i < TVSIM__INTERP_BLOCK; i++)
-                a[i] += c[j] * row[i];
-        }
-        for (int i = 0; i < TVSIM__INTERP_BLOCK; i++)
-            out[k + i] = a[i];
+    node_coefficients(s, t, c);
+    switch (s->step_nodes) { /* m = q + 1 for CVODE's order q, 4 to 6 (step_prepare) */
+    case 4:
+        interp_channels(s, c, 4, out);
+        break;
+    case 5:
+        interp_channels(s, c, 5, out);
+        break;
+    case 6:
+        interp_channels(s, c, 6, out);
+        break;
+    default:
+        interp_channels(s, c, s->step_nodes, out);
+        break;
     }
-    for (; k < nc; k++) {
-        double a = c[0] * f[k];
-        for (int j = 1; j < m; j++)
-            a += c[j] * f[(size_t)j * nc + k];
-        out[k] = a;
+    for (int i = 0; i < s->n_copied; i++) /* held exactly: a sum of equal values may not be */
+        out[s->copied[i]] = f[s->copied[i]];
+    for (int i = 0; i < s->n_time_channels; i++)
+        out[s->time_channel[i]] = t;
+}
+
+/* The same interpolation for the baseline x86-64, AVX2 (a block is two ymm
+ * registers) and AVX-512 (one zmm), chosen per session from the CPU
+ * (tvsim__session_set_output_isa). Without FMA (the build is ISO C17, so
+ * -ffp-contract=off): every clone rounds every product and every sum alike, so
+ * the samples are the same bit for bit on every x86-64 (test_output "isa").
+ * Chosen by a plain branch, not an ifunc: an ifunc's resolver runs while the
+ * program is relocated, before ThreadSanitizer's runtime is up, and crashes it. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define TVSIM__OUT_WIDE 1
+__attribute__((target("avx2"))) static void interpolate_avx2(const tvsim_session *s, double t,
+                                                             double *out)
+{
+    interpolate_body(s, t, out);
+}
+__attribute__((target("avx512f,prefer-vector-width=512"))) static void
+interpolate_avx512f(const tvsim_session *s, double t, double *out)
+{
+    interpolate_body(s, t, out);
+}
+#else
+#define TVSIM__OUT_WIDE 0
+#endif
+
+static void interpolate_baseline(const tvsim_session *s, double t, double *out)
+{
+    interpolate_body(s, t, out);
+}
+
+static void interpolate(const tvsim_session *s, double t, double *out)
+{
+#if TVSIM__OUT_WIDE
+    if (s->out_isa == TVSIM__ISA_AVX512F) {
+        interpolate_avx512f(s, t, out);
+        return;
     }
-    for (int i = 0; i < s->n_copied; i++) { /* held exactly: a sum of equal values may not be */
-        int kc = s->copied[i];
-        out[kc] = s->channels[kc].interp == TVSIM__INTERP_TIME ? t : f[kc];
+    if (s->out_isa == TVSIM__ISA_AVX2) {
+        interpolate_avx2(s, t, out);
+        return;
     }
+#endif
+    interpolate_baseline(s, t, out);
+}
+
+int tvsim__output_isa_supported(int isa)
+{
+    if (isa == TVSIM__ISA_BASELINE) return 1;
+#if TVSIM__OUT_WIDE
+    __builtin_cpu_init();
+    if (isa == TVSIM__ISA_AVX2) return !!__builtin_cpu_supports("avx2");
+    if (isa == TVSIM__ISA_AVX512F) return !!__builtin_cpu_supports("avx512f");
+#endif
+    return 0;
+}
+
+int tvsim__session_set_output_isa(tvsim_session *s, int isa)
+{
+    if (isa < 0) { /* the widest this CPU has */
+        isa = tvsim__output_isa_supported(TVSIM__ISA_AVX512F) ? TVSIM__ISA_AVX512F
+              : tvsim__output_isa_supported(TVSIM__ISA_AVX2)  ? TVSIM__ISA_AVX2
+                                                              : TVSIM__ISA_BASELINE;
+    }
+    if (!tvsim__output_isa_supported(isa)) return -1;
+    s->out_isa = isa;
+    return 0;
 }
 
 /* The samples of the open step, ts in (step_t0, step_t1]: the one at a
@@ -579,25 +673,29 @@ static void step_prepare(tvsim_session *s)
         memmove(s->node_out, &s->node_out[(size_t)prev_end * nc], sizeof(double) * nc);
     const double mid = 0.5 * (s->step_t0 + s->step_t1), half = 0.5 * (s->step_t1 - s->step_t0);
     const double pi = 3.14159265358979323846;
-    double t_check = mid; /* between the two middle nodes (the largest gap) */
+    for (int j = 0; j < m; j++) {
+        if (lobatto) /* Chebyshev points of the second kind: the ends exactly */
+            s->node_t[j] = j == 0       ? s->step_t0
+                           : j == m - 1 ? s->step_t1
+                                        : mid - half * cos(pi * j / (m - 1));
+        else /* Chebyshev points of the first kind: inside, never at a stop */
+            s->node_t[j] = mid - half * cos(pi * (2 * j + 1) / (2.0 * m));
+    }
+    for (int j = 0; j < m; j++) { /* Lagrange weights (node_coefficients) */
+        double p = 1.0;
+        for (int i = 0; i < m; i++)
+            if (i != j) p *= s->node_t[j] - s->node_t[i];
+        s->node_w[j] = 1.0 / p;
+    }
+    /* The check: between the two middle nodes (the largest gap). */
+    const double t_check = m & 1 ? 0.5 * (s->node_t[m / 2] + s->node_t[m / 2 + 1]) : mid;
     int sat[TVSIM__OUT_NODES];
     for (int j = 0; j <= m; j++) {
-        double t;
-        if (j < m && lobatto) { /* Chebyshev points of the second kind: the ends exactly */
-            t = j == 0 ? s->step_t0 : j == m - 1 ? s->step_t1 : mid - half * cos(pi * j / (m - 1));
-            s->node_t[j] = t;
-            s->node_w[j] = (j & 1 ? -1.0 : 1.0) * (j == 0 || j == m - 1 ? 0.5 : 1.0);
-        } else if (j < m) { /* Chebyshev points of the first kind: inside, never at a stop */
-            double a = pi * (2 * j + 1) / (2.0 * m);
-            t = mid - half * cos(a);
-            s->node_t[j] = t;
-            s->node_w[j] = (j & 1 ? -1.0 : 1.0) * sin(a);
-        } else
-            t = t_check = m & 1 ? 0.5 * (s->node_t[m / 2] + s->node_t[m / 2 + 1]) : mid;
         if (j == 0 && shared) {
             sat[0] = prev_sat;
             continue;
         }
+        double t = j < m ? s->node_t[j] : t_check;
         CVodeGetDky(s->cvode, t, 0, s->y_tmp);
         tvsim__model_outputs(s, t, N_VGetArrayPointer(s->y_tmp), &s->node_out[(size_t)j * nc]);
         sat[j] = s->sample_saturated;
@@ -616,13 +714,17 @@ static void step_prepare(tvsim_session *s)
     double c[TVSIM__OUT_NODES];
     node_coefficients(s, t_check, c);
     const double *f_check = &s->node_out[(size_t)m * nc];
-    s->n_copied = 0;
+    s->n_copied = s->n_time_channels = 0;
     for (size_t k = 0; k < nc; k++) {
         const tvsim__channel *ch = &s->channels[k];
+        if (ch->interp == TVSIM__INTERP_TIME) {
+            s->time_channel[s->n_time_channels++] = (short)k;
+            continue;
+        }
         int constant = 1; /* the same at every node and the check point */
         for (int j = 1; j <= m && constant; j++)
             constant = s->node_out[(size_t)j * nc + k] == s->node_out[k];
-        if (ch->interp == TVSIM__INTERP_TIME || constant) {
+        if (constant) {
             s->copied[s->n_copied++] = (short)k;
             continue;
         }
@@ -633,6 +735,20 @@ static void step_prepare(tvsim_session *s)
         double tol = check_rel[ch->interp] * (hi - lo) +
                      8 * DBL_EPSILON * fmax(fabs(lo), fabs(hi)) + TVSIM__OUT_FLOOR;
         if (!(fabs(p - f_check[k]) <= tol)) goto exact;
+    }
+    /* Blocks of 8 channels over the interpolated ones: each starts at the
+     * first channel not yet covered (at most nc - 8, so it may overlap the
+     * one before); a run of copied channels between them is skipped. */
+    s->n_blocks = 0;
+    for (int k = 0, i = 0; k < (int)nc; k++) {
+        while (i < s->n_copied && s->copied[i] < k)
+            i++;
+        int copied =
+            (i < s->n_copied && s->copied[i] == k) || s->channels[k].interp == TVSIM__INTERP_TIME;
+        if (copied) continue;
+        int at = k + TVSIM__INTERP_BLOCK <= (int)nc ? k : (int)nc - TVSIM__INTERP_BLOCK;
+        s->block[s->n_blocks++] = (short)at;
+        k = at + TVSIM__INTERP_BLOCK - 1;
     }
     s->node_saturated = sat[0];
     return;

@@ -147,12 +147,17 @@ struct tvsim_session {
     int step_roots[TVSIM__MAX_ROOTS];
     int step_nodes; /* channels at nodes; 0: every sample from the model */
     double node_t[TVSIM__OUT_NODES];
-    double node_w[TVSIM__OUT_NODES]; /* barycentric weights */
+    double node_w[TVSIM__OUT_NODES]; /* Lagrange weights 1 / prod (t_j - t_i) */
     int node_saturated;              /* the allocation's flag, the same at every node */
     int start_smooth;                /* the open step starts where the last ended, no stop */
     int end_row, end_sat; /* node_out's row of the channels at step_t1 and its flag, or -1 */
-    int n_copied;         /* channels copied, not interpolated: t, flags, constants */
+    int n_copied;         /* channels copied, not interpolated: flags, constants */
     short copied[TVSIM__MAX_CHANNELS];
+    int n_time_channels; /* channels that are t itself */
+    short time_channel[TVSIM__MAX_CHANNELS];
+    int n_blocks; /* blocks of 8 interpolated channels, each from channel block[b] */
+    short block[TVSIM__MAX_CHANNELS / 8 + 1];
+    int out_isa;           /* TVSIM__ISA_*: the interpolation's instruction set */
     double *node_out;      /* TVSIM__OUT_NODES * n_channels */
     double *ch_lo, *ch_hi; /* each channel's range so far */
     int y_stale;           /* s->y is not yet y(s->t) */
@@ -268,6 +273,13 @@ void tvsim__controller_eval(const tvsim_session *s, tvsim__controller_state *c, 
 /* ECU mode between ticks: the commands and errors held since the last tick. */
 void tvsim__controller_hold(tvsim__controller_state *c, int n_ctrl, tvsim__eval *ev,
                             double *ydot_ctrl);
+
+/* session.c: the instruction set of the output interpolation, for tests
+ * (every one gives the same samples bit for bit). isa < 0: the widest the
+ * CPU has (the default). -1 when the CPU lacks it. */
+enum { TVSIM__ISA_BASELINE = 0, TVSIM__ISA_AVX2, TVSIM__ISA_AVX512F, TVSIM__ISA_COUNT };
+int tvsim__output_isa_supported(int isa);
+int tvsim__session_set_output_isa(tvsim_session *s, int isa);
 
 void tvsim__session_event(tvsim_session *s, double t, tvsim_event_kind kind, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));

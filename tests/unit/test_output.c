@@ -9,6 +9,7 @@
 #include <dirent.h>
 
 #include "internal.h"
+#include "session.h"
 #include "testutil.h"
 
 #define MAX_EVENTS 4096
@@ -34,6 +35,9 @@ static void drain(tvsim_session *s, run *r, double *chunk)
         r->n_ev += tvsim_session_read_events(s, &r->ev[r->n_ev], MAX_EVENTS - r->n_ev);
 }
 
+/* The interpolation's instruction set for run_scenario (< 0: the CPU's widest). */
+static int g_isa = -1;
+
 /* Run sc with the given output path to t_end; the session is freed unless kept. */
 static tvsim_session *run_scenario(tvsim_scenario *sc, int exact, run *r, tvsim_session **keep)
 {
@@ -44,6 +48,10 @@ static tvsim_session *run_scenario(tvsim_scenario *sc, int exact, run *r, tvsim_
     tvsim__scenario_changed(sc); /* sessions share a copy of the scenario */
     if (tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
         fprintf(stderr, "session: %s\n", err.message);
+        exit(2);
+    }
+    if (g_isa >= 0 && tvsim__session_set_output_isa(s, g_isa) != 0) {
+        fprintf(stderr, "isa %d not supported\n", g_isa);
         exit(2);
     }
     r->width = tvsim_session_channel_count(s);
@@ -373,8 +381,71 @@ static void live_inputs(const char *what, double tick, double jitter, double t_s
     tvsim_scenario_free(sc);
 }
 
+/* The interpolation's clones (baseline x86-64, AVX2, AVX-512) give the same
+ * samples, events and statistics bit for bit: no FMA, the same operations in
+ * the same order (docs/scenario.md "Output inside each step"). Every bundled
+ * scenario at its own rate and at 1 kHz. */
+static void isa_identical(const char *path, const char *name, double rate)
+{
+    tvsim_scenario *sc = NULL;
+    tvsim_error err = {0};
+    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", path, err.message);
+        return;
+    }
+    if (rate > 0) tvsim_scenario_set_sample_rate(sc, rate);
+    run base;
+    g_isa = TVSIM__ISA_BASELINE;
+    run_scenario(sc, 0, &base, NULL);
+    for (int isa = TVSIM__ISA_BASELINE + 1; isa < TVSIM__ISA_COUNT; isa++) {
+        if (!tvsim__output_isa_supported(isa)) continue;
+        run wide;
+        g_isa = isa;
+        run_scenario(sc, 0, &wide, NULL);
+        int same = base.n == wide.n && base.width == wide.width &&
+                   memcmp(base.data, wide.data, sizeof(double) * base.n * base.width) == 0;
+        CHECK(same, "%s at %g Hz: isa %d's samples differ from the baseline's", name, rate, isa);
+        int same_ev = base.n_ev == wide.n_ev;
+        for (size_t i = 0; same_ev && i < base.n_ev; i++)
+            same_ev = base.ev[i].kind == wide.ev[i].kind && base.ev[i].t == wide.ev[i].t &&
+                      strcmp(base.ev[i].text, wide.ev[i].text) == 0;
+        CHECK(same_ev, "%s: isa %d's events differ", name, isa);
+        CHECK(base.stats.output_evals == wide.stats.output_evals &&
+                  base.stats.steps == wide.stats.steps,
+              "%s: isa %d's statistics differ", name, isa);
+        free(wide.data);
+    }
+    g_isa = -1;
+    free(base.data);
+    tvsim_scenario_free(sc);
+}
+
+static void isa_bundled(void)
+{
+    CHECK(tvsim__output_isa_supported(TVSIM__ISA_BASELINE), "the baseline is always there");
+    int wide = 0;
+    for (int isa = TVSIM__ISA_BASELINE + 1; isa < TVSIM__ISA_COUNT; isa++)
+        wide += tvsim__output_isa_supported(isa);
+    printf("isa: %d wider instruction sets than the baseline on this CPU\n", wide);
+    char dir[1024];
+    snprintf(dir, sizeof dir, "%s/scenarios", TVSIM_SOURCE_DIR);
+    DIR *d = opendir(dir);
+    CHECK(d != NULL, "scenarios/ exists");
+    if (!d) return;
+    for (struct dirent *de; (de = readdir(d));) {
+        size_t n = strlen(de->d_name);
+        if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
+        char path[1400];
+        snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
+        isa_identical(path, de->d_name, 0);
+        isa_identical(path, de->d_name, 1000);
+    }
+    closedir(d);
+}
+
 int main(void)
 {
+    isa_bundled();
     between_samples();
     shared_nodes();
     live_inputs("live: 20 ms ticks, inputs between them", 0.02, 0.0037, 6.0);
