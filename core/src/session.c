@@ -333,6 +333,8 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     s->step_open = 0;
     s->start_smooth = 0;
     s->end_row = -1;
+    s->check_sample = -1;
+    s->out_failed = 0;
     s->cv_t = 0.0;
     s->y_stale = 0;
     s->steps_since_sample = 0;
@@ -650,7 +652,9 @@ static long step_samples(const tvsim_session *s)
  * a kink (a clamp or saturation) that the check point shows. A step that
  * neither starts nor ends at a stop takes Chebyshev-Lobatto nodes, both ends
  * included, so that its end node is the next step's start node: CVODE's new
- * polynomial passes through the old step's end (docs/scenario.md). */
+ * polynomial passes through the old step's end (docs/scenario.md). The check
+ * point is the step's sample nearest the middle of the widest gap between
+ * nodes: its evaluation is that sample's output too. */
 static void step_prepare(tvsim_session *s)
 {
     int q = 1;
@@ -664,7 +668,13 @@ static void step_prepare(tvsim_session *s)
     const int prev_end = s->end_row, prev_sat = s->end_sat;
     s->end_row = -1;
     s->step_nodes = 0;
-    if (n <= m + 3 - shared) { /* hardly cheaper than the samples themselves */
+    s->check_sample = -1;
+    /* m + 1 - shared evaluations (the check point is one of the samples)
+     * against n: interpolate when that saves more than the margin, a wider one
+     * after a step whose check failed (a kink that lasts: its evaluations were
+     * spent for nothing). */
+    const int margin = s->out_failed ? TVSIM__OUT_MARGIN_FAILED : TVSIM__OUT_MARGIN;
+    if (n <= m + 1 + margin - shared) {
         if (n > 0) s->stats_done.exact_steps++;
         return;
     }
@@ -687,8 +697,22 @@ static void step_prepare(tvsim_session *s)
             if (i != j) p *= s->node_t[j] - s->node_t[i];
         s->node_w[j] = 1.0 / p;
     }
-    /* The check: between the two middle nodes (the largest gap). */
-    const double t_check = m & 1 ? 0.5 * (s->node_t[m / 2] + s->node_t[m / 2 + 1]) : mid;
+    /* The check: the sample nearest the middle of the two middle nodes (the
+     * largest gap), not at a node; its time as sample_time makes it. */
+    const double t_ideal = m & 1 ? 0.5 * (s->node_t[m / 2] + s->node_t[m / 2 + 1]) : mid;
+    long k_first = s->next_sample, k_last = s->next_sample + n - 1;
+    long k_near = lround(t_ideal * s->sc->sample_rate);
+    k_near = k_near < k_first ? k_first : k_near > k_last ? k_last : k_near;
+    long k_check = k_near;
+    for (long step = 1; step <= 2 * n; step++) { /* n > m: a sample off every node exists */
+        int at_node = 0;
+        for (int j = 0; j < m; j++)
+            at_node |= sample_time(s, k_check) == s->node_t[j];
+        if (!at_node) break;
+        long k = k_near + (step & 1 ? (step + 1) / 2 : -(step / 2)); /* +1, -1, +2, ... */
+        if (k >= k_first && k <= k_last) k_check = k;
+    }
+    const double t_check = sample_time(s, k_check);
     int sat[TVSIM__OUT_NODES];
     for (int j = 0; j <= m; j++) {
         if (j == 0 && shared) {
@@ -700,7 +724,10 @@ static void step_prepare(tvsim_session *s)
         tvsim__model_outputs(s, t, N_VGetArrayPointer(s->y_tmp), &s->node_out[(size_t)j * nc]);
         sat[j] = s->sample_saturated;
     }
-    if (lobatto) { /* whatever this step's samples take, its end node is exact */
+    s->check_sample = k_check; /* whatever the step's samples take, this one is evaluated */
+    s->check_row = m;
+    s->check_sat = sat[m];
+    if (lobatto) { /* and its end node is exact */
         s->end_row = m - 1;
         s->end_sat = sat[m - 1];
     }
@@ -751,9 +778,11 @@ static void step_prepare(tvsim_session *s)
         k = at + TVSIM__INTERP_BLOCK - 1;
     }
     s->node_saturated = sat[0];
+    s->out_failed = 0;
     return;
 exact:
     s->step_nodes = 0;
+    s->out_failed = 1;
     s->stats_done.exact_steps++;
 }
 
@@ -762,7 +791,12 @@ static void emit_step_sample(tvsim_session *s, double ts)
 {
     assert(s->sample_count < s->sample_cap);
     double *out = ring_slot(s, s->sample_count);
-    if (s->step_nodes) {
+    if (s->next_sample == s->check_sample) { /* evaluated as the check point */
+        memcpy(out, &s->node_out[(size_t)s->check_row * (size_t)s->n_channels],
+               sizeof(double) * (size_t)s->n_channels);
+        s->sample_saturated = s->check_sat;
+        if (!s->step_nodes) keep_range(s, out);
+    } else if (s->step_nodes) {
         interpolate(s, ts, out);
         s->sample_saturated = s->node_saturated;
     } else {

@@ -17,6 +17,11 @@
 /* Below this (SI units) a channel's difference is round-off: a channel that is
  * zero in exact arithmetic (a torque of an idle wheel) is noise of ~1e-16. */
 #define TVSIM__OUT_FLOOR 1e-11
+/* A step is interpolated when that saves more than this many evaluations
+ * over evaluating its samples one by one; the second after a step whose
+ * check failed (session.c step_prepare). */
+#define TVSIM__OUT_MARGIN        0
+#define TVSIM__OUT_MARGIN_FAILED 2
 /* Root functions at most: friction elements, lossy meshes, the controller's saturation. */
 #define TVSIM__MAX_ROOTS (TVSIM__MAX_FRICTION + TVSIM__MAX_ROWS + 1)
 
@@ -151,7 +156,10 @@ struct tvsim_session {
     int node_saturated;              /* the allocation's flag, the same at every node */
     int start_smooth;                /* the open step starts where the last ended, no stop */
     int end_row, end_sat; /* node_out's row of the channels at step_t1 and its flag, or -1 */
-    int n_copied;         /* channels copied, not interpolated: flags, constants */
+    long check_sample;    /* the sample evaluated as the check point (row check_row), or -1 */
+    int check_row, check_sat;
+    int out_failed; /* the last interpolated step failed its check: exact instead */
+    int n_copied;   /* channels copied, not interpolated: flags, constants */
     short copied[TVSIM__MAX_CHANNELS];
     int n_time_channels; /* channels that are t itself */
     short time_channel[TVSIM__MAX_CHANNELS];

@@ -443,8 +443,86 @@ static void isa_bundled(void)
     closedir(d);
 }
 
+/* The check point is one of the step's samples, off every node: that sample is
+ * the model's own evaluation (the check's row, bit for bit), and a step is
+ * interpolated as soon as that saves an evaluation (m + 1 - shared < n). Seen
+ * from inside, advancing one sample at a time. */
+static void check_sample(const char *what, const char *json, double rate, int want_narrow)
+{
+    tvsim_scenario *sc = NULL;
+    tvsim_error err = {0};
+    if (tvsim_scenario_parse(json, strlen(json), &sc, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", what, err.message);
+        return;
+    }
+    tvsim_scenario_set_sample_rate(sc, rate);
+    tvsim_session *s = NULL;
+    if (tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", what, err.message);
+        tvsim_scenario_free(sc);
+        return;
+    }
+    const size_t w = tvsim_session_channel_count(s);
+    double *row = malloc(sizeof(double) * w), *want = malloc(sizeof(double) * w);
+    double last_t0 = -1.0;
+    long want_k = -1, read_k = 0, checked = 0, interpolated = 0, narrow = 0;
+    tvsim_solver_stats st0, st1;
+    tvsim_session_stats(s, &st0);
+    const long n_samples = lround(tvsim_scenario_duration(sc) * rate);
+    for (long k = 1; k <= n_samples; k++) {
+        if (tvsim_session_advance(s, (double)k / rate) != TVSIM_OK) break;
+        tvsim_session_stats(s, &st1);
+        long shared = st1.shared_nodes - st0.shared_nodes;
+        st0 = st1;
+        if (s->step_open && s->step_t0 != last_t0 && s->check_sample >= 0) {
+            last_t0 = s->step_t0;
+            /* The step's samples: those after t0 through t1. */
+            long first = (long)floor(s->step_t0 * rate) + 1, last = (long)floor(s->step_t1 * rate);
+            CHECK(s->check_sample >= first && s->check_sample <= last,
+                  "%s: check sample %ld in the step's samples %ld..%ld", what, s->check_sample,
+                  first, last);
+            double tc = (double)s->check_sample / rate;
+            CHECK(tc > s->step_t0 && tc <= s->step_t1, "%s: check at %.9g in (%.9g, %.9g]", what,
+                  tc, s->step_t0, s->step_t1);
+            for (int j = 0; j < s->check_row; j++)
+                CHECK(s->node_t[j] != tc, "%s: the check at %.9g is not node %d", what, tc, j);
+            if (s->step_nodes) {
+                interpolated++;
+                /* Exact with the old rule (n <= m + 3 - shared, the check not a sample). */
+                narrow += last - first + 1 <= s->step_nodes + 3 - shared;
+            }
+            CHECK(s->check_sample >= read_k, "%s: the check sample %ld is not read yet (%ld)", what,
+                  s->check_sample, read_k);
+            want_k = s->check_sample;
+            memcpy(want, &s->node_out[(size_t)s->check_row * w], sizeof(double) * w);
+        }
+        for (; tvsim_session_read(s, row, 1) == 1; read_k++)
+            if (read_k == want_k) {
+                CHECK(memcmp(row, want, sizeof(double) * w) == 0,
+                      "%s: sample %ld is the check point's evaluation", what, want_k);
+                checked++;
+            }
+    }
+    printf("%s: %ld check samples seen, %ld steps interpolated, %ld of them with few samples\n",
+           what, checked, interpolated, narrow);
+    CHECK(checked > 10 && interpolated > 10, "%s: steps interpolated (%ld, %ld)", what, checked,
+          interpolated);
+    if (want_narrow)
+        CHECK(narrow > 0, "%s: a step with m + 2 or m + 3 samples is interpolated", what);
+    free(row);
+    free(want);
+    tvsim_session_free(s);
+    tvsim_scenario_free(sc);
+}
+
 int main(void)
 {
+    static const char steer[] =
+        "{\"vehicle\":\"generic_sedan\",\"duration\":10,\"driveline\":{\"mechanism\":"
+        "\"in_wheel\"},\"driver\":{\"initial_speed\":22.2,\"steer\":[[0,0],[1,0],[1.1,"
+        "0.03]],\"drive_torque\":200}}";
+    check_sample("check sample: in-wheel step steer, 1 kHz", steer, 1000, 1);
+    check_sample("check sample: in-wheel step steer, 100 Hz", steer, 100, 0);
     isa_bundled();
     between_samples();
     shared_nodes();
