@@ -83,6 +83,16 @@ static int above(double a, double b, double level, span *out)
     return 1;
 }
 
+/* Whether some signal is at or beyond its limit at an end of the segment:
+ * else no span (the usual case), and no call of tvsim__kpi_limit_time. */
+static inline int near_limit(int n, const double *a, const double *b, const double *limit)
+{
+    int near = 0;
+    for (int k = 0; k < n; k++)
+        near |= !(fabs(a[k]) < limit[k]) || !(fabs(b[k]) < limit[k]);
+    return near;
+}
+
 double tvsim__kpi_limit_time(double t0, double t1, int n, const double *a, const double *b,
                              const double *limit)
 {
@@ -340,16 +350,17 @@ static void track(tvsim_kpi *k, const double *row)
         /* The flag is known at the samples only: it switches midway between two
          * that differ (the 0/1 interpolant crosses 1/2 there). */
         const double half = 0.5;
-        if (k->i_saturated >= 0)
+        if (k->i_saturated >= 0 && near_limit(1, &k->sat_prev, &sat, &half))
             k->saturation_time += tvsim__kpi_limit_time(k->t_prev, t, 1, &k->sat_prev, &sat, &half);
-        if (k->n_act > 0)
+        if (k->n_act > 0 && near_limit(k->n_act, k->act_prev, torque, k->limit))
             k->limit_time +=
                 tvsim__kpi_limit_time(k->t_prev, t, k->n_act, k->act_prev, torque, k->limit);
     }
     k->have_prev = 1;
     k->t_prev = t;
     k->sat_prev = sat;
-    if (k->n_act > 0) memcpy(k->act_prev, torque, sizeof(double) * (size_t)k->n_act);
+    for (int i = 0; i < k->n_act; i++) /* a few values: no memcpy call */
+        k->act_prev[i] = torque[i];
 }
 
 static void records_add(tvsim_kpi *k, kpi_records *rc, double t, double r)
