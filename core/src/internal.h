@@ -22,6 +22,19 @@
 #define TVSIM__GROUND          (-1) /* link index of the casing / ground */
 
 /* ---------------------------------------------------------------------------
+ * Tyres given the lateral slip tan(alpha) in place of alpha (tire.c,
+ * tire_mf.c): the body computes it as v_y / v_x without a tan(atan()).
+ * ------------------------------------------------------------------------- */
+
+tvsim_tire_force tvsim__tire_eval_slip(const tvsim_tire *tire, double kappa, double slip_lat,
+                                       double fz, double road_mu);
+tvsim_wheel_force tvsim__tire_wheel_slip(const tvsim_tire *tire, double kappa, double slip_lat,
+                                         double fz, double road_mu, double omega, double vx);
+/* tvsim_mf_forces() given alpha_star = tan(alpha) (ISO-W) in place of alpha. */
+tvsim_tire_force tvsim__mf_forces_tan(const tvsim_mf_tire *tire, double kappa, double alpha_star,
+                                      double gamma, double fz, double road_mu);
+
+/* ---------------------------------------------------------------------------
  * Time tables and signals
  * ------------------------------------------------------------------------- */
 

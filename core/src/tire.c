@@ -3,6 +3,7 @@
 
 #include <string.h>
 
+#include "fastmath.h"
 #include "params.h"
 
 /* Rolling resistance fades in over this wheel speed, rad/s (a smooth sign()). */
@@ -17,13 +18,19 @@ tvsim_tire_params tvsim_default_tire_params(void)
     return p;
 }
 
-double tvsim_magic_formula(double x, double B, double C, double D, double E)
+/* D sin(C atan(phi)) at B x = bx (physics.md §1b); inline so that the
+ * longitudinal and lateral curves of one tyre overlap. */
+static inline double magic_formula_at(double bx, double C, double D, double E)
 {
-    double bx = B * x;
     /* E = 0 (the default longitudinal curve): bx - 0 (bx - atan bx) is bx
      * exactly, so the inner atan is not needed. */
-    double phi = E == 0.0 ? bx : bx - E * (bx - atan(bx));
-    return D * sin(C * atan(phi));
+    double phi = E == 0.0 ? bx : bx - E * (bx - tvsim__atan(bx));
+    return D * tvsim__sin(C * tvsim__atan(phi));
+}
+
+double tvsim_magic_formula(double x, double B, double C, double D, double E)
+{
+    return magic_formula_at(B * x, C, D, E);
 }
 
 double tvsim_magic_formula_peak_argument(double C, double E)
@@ -63,13 +70,21 @@ tvsim_tire_force tvsim_tire_forces(const tvsim_tire_params *params, double kappa
 tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha, double fz,
                                  double road_mu)
 {
+    return tvsim__tire_eval_slip(t, kappa, tvsim__tan(alpha), fz, road_mu);
+}
+
+/* tvsim_tire_eval() given slip_lat = tan(alpha) in place of alpha: the body has it without
+ * a tan(atan()) where no relaxation state lies between (docs/tyres.md). */
+tvsim_tire_force tvsim__tire_eval_slip(const tvsim_tire *t, double kappa, double slip_lat,
+                                       double fz, double road_mu)
+{
     const tvsim_tire_params *tire = &t->params;
     tvsim_tire_force f = {0.0, 0.0};
     if (fz <= 0.0) return f; /* wheel lifted */
-    /* ISO-W slip angle = -alpha; F_x, F_y axes coincide (docs/tyres.md). */
+    /* ISO-W slip angle = -alpha, tan(-alpha) = -slip_lat; F_x, F_y axes coincide
+     * (docs/tyres.md). */
     if (tire->model == TVSIM_TIRE_MF_TIR)
-        return tvsim_mf_forces(&tire->mf, kappa, -alpha, 0.0, fz, road_mu);
-    double slip_lat = tan(alpha);
+        return tvsim__mf_forces_tan(&tire->mf, kappa, -slip_lat, 0.0, fz, road_mu);
     if (tire->model == TVSIM_TIRE_LINEAR) {
         f.fx = tire->longitudinal_stiffness * fz * kappa;
         f.fy = tire->cornering_stiffness * fz * slip_lat;
@@ -80,23 +95,24 @@ tvsim_tire_force tvsim_tire_eval(const tvsim_tire *t, double kappa, double alpha
     if (d <= 0.0) return f;
     double bx = tire->longitudinal_stiffness * fz / (tire->shape_long * d);
     double by = tire->cornering_stiffness * fz / (tire->shape_lat * d);
-    double kappa_peak = t->peak_long / bx;
-    double slip_peak = t->peak_lat / by;
-    /* Combined slip: the slip vector normalised by each direction's peak slip;
+    /* Combined slip: the slip vector normalised by each direction's peak slip
+     * (B x at the peak, peak_*, over B; 1 / B where there is no interior peak);
      * each direction gets its share of the pure-slip force at the combined
-     * magnitude, so |F| <= D on both axes (friction ellipse). */
-    double nx = isfinite(kappa_peak) ? kappa / kappa_peak : kappa * bx;
-    double ny = isfinite(slip_peak) ? slip_lat / slip_peak : slip_lat * by;
+     * magnitude, so |F| <= D on both axes (friction ellipse). At the combined
+     * magnitude rho, B x = rho peak_*: no division on the way to the curve. */
+    double px = isfinite(t->peak_long) ? t->peak_long : 1.0;
+    double py = isfinite(t->peak_lat) ? t->peak_lat : 1.0;
+    double nx = kappa * (bx / px);
+    double ny = slip_lat * (by / py);
     double rho = sqrt(nx * nx + ny * ny);
     if (rho < 1e-12) {
         f.fx = tire->longitudinal_stiffness * fz * kappa;
         f.fy = tire->cornering_stiffness * fz * slip_lat;
         return f;
     }
-    double sx = isfinite(kappa_peak) ? rho * kappa_peak : rho / bx;
-    double sy = isfinite(slip_peak) ? rho * slip_peak : rho / by;
-    f.fx = (nx / rho) * tvsim_magic_formula(sx, bx, tire->shape_long, d, tire->curvature_long);
-    f.fy = (ny / rho) * tvsim_magic_formula(sy, by, tire->shape_lat, d, tire->curvature_lat);
+    double inv_rho = 1.0 / rho;
+    f.fx = (nx * inv_rho) * magic_formula_at(rho * px, tire->shape_long, d, tire->curvature_long);
+    f.fy = (ny * inv_rho) * magic_formula_at(rho * py, tire->shape_lat, d, tire->curvature_lat);
     return f;
 }
 
@@ -115,8 +131,14 @@ void tvsim_tire_curve(const tvsim_tire_params *params, double fz, double road_mu
 tvsim_wheel_force tvsim_tire_wheel(const tvsim_tire *t, double kappa, double alpha, double fz,
                                    double road_mu, double omega, double vx)
 {
+    return tvsim__tire_wheel_slip(t, kappa, tvsim__tan(alpha), fz, road_mu, omega, vx);
+}
+
+tvsim_wheel_force tvsim__tire_wheel_slip(const tvsim_tire *t, double kappa, double slip_lat,
+                                         double fz, double road_mu, double omega, double vx)
+{
     const tvsim_tire_params *tp = &t->params;
-    tvsim_tire_force f = tvsim_tire_eval(t, kappa, alpha, fz, road_mu);
+    tvsim_tire_force f = tvsim__tire_eval_slip(t, kappa, slip_lat, fz, road_mu);
     tvsim_wheel_force w = {f.fx, f.fy, 0.0};
     double load = fz > 0.0 ? fz : 0.0;
     double moment = tp->model == TVSIM_TIRE_MF_TIR && tp->mf.has_rolling

@@ -6,6 +6,7 @@
  * is not modelled: every zeta factor is 1. ISO-W axes (physics.h). */
 #include <math.h>
 
+#include "fastmath.h"
 #include "internal.h"
 
 #define MF_EPS   1e-6 /* epsilon_x, epsilon_y of (4.E13), (4.E26): no 0/0 at zero load */
@@ -54,17 +55,23 @@ static double sgn(double x)
 static double mf_phi(double B, double E, double x)
 {
     double bx = B * x;
-    return E == 0.0 ? bx : bx - E * (bx - atan(bx));
+    return E == 0.0 ? bx : bx - E * (bx - tvsim__atan(bx));
 }
 
 static double mf_curve(double B, double C, double D, double E, double x)
 {
-    return D * sin(C * atan(mf_phi(B, E, x)));
+    return D * tvsim__sin(C * tvsim__atan(mf_phi(B, E, x)));
 }
 
 static double mf_weight(double B, double C, double E, double x)
 {
-    return cos(C * atan(mf_phi(B, E, x)));
+    return tvsim__cos(C * tvsim__atan(mf_phi(B, E, x)));
+}
+
+/* cos(atan(x)) = 1 / sqrt(1 + x^2), exactly in real arithmetic. */
+static double cos_atan(double x)
+{
+    return 1.0 / sqrt(1.0 + x * x);
 }
 
 static mf_load mf_load_at(const tvsim_mf_tire *t, double fz, double gamma, double road_mu)
@@ -76,7 +83,7 @@ static mf_load mf_load_at(const tvsim_mf_tire *t, double fz, double gamma, doubl
     /* MF 5.2 has no pressure dependence; 6.1 uses dp_i = (p_i - p_i0) / p_i0. */
     l.dpi = t->version == TVSIM_MF_52 ? 0.0 : (t->inflpres - t->nompres) / t->nompres;
     /* gamma* = sin(gamma) in 6.1 (4.E4); PAC2002 uses gamma_y = gamma LGAY. */
-    l.gs = t->version == TVSIM_MF_52 ? gamma * t->lgay : sin(gamma);
+    l.gs = t->version == TVSIM_MF_52 ? gamma * t->lgay : tvsim__sin(gamma);
     l.lmux_s = t->lmux * road_mu / (1.0 + t->lmuv * MF_SPEED / t->longvl);
     l.lmuy_s = t->lmuy * road_mu / (1.0 + t->lmuv * MF_SPEED / t->longvl);
     if (t->version == TVSIM_MF_52) {
@@ -96,16 +103,22 @@ static double mf_kxk(const tvsim_mf_tire *t, const mf_load *l)
            (1.0 + t->ppx1 * l->dpi + t->ppx2 * l->dpi * l->dpi) * t->lkx;
 }
 
+/* sin(2 atan(x)) = 2 x / (1 + x^2); x = inf (PKY2 = 0) gives 0 as the sine does. */
+static double sin_2atan(double x)
+{
+    return isinf(x) ? 0.0 : 2.0 * x / (1.0 + x * x);
+}
+
 /* K_yalpha (4.E25): PKY4 = 2 and no PKY5 / PPY1 / PPY2 in MF 5.2. */
 static double mf_kya(const tvsim_mf_tire *t, const mf_load *l)
 {
     double g2 = l->gs * l->gs;
     if (t->version == TVSIM_MF_52)
-        return t->pky1 * l->fz0s * sin(2.0 * atan(l->fz / (t->pky2 * l->fz0s))) *
+        return t->pky1 * l->fz0s * sin_2atan(l->fz / (t->pky2 * l->fz0s)) *
                (1.0 - t->pky3 * fabs(l->gs)) * t->lky;
     return t->pky1 * l->fz0s * (1.0 + t->ppy1 * l->dpi) * (1.0 - t->pky3 * fabs(l->gs)) *
-           sin(t->pky4 *
-               atan(l->fz / ((t->pky2 + t->pky5 * g2) * (1.0 + t->ppy2 * l->dpi) * l->fz0s))) *
+           tvsim__sin(t->pky4 * tvsim__atan(l->fz / ((t->pky2 + t->pky5 * g2) *
+                                                     (1.0 + t->ppy2 * l->dpi) * l->fz0s))) *
            t->lky;
 }
 
@@ -175,15 +188,21 @@ void tvsim_mf_slip_stiffness(const tvsim_mf_tire *t, double fz, double gamma, do
 tvsim_tire_force tvsim_mf_forces(const tvsim_mf_tire *t, double kappa, double alpha, double gamma,
                                  double fz, double road_mu)
 {
+    /* alpha* = tan(alpha) sgn(V_cx), forward rolling (4.E3) */
+    return tvsim__mf_forces_tan(t, kappa, tvsim__tan(alpha), gamma, fz, road_mu);
+}
+
+tvsim_tire_force tvsim__mf_forces_tan(const tvsim_mf_tire *t, double kappa, double alpha_star,
+                                      double gamma, double fz, double road_mu)
+{
     tvsim_tire_force f = {0.0, 0.0};
     if (!(fz > 0.0) || !(road_mu > 0.0)) return f; /* wheel lifted or no grip */
     mf_load l = mf_load_at(t, fz, gamma, road_mu);
     double g = l.gs, g2 = g * g;
-    double alpha_star = tan(alpha); /* alpha* = tan(alpha) sgn(V_cx), forward rolling (4.E3) */
     double muy;
     double fx0 = mf_fx0(t, &l, kappa);
     double fy0 = mf_fy0(t, &l, alpha_star, &muy);
-    if (alpha == 0.0 && kappa == 0.0) {
+    if (alpha_star == 0.0 && kappa == 0.0) {
         f.fx = fx0;
         f.fy = fy0;
         return f;
@@ -193,8 +212,8 @@ tvsim_tire_force tvsim_mf_forces(const tvsim_mf_tire *t, double kappa, double al
      * kappa-induced side force at alpha = 0. */
     /* Combined slip, longitudinal: F_x = G_xalpha F_x0 (4.E50)-(4.E57). */
     double bxa = t->version == TVSIM_MF_52
-                     ? t->rbx1 * cos(atan(t->rbx2 * kappa)) * t->lxal
-                     : (t->rbx1 + t->rbx3 * g2) * cos(atan(t->rbx2 * kappa)) * t->lxal;
+                     ? t->rbx1 * cos_atan(t->rbx2 * kappa) * t->lxal
+                     : (t->rbx1 + t->rbx3 * g2) * cos_atan(t->rbx2 * kappa) * t->lxal;
     double cxa = t->rcx1;
     double exa = t->rex1 + t->rex2 * l.dfz;
     if (exa > 1.0) exa = 1.0;
@@ -202,13 +221,13 @@ tvsim_tire_force tvsim_mf_forces(const tvsim_mf_tire *t, double kappa, double al
     double gxa = mf_weight(bxa, cxa, exa, alpha_star + shxa) / mf_weight(bxa, cxa, exa, shxa);
     /* Combined slip, lateral: F_y = G_ykappa F_y0 + S_Vykappa (4.E58)-(4.E67). */
     double dvyk =
-        muy * fz * (t->rvy1 + t->rvy2 * l.dfz + t->rvy3 * g) * cos(atan(t->rvy4 * alpha_star));
-    double svyk = dvyk * sin(t->rvy5 * atan(t->rvy6 * kappa)) * t->lvyka;
+        muy * fz * (t->rvy1 + t->rvy2 * l.dfz + t->rvy3 * g) * cos_atan(t->rvy4 * alpha_star);
+    double svyk = dvyk * tvsim__sin(t->rvy5 * tvsim__atan(t->rvy6 * kappa)) * t->lvyka;
     double shyk = t->rhy1 + t->rhy2 * l.dfz;
     double byk =
         t->version == TVSIM_MF_52
-            ? t->rby1 * cos(atan(t->rby2 * (alpha_star - t->rby3))) * t->lyka
-            : (t->rby1 + t->rby4 * g2) * cos(atan(t->rby2 * (alpha_star - t->rby3))) * t->lyka;
+            ? t->rby1 * cos_atan(t->rby2 * (alpha_star - t->rby3)) * t->lyka
+            : (t->rby1 + t->rby4 * g2) * cos_atan(t->rby2 * (alpha_star - t->rby3)) * t->lyka;
     double cyk = t->rcy1;
     double eyk = t->rey1 + t->rey2 * l.dfz;
     if (eyk > 1.0) eyk = 1.0;
@@ -225,7 +244,7 @@ tvsim_tire_force tvsim_mf_forces_pure(const tvsim_mf_tire *t, double kappa, doub
     if (!(fz > 0.0) || !(road_mu > 0.0)) return f;
     mf_load l = mf_load_at(t, fz, gamma, road_mu);
     f.fx = mf_fx0(t, &l, kappa);
-    f.fy = mf_fy0(t, &l, tan(alpha), NULL);
+    f.fy = mf_fy0(t, &l, tvsim__tan(alpha), NULL);
     return f;
 }
 

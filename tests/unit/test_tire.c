@@ -89,7 +89,10 @@ static double magic_formula_reference(double x, double B, double C, double D, do
 
 /* tvsim_magic_formula gives the reference's value on a grid of slips (0, -0,
  * tiny, the peak region, large, both signs) and coefficients (E = 0, -0,
- * either side of 0, the E <= 1 limit, C at 1 and 2). */
+ * either side of 0, the E <= 1 limit, C at 1 and 2): to round-off, since its
+ * atan and sin are fastmath.h's (within about 1 ulp of libm's): within 1e-15
+ * of the peak D (an ulp of atan times C, where the sine falls steeply near
+ * C atan = pi, is 4e-16 D) plus 4e-16 of the value. */
 static void formula_unchanged(void)
 {
     static const double xs[] = {0.0,  -0.0, 1e-300, -1e-300, 1e-12, 1e-6, 0.01, 0.05, 0.1,
@@ -107,14 +110,14 @@ static void formula_unchanged(void)
                         double got = tvsim_magic_formula(x, bs[b], cs[c], 4321.0, es[e]);
                         double want = magic_formula_reference(x, bs[b], cs[c], 4321.0, es[e]);
                         n++;
-                        /* == : the same bits, but for the sign of a zero force */
-                        int eq = got == want || (isnan(got) && isnan(want));
+                        int eq = fabs(got - want) <= 1e-15 * 4321.0 + 4e-16 * fabs(want) ||
+                                 (isnan(got) && isnan(want));
                         same += eq;
                         if (!eq && n - same < 5)
                             fprintf(stderr, "x %g B %g C %g E %g: %.17g vs %.17g\n", x, bs[b],
                                     cs[c], es[e], got, want);
                     }
-    CHECK(same == n, "magic formula identical to the reference: %d of %d", same, n);
+    CHECK(same == n, "magic formula = reference to round-off: %d of %d", same, n);
     /* The whole tyre on a slip grid: the default (E_x = 0, E_y = -0.5) tyre's
      * forces equal the reference formula's, combined slip included. */
     tvsim_tire_params p = tvsim_default_tire_params();
