@@ -2,6 +2,7 @@
  * loads (physics.md §1b, §5), and the linear single-track reference (§4.6). */
 #include <math.h>
 
+#include "fastmath.h"
 #include "session.h"
 
 /* Speeds below this are floored in slip denominators and relaxation rates, m/s. */
@@ -45,8 +46,8 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
     ev->steer[2] = ev->steer[3] = 0.0;
     if (v->ackermann && fabs(delta) > 1e-9) {
         /* Ackermann (§5): tan d_in = L/(R - w/2), tan d_out = L/(R + w/2), tan d = L/R. */
-        double radius = l / tan(fabs(delta)), w = v->track_front;
-        double inner = atan(l / (radius - w / 2)), outer = atan(l / (radius + w / 2));
+        double radius = l / tvsim__tan(fabs(delta)), w = v->track_front;
+        double inner = tvsim__atan(l / (radius - w / 2)), outer = tvsim__atan(l / (radius + w / 2));
         double sg = delta > 0 ? 1.0 : -1.0; /* left turn: the left wheel is inner */
         ev->steer[0] = sg * (delta > 0 ? inner : outer);
         ev->steer[1] = sg * (delta > 0 ? outer : inner);
@@ -63,46 +64,65 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
     double sum_fx = -fa, sum_fy = 0.0, sum_mz = 0.0;
     ev->p_aero = fa * vx;
     ev->p_dissipated += ev->p_aero;
+    /* The steer's cosine and sine once per angle: both front wheels share it
+     * unless Ackermann splits them; an unsteered wheel has cos 0 and sin 0 exactly. */
+    double cds[4] = {1.0, 1.0, 1.0, 1.0}, sds[4] = {0.0, 0.0, 0.0, 0.0};
+    for (int i = 0; i < 4; i++) {
+        if (ev->steer[i] == 0.0) continue;
+        if (i > 0 && ev->steer[i] == ev->steer[i - 1]) {
+            cds[i] = cds[i - 1];
+            sds[i] = sds[i - 1];
+        } else {
+            tvsim__sincos(ev->steer[i], &sds[i], &cds[i]);
+        }
+    }
+    /* Three passes over the wheels, so that the four wheels' slips, then their
+     * tyre forces, are independent work side by side (their transcendental
+     * functions overlap in the processor) rather than one long chain. */
+    double omega[4], sr[4], kr[4];
     for (int i = 0; i < 4; i++) {
         const tvsim_tire_params *tp = i < 2 ? &v->tire_front : &v->tire_rear;
-        double omega = y[s->i_omega + s->sc->driveline.wheel_link[i]];
+        omega[i] = y[s->i_omega + s->sc->driveline.wheel_link[i]];
         double cx = vx - r * s->wheel_y[i], cy = vy + r * s->wheel_x[i];
-        double cd = 1.0, sd = 0.0; /* an unsteered wheel: cos 0 and sin 0 exactly */
-        if (ev->steer[i] != 0.0) {
-            cd = cos(ev->steer[i]);
-            sd = sin(ev->steer[i]);
-        }
+        double cd = cds[i], sd = sds[i];
         double vxw = cd * cx + sd * cy, vyw = -sd * cx + cd * cy;
         double den = fmax(fabs(vxw), TVSIM__V_LOW);
-        double kappa = (omega * tp->radius - vxw) / den; /* §1b */
-        double alpha = -atan(vyw / den);
+        double kappa = (omega[i] * tp->radius - vxw) / den; /* §1b */
+        double slip_lat = -vyw / den;                       /* tan(alpha) */
         ev->fz[i] = fz[i] > 0.0 ? fz[i] : 0.0;
         ev->kappa[i] = kappa;
-        ev->alpha[i] = alpha;
+        ev->alpha[i] = -tvsim__atan(vyw / den);
         ev->vxw[i] = vxw;
         ev->vyw[i] = vyw;
         ev->mu[i] = s->sc->road_mu[i] * mu_all;
         /* Relaxed slips where this tyre has a relaxation length, else the slips now. */
-        double kr = s->relax_long && tp->relaxation_long > 0 ? y[s->i_relax + i] : kappa;
-        double ar =
-            s->relax_lat && tp->relaxation_lat > 0 ? y[s->i_relax + 4 * s->relax_long + i] : alpha;
-        /* The tyre's forces and rolling moment in one call (physics.h). */
-        tvsim_wheel_force f =
-            tvsim_tire_wheel(&s->tires[i >> 1], kr, ar, ev->fz[i], ev->mu[i], omega, vxw);
-        ev->fx[i] = f.fx;
-        ev->fy[i] = f.fy;
-        double fbx = cd * f.fx - sd * f.fy, fby = sd * f.fx + cd * f.fy;
+        kr[i] = s->relax_long && tp->relaxation_long > 0 ? y[s->i_relax + i] : kappa;
+        /* The relaxed angle's tangent; else the slip itself, not tan(atan()). */
+        sr[i] = s->relax_lat && tp->relaxation_lat > 0
+                    ? tvsim__tan(y[s->i_relax + 4 * s->relax_long + i])
+                    : slip_lat;
+    }
+    tvsim_wheel_force f[4];
+    for (int i = 0; i < 4; i++) /* forces and rolling moment in one call (physics.h) */
+        f[i] = tvsim__tire_wheel_slip(&s->tires[i >> 1], kr[i], sr[i], ev->fz[i], ev->mu[i],
+                                      omega[i], ev->vxw[i]);
+    for (int i = 0; i < 4; i++) {
+        const tvsim_tire_params *tp = i < 2 ? &v->tire_front : &v->tire_rear;
+        double cd = cds[i], sd = sds[i], vxw = ev->vxw[i], vyw = ev->vyw[i];
+        ev->fx[i] = f[i].fx;
+        ev->fy[i] = f[i].fy;
+        double fbx = cd * f[i].fx - sd * f[i].fy, fby = sd * f[i].fx + cd * f[i].fy;
         sum_fx += fbx;
         sum_fy += fby;
         sum_mz += s->wheel_x[i] * fby - s->wheel_y[i] * fbx; /* §1b: lever w/2 */
         /* Slip power: what the tyre forces take from the wheel and body. */
-        ev->p_tire_long += f.fx * (omega * tp->radius - vxw);
-        ev->p_cornering += -f.fy * vyw; /* §4.5 P_sy from the actual forces and slips */
-        ev->p_dissipated += f.fx * (omega * tp->radius - vxw) - f.fy * vyw;
-        double mrr = f.rolling_moment;
-        ev->p_rolling += mrr * omega;
-        ev->p_dissipated += mrr * omega;
-        ev->tau_road[i] = -f.fx * tp->radius - mrr;
+        ev->p_tire_long += f[i].fx * (omega[i] * tp->radius - vxw);
+        ev->p_cornering += -f[i].fy * vyw; /* §4.5 P_sy from the actual forces and slips */
+        ev->p_dissipated += f[i].fx * (omega[i] * tp->radius - vxw) - f[i].fy * vyw;
+        double mrr = f[i].rolling_moment;
+        ev->p_rolling += mrr * omega[i];
+        ev->p_dissipated += mrr * omega[i];
+        ev->tau_road[i] = -f[i].fx * tp->radius - mrr;
     }
     ev->ax = sum_fx / m;
     ev->ay = sum_fy / m;
@@ -117,8 +137,10 @@ void tvsim__body_derivatives(const tvsim_session *s, const double *y, const tvsi
     const double *b = &y[s->i_body];
     double vx = b[3], vy = b[4], r = b[5];
     double *d = &ydot[s->i_body];
-    d[0] = vx * cos(b[2]) - vy * sin(b[2]);
-    d[1] = vx * sin(b[2]) + vy * cos(b[2]);
+    double cpsi, spsi;
+    tvsim__sincos(b[2], &spsi, &cpsi);
+    d[0] = vx * cpsi - vy * spsi;
+    d[1] = vx * spsi + vy * cpsi;
     d[2] = r;
     d[3] = ev->ax + r * vy; /* m (v_x' - r v_y) = sum F_x (§1b) */
     d[4] = ev->ay - r * vx;
