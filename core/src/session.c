@@ -547,15 +547,15 @@ static inline __attribute__((always_inline)) void interpolate_body(const tvsim_s
     double c[TVSIM__OUT_NODES];
     const double *f = s->node_out;
     node_coefficients(s, t, c);
-    switch (s->step_nodes) { /* m = q + 1 for CVODE's order q, 4 to 6 (step_prepare) */
+    switch (s->step_nodes) { /* TVSIM__OUT_NODES_MIN to _MAX (step_prepare) */
+    case 3:
+        interp_channels(s, c, 3, out);
+        break;
     case 4:
         interp_channels(s, c, 4, out);
         break;
     case 5:
         interp_channels(s, c, 5, out);
-        break;
-    case 6:
-        interp_channels(s, c, 6, out);
         break;
     default:
         interp_channels(s, c, s->step_nodes, out);
@@ -660,8 +660,12 @@ static void step_prepare(tvsim_session *s)
     int q = 1;
     CVodeGetLastOrder(s->cvode, &q);
     /* q + 1 nodes reproduce CVODE's degree-q polynomial of the states (wheel
-     * speeds, yaw rate, positions, energies) exactly; at least a cubic. */
-    int m = q + 1 < 4 ? 4 : q + 1 > TVSIM__OUT_NODES - 1 ? TVSIM__OUT_NODES - 1 : q + 1;
+     * speeds, yaw rate, positions, energies) exactly; at least a quadratic,
+     * and at most a quartic: a fifth-order step's states are then within the
+     * check's bound instead of exact, for one model evaluation less. */
+    const int m = q + 1 < TVSIM__OUT_NODES_MIN   ? TVSIM__OUT_NODES_MIN
+                  : q + 1 > TVSIM__OUT_NODES_MAX ? TVSIM__OUT_NODES_MAX
+                                                 : q + 1;
     long n = step_samples(s);
     const int lobatto = !s->step_stop && s->start_smooth;
     const int shared = lobatto && s->end_row >= 0; /* node 0: the last step's end node */

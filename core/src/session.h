@@ -13,7 +13,11 @@
 
 #define TVSIM__MAX_CHANNELS 160
 #define TVSIM__EVENTS_FIRST 8 /* event ring slots at first; it doubles when full */
-#define TVSIM__OUT_NODES    7 /* interpolation nodes per step, at most (6) + a check */
+/* Interpolation nodes per step: q + 1 for CVODE's order q, within these
+ * (session.c step_prepare), and one row more for the check point. */
+#define TVSIM__OUT_NODES_MIN 3
+#define TVSIM__OUT_NODES_MAX 5
+#define TVSIM__OUT_NODES     (TVSIM__OUT_NODES_MAX + 1)
 /* Below this (SI units) a channel's difference is round-off: a channel that is
  * zero in exact arithmetic (a torque of an idle wheel) is noise of ~1e-16. */
 #define TVSIM__OUT_FLOOR 1e-11

@@ -8,6 +8,8 @@
  * at each advance's end. */
 #include <dirent.h>
 
+#include <cvode/cvode.h>
+
 #include "internal.h"
 #include "session.h"
 #include "testutil.h"
@@ -465,7 +467,7 @@ static void check_sample(const char *what, const char *json, double rate, int wa
     const size_t w = tvsim_session_channel_count(s);
     double *row = malloc(sizeof(double) * w), *want = malloc(sizeof(double) * w);
     double last_t0 = -1.0;
-    long want_k = -1, read_k = 0, checked = 0, interpolated = 0, narrow = 0;
+    long want_k = -1, read_k = 0, checked = 0, interpolated = 0, narrow = 0, fifth = 0;
     tvsim_solver_stats st0, st1;
     tvsim_session_stats(s, &st0);
     const long n_samples = lround(tvsim_scenario_duration(sc) * rate);
@@ -487,6 +489,12 @@ static void check_sample(const char *what, const char *json, double rate, int wa
             for (int j = 0; j < s->check_row; j++)
                 CHECK(s->node_t[j] != tc, "%s: the check at %.9g is not node %d", what, tc, j);
             if (s->step_nodes) {
+                /* q + 1 nodes, within 3 and 5: a fifth-order step takes 5. */
+                int q = 0;
+                CVodeGetLastOrder(s->cvode, &q);
+                int m = q + 1 < 3 ? 3 : q + 1 > 5 ? 5 : q + 1;
+                CHECK(s->step_nodes == m, "%s: %d nodes for order %d", what, s->step_nodes, q);
+                fifth += q == 5;
                 interpolated++;
                 /* Exact with the old rule (n <= m + 3 - shared, the check not a sample). */
                 narrow += last - first + 1 <= s->step_nodes + 3 - shared;
@@ -503,10 +511,12 @@ static void check_sample(const char *what, const char *json, double rate, int wa
                 checked++;
             }
     }
-    printf("%s: %ld check samples seen, %ld steps interpolated, %ld of them with few samples\n",
-           what, checked, interpolated, narrow);
+    printf("%s: %ld check samples seen, %ld steps interpolated (%ld of order 5), %ld of them "
+           "with few samples\n",
+           what, checked, interpolated, fifth, narrow);
     CHECK(checked > 10 && interpolated > 10, "%s: steps interpolated (%ld, %ld)", what, checked,
           interpolated);
+    CHECK(fifth > 0, "%s: fifth-order steps interpolated (%ld)", what, fifth);
     if (want_narrow)
         CHECK(narrow > 0, "%s: a step with m + 2 or m + 3 samples is interpolated", what);
     free(row);
