@@ -102,10 +102,10 @@ void tvsim__body_forces(const tvsim_session *s, double t, const double *y, tvsim
                     ? tvsim__tan(y[s->i_relax + 4 * s->relax_long + i])
                     : slip_lat;
     }
+    /* Forces and rolling moments of the four wheels in one call (internal.h). */
     tvsim_wheel_force f[4];
-    for (int i = 0; i < 4; i++) /* forces and rolling moment in one call (physics.h) */
-        f[i] = tvsim__tire_wheel_slip(&s->tires[i >> 1], kr[i], sr[i], ev->fz[i], ev->mu[i],
-                                      omega[i], ev->vxw[i]);
+    const tvsim_tire *tires[4] = {&s->tires[0], &s->tires[0], &s->tires[1], &s->tires[1]};
+    tvsim__tire_wheels4(tires, kr, sr, ev->fz, ev->mu, omega, ev->vxw, f);
     for (int i = 0; i < 4; i++) {
         const tvsim_tire_params *tp = i < 2 ? &v->tire_front : &v->tire_rear;
         double cd = cds[i], sd = sds[i], vxw = ev->vxw[i], vyw = ev->vyw[i];

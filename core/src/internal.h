@@ -30,6 +30,11 @@ tvsim_tire_force tvsim__tire_eval_slip(const tvsim_tire *tire, double kappa, dou
                                        double fz, double road_mu);
 tvsim_wheel_force tvsim__tire_wheel_slip(const tvsim_tire *tire, double kappa, double slip_lat,
                                          double fz, double road_mu, double omega, double vx);
+/* tvsim__tire_wheel_slip() of four wheels at once, out[i] for tires[i] (each
+ * axle's tyre); the same forces to the bit, faster for the Magic Formula. */
+void tvsim__tire_wheels4(const tvsim_tire *const tires[4], const double kappa[4],
+                         const double slip_lat[4], const double fz[4], const double road_mu[4],
+                         const double omega[4], const double vx[4], tvsim_wheel_force out[4]);
 /* tvsim_mf_forces() given alpha_star = tan(alpha) (ISO-W) in place of alpha. */
 tvsim_tire_force tvsim__mf_forces_tan(const tvsim_mf_tire *tire, double kappa, double alpha_star,
                                       double gamma, double fz, double road_mu);

@@ -1,6 +1,7 @@
 /* Tyres (physics.md §1b): Magic Formula pure-slip peak and initial slope match
  * the coefficients, combined slip stays inside the friction circle, and the
  * linear tyre is linear. */
+#include "internal.h"
 #include "testutil.h"
 #include "tvsim/physics.h"
 
@@ -136,8 +137,66 @@ static void formula_unchanged(void)
     CHECK(pure == pure_n, "pure longitudinal force = reference: %d of %d", pure, pure_n);
 }
 
+/* tvsim__tire_wheels4 (the four wheels stage by stage) gives the forces and
+ * rolling moments of tvsim__tire_wheel_slip wheel by wheel, to the bit, over a
+ * grid of slips, loads (lifted included), road friction (none included) and
+ * two different axles, one with E_x != 0 and one without an interior peak
+ * (C = 1); and falls back to the one-wheel call where an axle is linear. */
+static void four_wheels_as_one(void)
+{
+    tvsim_tire_params front = tvsim_default_tire_params(), rear = front;
+    rear.curvature_long = -0.3;
+    rear.shape_lat = 1.0;
+    rear.cornering_stiffness *= 1.2;
+    tvsim_tire_params linear = front;
+    linear.model = TVSIM_TIRE_LINEAR;
+    static const double kappas[] = {0.0, -0.0, 1e-14, 0.01, -0.03, 0.08, 0.2, -1.0, 3.0};
+    static const double slips[] = {0.0, -1e-13, 0.02, -0.05, 0.1, -0.3, 1.5};
+    static const double loads[] = {-10.0, 0.0, 1500.0, 4000.0, 9000.0};
+    static const double mus[] = {0.0, 0.35, 1.0};
+    int n = 0, same = 0;
+    for (int axles = 0; axles < 2; axles++) {
+        tvsim_tire tf, tr;
+        tvsim_tire_init(&tf, &front);
+        tvsim_tire_init(&tr, axles ? &linear : &rear);
+        const tvsim_tire *tires[4] = {&tf, &tf, &tr, &tr};
+        for (size_t a = 0; a < sizeof kappas / sizeof kappas[0]; a++)
+            for (size_t b = 0; b < sizeof slips / sizeof slips[0]; b++)
+                for (size_t c = 0; c < sizeof loads / sizeof loads[0]; c++)
+                    for (size_t m = 0; m < sizeof mus / sizeof mus[0]; m++) {
+                        /* each wheel a different point of the grid */
+                        double k[4], sl[4], fz[4], mu[4], om[4], vx[4];
+                        for (int i = 0; i < 4; i++) {
+                            k[i] = kappas[(a + i) % (sizeof kappas / sizeof kappas[0])];
+                            sl[i] = slips[(b + 3 * i) % (sizeof slips / sizeof slips[0])];
+                            fz[i] = loads[(c + i) % (sizeof loads / sizeof loads[0])];
+                            mu[i] = mus[(m + i) % (sizeof mus / sizeof mus[0])];
+                            om[i] = 0.3 * i - 0.2 + 40.0 * (double)a;
+                            vx[i] = 20.0;
+                        }
+                        tvsim_wheel_force got[4];
+                        tvsim__tire_wheels4(tires, k, sl, fz, mu, om, vx, got);
+                        for (int i = 0; i < 4; i++) {
+                            tvsim_wheel_force want = tvsim__tire_wheel_slip(
+                                tires[i], k[i], sl[i], fz[i], mu[i], om[i], vx[i]);
+                            n++;
+                            same += !memcmp(&got[i], &want, sizeof want);
+                        }
+                    }
+    }
+    CHECK(same == n, "four wheels at once = one by one, to the bit: %d of %d", same, n);
+    /* and the one-wheel call is the public one given tan(alpha) */
+    tvsim_tire t;
+    tvsim_tire_init(&t, &front);
+    tvsim_wheel_force a = tvsim_tire_wheel(&t, 0.02, 0.05, 4000.0, 1.0, 50.0, 20.0);
+    tvsim_wheel_force b = tvsim__tire_wheel_slip(&t, 0.02, tan(0.05), 4000.0, 1.0, 50.0, 20.0);
+    CHECK_REL(a.fy, b.fy, 1e-15, "slip given as tan(alpha)");
+    CHECK(a.fx == b.fx && a.rolling_moment == b.rolling_moment, "same F_x and rolling moment");
+}
+
 int main(void)
 {
+    four_wheels_as_one();
     formula_unchanged();
     pure_slip();
     combined_slip();
