@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fastmath.h"
 #include "session.h"
 
 enum {
@@ -256,8 +257,10 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
         vy = b[4];
         r = b[5];
     } else if (single) {
-        vx = s->sc->initial_speed * cos(b[3]);
-        vy = s->sc->initial_speed * sin(b[3]);
+        double cb, sb;
+        tvsim__sincos(b[3], &sb, &cb);
+        vx = s->sc->initial_speed * cb;
+        vy = s->sc->initial_speed * sb;
         r = b[4];
     }
     for (int c = 0; c < s->n_channels; c++) {
@@ -290,7 +293,8 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
             val = ev->yaw_rate_ref;
             break;
         case TVSIM__CH_BETA:
-            val = single ? b[3] : atan2(vy, fmax(fabs(vx), 1e-9));
+            /* atan2(v_y, x) = atan(v_y / x) for x > 0 (docs/tyres.md, fast functions) */
+            val = single ? b[3] : tvsim__atan(vy / fmax(fabs(vx), 1e-9));
             break;
         case TVSIM__CH_AX:
             val = ev->ax;
@@ -334,7 +338,7 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
             /* From the drive-torque difference (§5): (w/2 r)(dT_F cos d + dT_R), left +. */
             const tvsim__vehicle_def *v = &s->sc->vehicle;
             double d = 0.5 * (ev->steer[0] + ev->steer[1]);
-            val = v->track_front / (2 * v->tire_front.radius) * (ths[1] - ths[0]) * cos(d) +
+            val = v->track_front / (2 * v->tire_front.radius) * (ths[1] - ths[0]) * tvsim__cos(d) +
                   v->track_rear / (2 * v->tire_rear.radius) * (ths[3] - ths[2]);
             break;
         }
