@@ -635,16 +635,24 @@ int tvsim__session_set_output_isa(tvsim_session *s, int isa)
 
 /* The samples of the open step, ts in (step_t0, step_t1]: the one at a
  * stopping step's end comes after the re-initialisation instead. */
+static int in_step(const tvsim_session *s, long k)
+{
+    const double e1 = 1e-12 * (1.0 + fabs(s->step_t1)), ts = sample_time(s, k);
+    return !(ts > s->step_t1 + e1 || (s->step_stop && ts >= s->step_t1 - e1));
+}
+
 static long step_samples(const tvsim_session *s)
 {
-    const double e1 = 1e-12 * (1.0 + fabs(s->step_t1));
-    long n = 0;
-    for (long k = s->next_sample;; k++) {
-        double ts = sample_time(s, k);
-        if (ts > s->step_t1 + e1 || (s->step_stop && ts >= s->step_t1 - e1)) break;
-        n++;
-    }
-    return n;
+    /* The first sample past the step from k = t1 * rate, then moved to the
+     * exact boundary (in_step is true up to it, false after): a few
+     * divisions, not one a sample. */
+    double guess = floor(s->step_t1 * s->sc->sample_rate);
+    long k = guess > (double)s->next_sample ? (long)guess : s->next_sample;
+    while (k > s->next_sample && !in_step(s, k - 1))
+        k--;
+    while (in_step(s, k))
+        k++;
+    return k - s->next_sample;
 }
 
 /* Nodes for the open step, or step_nodes = 0 when its samples are better
