@@ -129,13 +129,16 @@ static void sample_done(tvsim_session *s, double ts)
     s->sample_count++;
     s->next_sample++;
     s->steps_since_sample = 0;
-    double phase_t[8];
-    const char *phase_name[8];
-    int n_phase = tvsim__driver_phases(s, phase_t, phase_name, 8);
-    while (s->driver.next_phase < n_phase && phase_t[s->driver.next_phase] <= ts + 1e-9) {
-        tvsim__session_event(s, phase_t[s->driver.next_phase], TVSIM_EVENT_PHASE, "%s",
-                             phase_name[s->driver.next_phase]);
-        s->driver.next_phase++;
+    if (s->next_phase_t <= ts + 1e-9) { /* the manoeuvre's phases, looked up only when one is due */
+        double phase_t[8];
+        const char *phase_name[8];
+        int n_phase = tvsim__driver_phases(s, phase_t, phase_name, 8);
+        while (s->driver.next_phase < n_phase && phase_t[s->driver.next_phase] <= ts + 1e-9) {
+            tvsim__session_event(s, phase_t[s->driver.next_phase], TVSIM_EVENT_PHASE, "%s",
+                                 phase_name[s->driver.next_phase]);
+            s->driver.next_phase++;
+        }
+        s->next_phase_t = s->driver.next_phase < n_phase ? phase_t[s->driver.next_phase] : INFINITY;
     }
     if (s->sample_saturated != s->last_saturated) {
         tvsim__session_event(s, ts, TVSIM_EVENT_SATURATION,
@@ -322,6 +325,12 @@ static int start_state(tvsim_session *s, tvsim_error *err)
     s->last_saturated = 0;
     s->ctrl.next_ecu_tick = 0;
     s->driver.next_phase = 0;
+    {
+        double phase_t[8];
+        const char *phase_name[8];
+        s->next_phase_t =
+            tvsim__driver_phases(s, phase_t, phase_name, 8) > 0 ? phase_t[0] : INFINITY;
+    }
     if (s->ctrl.ecu_mode) ecu_sample(s);
     if (tvsim__model_resolve_friction(s, 0.0, y, 0, NULL) < 0) {
         if (err) *err = s->rhs_error;

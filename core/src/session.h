@@ -134,6 +134,7 @@ struct tvsim_session {
     tvsim__controller_state ctrl;
     tvsim__driver_state driver;
     int last_saturated, sample_saturated;
+    double next_phase_t; /* when driver.next_phase is due (session.c sample_done), or INFINITY */
     signed char stuck_sign[TVSIM__MAX_FRICTION]; /* sign of a stuck element's torque */
     double friction_excess; /* max over samples of (|T| - capacity) / capacity, 1 */
     int roots_here;         /* root returns at last_root_t without progress */
