@@ -324,8 +324,32 @@ static void compare(const char *scenario, tvsim__manoeuvre_type manoeuvre, const
     tu_free(&r);
 }
 
+/* No samples, or one: every KPI still present, none computed from a missing
+ * sample (the streaming state starts empty; ASan watches the reads). */
+static void few_samples(const char *scenario)
+{
+    tu_run r = tu_run_file(scenario);
+    for (size_t n = 0; n <= 2 && n <= r.n; n++) {
+        tvsim_kpi *kpi = tvsim_kpi_create(r.session);
+        tvsim_kpi_add(kpi, r.data, n);
+        char *text = tvsim_kpi_json(kpi, r.session);
+        cJSON *o = cJSON_Parse(text);
+        cJSON *samples = cJSON_GetObjectItemCaseSensitive(o, "samples");
+        cJSON *value = cJSON_GetObjectItemCaseSensitive(samples, "value");
+        CHECK(cJSON_IsNumber(value) && value->valuedouble == (double)n, "%s: %zu samples counted",
+              scenario, n);
+        cJSON *steady = cJSON_GetObjectItemCaseSensitive(o, "yaw_rate_steady");
+        CHECK(n == 0 || steady != NULL, "%s: %zu samples: the step's KPIs present", scenario, n);
+        cJSON_Delete(o);
+        free(text);
+        tvsim_kpi_free(kpi);
+    }
+    tu_free(&r);
+}
+
 int main(void)
 {
+    few_samples("scenarios/iso7401_step_steer.json");
     compare("scenarios/iso7401_step_steer.json", TVSIM__MANOEUVRE_STEP, "yaw_rate_response_time");
     compare("scenarios/fmvss126_sine_with_dwell.json", TVSIM__MANOEUVRE_SWD,
             "swd_lateral_displacement");
