@@ -1,55 +1,14 @@
 /* Output channels: their names and units per scenario (design.md), and each
  * channel's value from the right-hand side's quantities at one (t, y). */
+#include <limits.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fastmath.h"
 #include "session.h"
-
-enum {
-    TVSIM__CH_TIME = 0,
-    TVSIM__CH_X,
-    TVSIM__CH_Y,
-    TVSIM__CH_PSI,
-    TVSIM__CH_VX,
-    TVSIM__CH_VY,
-    TVSIM__CH_YAW_RATE,
-    TVSIM__CH_YAW_RATE_REF,
-    TVSIM__CH_BETA,
-    TVSIM__CH_AX,
-    TVSIM__CH_AY,
-    TVSIM__CH_STEER,
-    TVSIM__CH_OMEGA_WHEEL,
-    TVSIM__CH_TORQUE_WHEEL,
-    TVSIM__CH_FX,
-    TVSIM__CH_FY,
-    TVSIM__CH_FZ,
-    TVSIM__CH_KAPPA,
-    TVSIM__CH_ALPHA,
-    TVSIM__CH_SPLIT_FRONT,
-    TVSIM__CH_SPLIT_REAR,
-    TVSIM__CH_YAW_MOMENT,
-    TVSIM__CH_LINK_OMEGA,
-    TVSIM__CH_ELEMENT,
-    TVSIM__CH_POWER_DRIVE,
-    TVSIM__CH_POWER_LOSS,
-    TVSIM__CH_ENERGY,
-    TVSIM__CH_DISSIPATED,
-    TVSIM__CH_MESH,
-    TVSIM__CH_MZ_DEMAND,
-    TVSIM__CH_SATURATED,
-    TVSIM__CH_ELEMENT_POWER,
-    TVSIM__CH_MOTOR_LOSS,
-    TVSIM__CH_BATTERY_POWER,
-    TVSIM__CH_BATTERY_ENERGY,
-    TVSIM__CH_MESH_LOSS,
-    TVSIM__CH_P_ROLLING,
-    TVSIM__CH_P_AERO,
-    TVSIM__CH_P_CORNERING,
-    TVSIM__CH_P_TIRE_LONG
-};
 
 static const char *const wheel_tag[4] = {"fl", "fr", "rl", "rr"};
 
@@ -107,6 +66,105 @@ static void element_channel_name(const tvsim__element_def *e, char *out, size_t 
         snprintf(out, size, "%s_%s", kind, e->name);
     }
     }
+}
+
+/* Where channel ch's value already is, as in tvsim_session.out_copies, or
+ * INT_MIN when it is computed (the switch of tvsim__outputs_eval). */
+static int copy_source(const tvsim_session *s, const tvsim__channel *ch)
+{
+#define EV(field)       ((int)offsetof(tvsim__eval, field))
+#define EV_AT(field, i) ((int)(offsetof(tvsim__eval, field) + sizeof(double) * (size_t)(i)))
+#define Y(i)            (-1 - (i))
+    const int two_track =
+        s->sc->mode == TVSIM__MODE_VEHICLE && s->sc->body == TVSIM__BODY_TWO_TRACK;
+    const int i = ch->index;
+    switch (ch->source) {
+    case TVSIM__CH_X:
+        return Y(s->i_body + 0);
+    case TVSIM__CH_Y:
+        return Y(s->i_body + 1);
+    case TVSIM__CH_PSI:
+        return Y(s->i_body + 2);
+    case TVSIM__CH_VX:
+        return two_track ? Y(s->i_body + 3) : INT_MIN;
+    case TVSIM__CH_VY:
+        return two_track ? Y(s->i_body + 4) : INT_MIN;
+    case TVSIM__CH_YAW_RATE:
+        return two_track ? Y(s->i_body + 5) : INT_MIN;
+    case TVSIM__CH_YAW_RATE_REF:
+        return EV(yaw_rate_ref);
+    case TVSIM__CH_AX:
+        return EV(ax);
+    case TVSIM__CH_AY:
+        return EV(ay);
+    case TVSIM__CH_OMEGA_WHEEL:
+        return Y(s->i_omega + s->sc->driveline.wheel_link[i]);
+    case TVSIM__CH_FX:
+        return EV_AT(fx, i);
+    case TVSIM__CH_FY:
+        return EV_AT(fy, i);
+    case TVSIM__CH_FZ:
+        return EV_AT(fz, i);
+    case TVSIM__CH_KAPPA:
+        return EV_AT(kappa, i);
+    case TVSIM__CH_ALPHA:
+        return EV_AT(alpha, i);
+    case TVSIM__CH_LINK_OMEGA:
+        return Y(s->i_omega + i);
+    case TVSIM__CH_ELEMENT: /* after the stuck elements' torques are put in */
+        return EV_AT(element_torque, i);
+    case TVSIM__CH_POWER_DRIVE:
+        return EV(p_work);
+    case TVSIM__CH_POWER_LOSS:
+        return EV(p_dissipated);
+    case TVSIM__CH_ENERGY:
+        return Y(s->i_work);
+    case TVSIM__CH_DISSIPATED:
+        return Y(s->i_work + 1);
+    case TVSIM__CH_MOTOR_LOSS:
+        return EV(p_motor_loss);
+    case TVSIM__CH_MESH_LOSS:
+        return EV(p_mesh_loss);
+    case TVSIM__CH_P_ROLLING:
+        return EV(p_rolling);
+    case TVSIM__CH_P_AERO:
+        return EV(p_aero);
+    case TVSIM__CH_P_CORNERING:
+        return EV(p_cornering);
+    case TVSIM__CH_P_TIRE_LONG:
+        return EV(p_tire_long);
+    case TVSIM__CH_BATTERY_POWER:
+        return EV(p_battery);
+    case TVSIM__CH_BATTERY_ENERGY:
+        return Y(s->i_work + 2);
+    case TVSIM__CH_MZ_DEMAND:
+        return EV(yaw_moment_demand);
+    default:
+        return INT_MIN;
+    }
+#undef EV
+#undef EV_AT
+#undef Y
+}
+
+/* Split the channels into copies and computed ones (tvsim_session.out_copies). */
+static int plan_channels(tvsim_session *s)
+{
+    size_t n = (size_t)s->n_channels;
+    s->out_copies = malloc(sizeof *s->out_copies * n);
+    s->out_computed = malloc(sizeof *s->out_computed * n);
+    if (!s->out_copies || !s->out_computed) return TVSIM_ENOMEM;
+    s->n_out_copies = s->n_out_computed = 0;
+    for (int c = 0; c < s->n_channels; c++) {
+        int where = copy_source(s, &s->channels[c]);
+        if (where == INT_MIN) {
+            s->out_computed[s->n_out_computed++] = c;
+        } else {
+            s->out_copies[s->n_out_copies][0] = c;
+            s->out_copies[s->n_out_copies++][1] = where;
+        }
+    }
+    return TVSIM_OK;
 }
 
 int tvsim__outputs_setup(tvsim_session *s)
@@ -204,7 +262,7 @@ int tvsim__outputs_setup(tvsim_session *s)
     }
     tvsim__channel *fit = realloc(s->channels, sizeof *s->channels * (size_t)s->n_channels);
     if (fit) s->channels = fit;
-    return TVSIM_OK;
+    return plan_channels(s);
 }
 
 int tvsim__outputs_find(const tvsim_session *s, tvsim__out_kind kind, int index)
@@ -263,22 +321,20 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
         vy = s->sc->initial_speed * sb;
         r = b[4];
     }
-    for (int c = 0; c < s->n_channels; c++) {
+    /* Most channels are a value already at hand: copied without a switch. */
+    const char *ev_bytes = (const char *)ev;
+    for (int k = 0; k < s->n_out_copies; k++) {
+        int where = s->out_copies[k][1];
+        out[s->out_copies[k][0]] = where < 0 ? y[-1 - where] : *(const double *)(ev_bytes + where);
+    }
+    for (int k = 0; k < s->n_out_computed; k++) {
+        const int c = s->out_computed[k];
         const tvsim__channel *ch = &s->channels[c];
         int i = ch->index;
         double val = 0.0;
         switch (ch->source) {
         case TVSIM__CH_TIME:
             val = t;
-            break;
-        case TVSIM__CH_X:
-            val = b[0];
-            break;
-        case TVSIM__CH_Y:
-            val = b[1];
-            break;
-        case TVSIM__CH_PSI:
-            val = b[2];
             break;
         case TVSIM__CH_VX:
             val = vx;
@@ -289,42 +345,15 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
         case TVSIM__CH_YAW_RATE:
             val = r;
             break;
-        case TVSIM__CH_YAW_RATE_REF:
-            val = ev->yaw_rate_ref;
-            break;
         case TVSIM__CH_BETA:
             /* atan2(v_y, x) = atan(v_y / x) for x > 0 (docs/tyres.md, fast functions) */
             val = single ? b[3] : tvsim__atan(vy / fmax(fabs(vx), 1e-9));
             break;
-        case TVSIM__CH_AX:
-            val = ev->ax;
-            break;
-        case TVSIM__CH_AY:
-            val = ev->ay;
-            break;
         case TVSIM__CH_STEER:
             val = 0.5 * (ev->steer[0] + ev->steer[1]);
             break;
-        case TVSIM__CH_OMEGA_WHEEL:
-            val = y[s->i_omega + def->wheel_link[i]];
-            break;
         case TVSIM__CH_TORQUE_WHEEL:
             val = ths[i];
-            break;
-        case TVSIM__CH_FX:
-            val = ev->fx[i];
-            break;
-        case TVSIM__CH_FY:
-            val = ev->fy[i];
-            break;
-        case TVSIM__CH_FZ:
-            val = ev->fz[i];
-            break;
-        case TVSIM__CH_KAPPA:
-            val = ev->kappa[i];
-            break;
-        case TVSIM__CH_ALPHA:
-            val = ev->alpha[i];
             break;
         case TVSIM__CH_SPLIT_FRONT:
         case TVSIM__CH_SPLIT_REAR: {
@@ -342,12 +371,6 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
                   v->track_rear / (2 * v->tire_rear.radius) * (ths[3] - ths[2]);
             break;
         }
-        case TVSIM__CH_LINK_OMEGA:
-            val = y[s->i_omega + i];
-            break;
-        case TVSIM__CH_ELEMENT:
-            val = ev->element_torque[i];
-            break;
         case TVSIM__CH_ELEMENT_POWER: {
             const tvsim__element_def *el = &def->elements[i];
             double slip =
@@ -356,47 +379,8 @@ void tvsim__outputs_eval(const tvsim_session *s, double t, const double *y, tvsi
             val = ev->element_torque[i] * slip;
             break;
         }
-        case TVSIM__CH_POWER_DRIVE:
-            val = ev->p_work;
-            break;
-        case TVSIM__CH_POWER_LOSS:
-            val = ev->p_dissipated;
-            break;
-        case TVSIM__CH_ENERGY:
-            val = y[s->i_work];
-            break;
-        case TVSIM__CH_DISSIPATED:
-            val = y[s->i_work + 1];
-            break;
-        case TVSIM__CH_MOTOR_LOSS:
-            val = ev->p_motor_loss;
-            break;
-        case TVSIM__CH_MESH_LOSS:
-            val = ev->p_mesh_loss;
-            break;
-        case TVSIM__CH_P_ROLLING:
-            val = ev->p_rolling;
-            break;
-        case TVSIM__CH_P_AERO:
-            val = ev->p_aero;
-            break;
-        case TVSIM__CH_P_CORNERING:
-            val = ev->p_cornering;
-            break;
-        case TVSIM__CH_P_TIRE_LONG:
-            val = ev->p_tire_long;
-            break;
-        case TVSIM__CH_BATTERY_POWER:
-            val = ev->p_battery;
-            break;
-        case TVSIM__CH_BATTERY_ENERGY:
-            val = y[s->i_work + 2];
-            break;
         case TVSIM__CH_MESH:
             val = lambda[i];
-            break;
-        case TVSIM__CH_MZ_DEMAND:
-            val = ev->yaw_moment_demand;
             break;
         case TVSIM__CH_SATURATED:
             val = ev->saturated;

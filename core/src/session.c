@@ -456,6 +456,8 @@ void tvsim_session_free(tvsim_session *s)
     tvsim__scenario_unshare(s->sc);
     free(s->breakpoints);
     free(s->channels);
+    free(s->out_copies);
+    free(s->out_computed);
     free(s->samples);
     free(s->events);
     free(s);

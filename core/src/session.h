@@ -37,6 +37,50 @@ typedef enum {
     TVSIM__INTERP_HELD        /* a flag: held, and the step is exact if it changes */
 } tvsim__interp;
 
+/* What a channel is (tvsim__channel.source), evaluated in outputs.c. */
+typedef enum tvsim__channel_source {
+    TVSIM__CH_TIME = 0,
+    TVSIM__CH_X,
+    TVSIM__CH_Y,
+    TVSIM__CH_PSI,
+    TVSIM__CH_VX,
+    TVSIM__CH_VY,
+    TVSIM__CH_YAW_RATE,
+    TVSIM__CH_YAW_RATE_REF,
+    TVSIM__CH_BETA,
+    TVSIM__CH_AX,
+    TVSIM__CH_AY,
+    TVSIM__CH_STEER,
+    TVSIM__CH_OMEGA_WHEEL,
+    TVSIM__CH_TORQUE_WHEEL,
+    TVSIM__CH_FX,
+    TVSIM__CH_FY,
+    TVSIM__CH_FZ,
+    TVSIM__CH_KAPPA,
+    TVSIM__CH_ALPHA,
+    TVSIM__CH_SPLIT_FRONT,
+    TVSIM__CH_SPLIT_REAR,
+    TVSIM__CH_YAW_MOMENT,
+    TVSIM__CH_LINK_OMEGA,
+    TVSIM__CH_ELEMENT,
+    TVSIM__CH_POWER_DRIVE,
+    TVSIM__CH_POWER_LOSS,
+    TVSIM__CH_ENERGY,
+    TVSIM__CH_DISSIPATED,
+    TVSIM__CH_MESH,
+    TVSIM__CH_MZ_DEMAND,
+    TVSIM__CH_SATURATED,
+    TVSIM__CH_ELEMENT_POWER,
+    TVSIM__CH_MOTOR_LOSS,
+    TVSIM__CH_BATTERY_POWER,
+    TVSIM__CH_BATTERY_ENERGY,
+    TVSIM__CH_MESH_LOSS,
+    TVSIM__CH_P_ROLLING,
+    TVSIM__CH_P_AERO,
+    TVSIM__CH_P_CORNERING,
+    TVSIM__CH_P_TIRE_LONG
+} tvsim__channel_source;
+
 /* What a channel reads from a tvsim__eval. */
 typedef struct tvsim__channel {
     char name[64];
@@ -188,7 +232,14 @@ struct tvsim_session {
     /* Outputs */
     int n_channels;
     tvsim__channel *channels; /* n_channels of them (outputs.c) */
-    double *samples;          /* ring of sample_cap * n_channels */
+    /* The channels that are a value the evaluation already holds, as
+     * (channel, where): where < 0 is y[-1 - where], else the double at byte
+     * offset where in tvsim__eval; the rest go through outputs.c's switch
+     * (out_computed). */
+    int n_out_copies, n_out_computed;
+    int (*out_copies)[2];
+    int *out_computed;
+    double *samples; /* ring of sample_cap * n_channels */
     size_t sample_cap, sample_head, sample_count;
     tvsim_event *events; /* ring of event_cap <= TVSIM_EVENT_BUFFER (memory per session) */
     size_t event_cap, event_head, event_count;
