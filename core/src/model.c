@@ -50,7 +50,9 @@ void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval 
         ev->p_dissipated += ev->p_mesh_loss;
     }
     if (s->sc->mode == TVSIM__MODE_VEHICLE) {
-        if (!s->n_ctrl || s->sc->controller.mode == TVSIM__CTRL_OFF) {
+        /* Without a controller the reference is a channel only: not in the
+         * right-hand side (ydot) or its Jacobian's columns. */
+        if (!ydot && (!s->n_ctrl || s->sc->controller.mode == TVSIM__CTRL_OFF)) {
             double gref, bref, vx = y[s->i_body + 3];
             tvsim_single_track_steady_state(&s->ref, fmax(fabs(vx), TVSIM__V_LOW),
                                             ev->steer[0] * 0.5 + ev->steer[1] * 0.5, &gref, &bref);
