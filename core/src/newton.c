@@ -29,6 +29,7 @@ int tvsim__block_lu_init(tvsim__block_lu *f, int n)
     f->piv = malloc(sizeof(int) * un);
     f->jcc = malloc(sizeof(double) * un * un);
     f->lu = malloc(sizeof(double) * un * un);
+    f->lu_cols = malloc(sizeof(double) * un * un);
     f->leaf_jjj = malloc(sizeof(double) * un);
     f->leaf_diag = malloc(sizeof(double) * un);
     f->inv_pivot = malloc(sizeof(double) * un);
@@ -37,8 +38,9 @@ int tvsim__block_lu_init(tvsim__block_lu *f, int n)
     f->row_val = malloc(sizeof(double) * un * un);
     f->work = malloc(sizeof(double) * 2 * un);
     f->active = malloc(un);
-    if (!f->core || !f->leaf || !f->piv || !f->jcc || !f->lu || !f->leaf_jjj || !f->leaf_diag ||
-        !f->inv_pivot || !f->row_start || !f->row_col || !f->row_val || !f->work || !f->active) {
+    if (!f->core || !f->leaf || !f->piv || !f->jcc || !f->lu || !f->lu_cols || !f->leaf_jjj ||
+        !f->leaf_diag || !f->inv_pivot || !f->row_start || !f->row_col || !f->row_val || !f->work ||
+        !f->active) {
         tvsim__block_lu_release(f);
         return -1;
     }
@@ -58,6 +60,7 @@ void tvsim__block_lu_release(tvsim__block_lu *f)
     free(f->piv);
     free(f->jcc);
     free(f->lu);
+    free(f->lu_cols);
     free(f->leaf_jjj);
     free(f->leaf_diag);
     free(f->inv_pivot);
@@ -169,6 +172,11 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
                     ri[b] -= l * rk[b];
         }
     }
+    /* One transpose per factorisation; each Newton iteration's solve then
+     * reads its columns contiguously. */
+    for (int a = 0; a < nc; a++)
+        for (int b = 0; b < nc; b++)
+            f->lu_cols[b * nc + a] = lu[a * nc + b];
     return 0;
 }
 
@@ -179,7 +187,7 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
     memcpy(rhs, b, sizeof(double) * (size_t)n); /* x may alias b */
     for (int a = 0; a < nc; a++)
         z[a] = rhs[f->core[a]];
-    const double *lu = f->lu;
+    const double *lu = f->lu_cols;
     for (int k = 0; k < nc; k++) { /* the factor swapped whole rows: permute first */
         int p = f->piv[k];
         double t = z[k];
@@ -190,16 +198,18 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
      * the rows' updates are independent (no chain of dependent subtractions). */
     for (int k = 0; k < nc - 1; k++) {
         double zk = z[k];
+        const double *col = &lu[k * nc];
         for (int i = k + 1; i < nc; i++)
-            z[i] -= lu[i * nc + k] * zk;
+            z[i] -= col[i] * zk;
     }
     /* U by columns too, from the last: z_k is final once its own column's
      * updates are in, and the rows' updates are again independent. */
     for (int k = nc - 1; k >= 0; k--) {
         double zk = z[k] * f->inv_pivot[k];
+        const double *col = &lu[k * nc];
         z[k] = zk;
         for (int i = 0; i < k; i++)
-            z[i] -= lu[i * nc + k] * zk;
+            z[i] -= col[i] * zk;
     }
     for (int a = 0; a < nc; a++)
         x[f->core[a]] = z[a];
