@@ -3,8 +3,6 @@
  * each copied channel holds the quantity its kind names, read here from the
  * evaluation and the state as the switch did, bit for bit; every channel is
  * either copied or computed, once. */
-#include <dirent.h>
-
 #include <nvector/nvector_serial.h>
 
 #include "driveline.h"
@@ -151,23 +149,15 @@ static void check_scenario(const char *path, const char *name)
     tvsim_scenario_free(sc);
 }
 
+static void check_bundled(const char *path, const char *name, void *ctx)
+{
+    (void)ctx;
+    check_scenario(path, name);
+}
+
 int main(void)
 {
-    char dir[1024];
-    snprintf(dir, sizeof dir, "%s/scenarios", TVSIM_SOURCE_DIR);
-    DIR *d = opendir(dir);
-    CHECK(d != NULL, "scenarios/ exists");
-    if (!d) return tu_finish();
-    int count = 0;
-    for (struct dirent *de; (de = readdir(d));) {
-        size_t n = strlen(de->d_name);
-        if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
-        char path[1400];
-        snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
-        check_scenario(path, de->d_name);
-        count++;
-    }
-    closedir(d);
+    int count = tu_each_bundled(check_bundled, NULL);
     CHECK(count >= 20, "bundled scenarios found (%d)", count);
     return tu_finish();
 }

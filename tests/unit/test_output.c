@@ -6,7 +6,6 @@
  * same kind at the same time (so on the same sample). Live use: inputs set
  * between advances to arbitrary times give the same samples and the same state
  * at each advance's end. */
-#include <dirent.h>
 
 #include <cvode/cvode.h>
 
@@ -200,23 +199,15 @@ static void guard_json(const char *what, const char *json, double rate, double m
     tvsim_scenario_free(sc);
 }
 
+static void guard_bundled(const char *path, const char *name, void *ctx)
+{
+    (void)ctx;
+    guard_file(path, name, 0);
+}
+
 static void bundled(void)
 {
-    char dir[1024];
-    snprintf(dir, sizeof dir, "%s/scenarios", TVSIM_SOURCE_DIR);
-    DIR *d = opendir(dir);
-    CHECK(d != NULL, "scenarios/ exists");
-    if (!d) return;
-    int count = 0;
-    for (struct dirent *de; (de = readdir(d));) {
-        size_t n = strlen(de->d_name);
-        if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
-        char path[1400];
-        snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
-        guard_file(path, de->d_name, 0);
-        count++;
-    }
-    closedir(d);
+    int count = tu_each_bundled(guard_bundled, NULL);
     CHECK(count >= 20, "bundled scenarios found (%d)", count);
 }
 
@@ -422,6 +413,13 @@ static void isa_identical(const char *path, const char *name, double rate)
     tvsim_scenario_free(sc);
 }
 
+static void isa_both_rates(const char *path, const char *name, void *ctx)
+{
+    (void)ctx;
+    isa_identical(path, name, 0);
+    isa_identical(path, name, 1000);
+}
+
 static void isa_bundled(void)
 {
     CHECK(tvsim__output_isa_supported(TVSIM__ISA_BASELINE), "the baseline is always there");
@@ -429,20 +427,7 @@ static void isa_bundled(void)
     for (int isa = TVSIM__ISA_BASELINE + 1; isa < TVSIM__ISA_COUNT; isa++)
         wide += tvsim__output_isa_supported(isa);
     printf("isa: %d wider instruction sets than the baseline on this CPU\n", wide);
-    char dir[1024];
-    snprintf(dir, sizeof dir, "%s/scenarios", TVSIM_SOURCE_DIR);
-    DIR *d = opendir(dir);
-    CHECK(d != NULL, "scenarios/ exists");
-    if (!d) return;
-    for (struct dirent *de; (de = readdir(d));) {
-        size_t n = strlen(de->d_name);
-        if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
-        char path[1400];
-        snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
-        isa_identical(path, de->d_name, 0);
-        isa_identical(path, de->d_name, 1000);
-    }
-    closedir(d);
+    CHECK(tu_each_bundled(isa_both_rates, NULL) >= 20, "bundled scenarios found");
 }
 
 /* The check point is one of the step's samples, off every node: that sample is

@@ -41,6 +41,32 @@ static inline int tu_finish(void)
     return tu_failed ? 1 : 0;
 }
 
+#ifdef TVSIM_SOURCE_DIR
+#include <dirent.h>
+
+/* fn(path, file name, ctx) for each .json file in the source tree's scenarios/, in
+ * directory order; returns how many (-1: no scenarios/ directory). */
+static inline int tu_each_bundled(void (*fn)(const char *path, const char *name, void *ctx),
+                                  void *ctx)
+{
+    char dir[1024];
+    snprintf(dir, sizeof dir, "%s/scenarios", TVSIM_SOURCE_DIR);
+    DIR *d = opendir(dir);
+    if (!d) return -1;
+    int count = 0;
+    for (struct dirent *de; (de = readdir(d));) {
+        size_t n = strlen(de->d_name);
+        if (n < 6 || strcmp(de->d_name + n - 5, ".json") != 0) continue;
+        char path[1400];
+        snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
+        fn(path, de->d_name, ctx);
+        count++;
+    }
+    closedir(d);
+    return count;
+}
+#endif
+
 /* A finished run: every sample, row-major. */
 typedef struct tu_run {
     tvsim_session *session;
