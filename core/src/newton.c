@@ -29,7 +29,6 @@ int tvsim__block_lu_init(tvsim__block_lu *f, int n)
     f->piv = malloc(sizeof(int) * un);
     f->jcc = malloc(sizeof(double) * un * un);
     f->lu = malloc(sizeof(double) * un * un);
-    f->lu_cols = malloc(sizeof(double) * un * un);
     f->leaf_jjj = malloc(sizeof(double) * un);
     f->leaf_diag = malloc(sizeof(double) * un);
     f->inv_pivot = malloc(sizeof(double) * un);
@@ -38,9 +37,8 @@ int tvsim__block_lu_init(tvsim__block_lu *f, int n)
     f->row_val = malloc(sizeof(double) * un * un);
     f->work = malloc(sizeof(double) * 2 * un);
     f->active = malloc(un);
-    if (!f->core || !f->leaf || !f->piv || !f->jcc || !f->lu || !f->lu_cols || !f->leaf_jjj ||
-        !f->leaf_diag || !f->inv_pivot || !f->row_start || !f->row_col || !f->row_val || !f->work ||
-        !f->active) {
+    if (!f->core || !f->leaf || !f->piv || !f->jcc || !f->lu || !f->leaf_jjj || !f->leaf_diag ||
+        !f->inv_pivot || !f->row_start || !f->row_col || !f->row_val || !f->work || !f->active) {
         tvsim__block_lu_release(f);
         return -1;
     }
@@ -60,7 +58,6 @@ void tvsim__block_lu_release(tvsim__block_lu *f)
     free(f->piv);
     free(f->jcc);
     free(f->lu);
-    free(f->lu_cols);
     free(f->leaf_jjj);
     free(f->leaf_diag);
     free(f->inv_pivot);
@@ -127,7 +124,7 @@ void tvsim__block_lu_analyze(tvsim__block_lu *f, const double *j)
     f->row_start[n_peeled] = e;
     for (int a = 0; a < nc; a++)
         for (int b = 0; b < nc; b++)
-            f->jcc[a * nc + b] = J_AT(j, n, f->core[a], f->core[b]);
+            f->jcc[b * nc + a] = J_AT(j, n, f->core[a], f->core[b]);
 }
 
 int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
@@ -138,45 +135,43 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
         f->leaf_diag[r] = 1.0 - gamma * f->leaf_jjj[r];
         if (f->leaf_diag[r] == 0.0) return 1 + f->leaf[r];
     }
-    /* LU with partial pivoting of M's core, row-major. */
+    /* LU with partial pivoting of M's core, column-major (element (i, b) at
+     * lu[b * nc + i]): the solve runs down its columns. */
     double *lu = f->lu;
     for (int a = 0; a < nc * nc; a++)
         lu[a] = -gamma * f->jcc[a];
     for (int a = 0; a < nc; a++)
         lu[a * nc + a] += 1.0;
     for (int k = 0; k < nc; k++) {
+        double *ck = &lu[k * nc];
         int p = k;
-        double best = fabs(lu[k * nc + k]);
+        double best = fabs(ck[k]);
         for (int i = k + 1; i < nc; i++)
-            if (fabs(lu[i * nc + k]) > best) {
-                best = fabs(lu[i * nc + k]);
+            if (fabs(ck[i]) > best) {
+                best = fabs(ck[i]);
                 p = i;
             }
         f->piv[k] = p;
         if (best == 0.0) return 1 + f->core[k];
         if (p != k)
             for (int b = 0; b < nc; b++) {
-                double t = lu[k * nc + b];
-                lu[k * nc + b] = lu[p * nc + b];
-                lu[p * nc + b] = t;
+                double t = lu[b * nc + k];
+                lu[b * nc + k] = lu[b * nc + p];
+                lu[b * nc + p] = t;
             }
-        double inv = 1.0 / lu[k * nc + k];
+        double inv = 1.0 / ck[k];
         f->inv_pivot[k] = inv; /* the solve multiplies: no division in its chain */
-        const double *rk = &lu[k * nc];
-        for (int i = k + 1; i < nc; i++) {
-            double *ri = &lu[i * nc];
-            double l = ri[k] * inv;
-            ri[k] = l;
-            if (l != 0.0)
-                for (int b = k + 1; b < nc; b++)
-                    ri[b] -= l * rk[b];
+        for (int i = k + 1; i < nc; i++)
+            ck[i] *= inv; /* L's column k */
+        /* Each entry right of and below the pivot takes its one update of
+         * this k, as row by row: the same result to the bit. */
+        for (int b = k + 1; b < nc; b++) {
+            double *cb = &lu[b * nc];
+            const double ukb = cb[k];
+            for (int i = k + 1; i < nc; i++)
+                if (ck[i] != 0.0) cb[i] -= ck[i] * ukb;
         }
     }
-    /* One transpose per factorisation; each Newton iteration's solve then
-     * reads its columns contiguously. */
-    for (int a = 0; a < nc; a++)
-        for (int b = 0; b < nc; b++)
-            f->lu_cols[b * nc + a] = lu[a * nc + b];
     return 0;
 }
 
@@ -187,7 +182,7 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
     memcpy(rhs, b, sizeof(double) * (size_t)n); /* x may alias b */
     for (int a = 0; a < nc; a++)
         z[a] = rhs[f->core[a]];
-    const double *lu = f->lu_cols;
+    const double *lu = f->lu;
     for (int k = 0; k < nc; k++) { /* the factor swapped whole rows: permute first */
         int p = f->piv[k];
         double t = z[k];
