@@ -170,6 +170,13 @@ void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tv
     }
 }
 
+int tvsim__driver_reads_position(const tvsim_session *s)
+{
+    int type = s->driver.man.type; /* the path followers of tvsim__driver_eval */
+    return type == TVSIM__MANOEUVRE_CIRCLE || type == TVSIM__MANOEUVRE_DLC ||
+           type == TVSIM__MANOEUVRE_SPLIT_MU;
+}
+
 int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y)
 {
     const tvsim__manoeuvre_def *m = &s->driver.man;

@@ -364,6 +364,11 @@ void tvsim__newton_set_passive(SUNLinearSolver ls, int i)
     if (i >= 0 && i < content(ls)->f.n) content(ls)->passive[i] = 1;
 }
 
+int tvsim__newton_is_passive(SUNLinearSolver ls, int i)
+{
+    return i >= 0 && i < content(ls)->f.n && content(ls)->passive[i];
+}
+
 int tvsim__newton_linsys(SUNLinearSolver ls, void *cvode_mem, double t, N_Vector y, N_Vector fy,
                          int jok, int *jcur, double gamma, N_Vector tmp1, N_Vector tmp2)
 {

@@ -50,6 +50,8 @@ SUNLinearSolver tvsim__newton_solver(int n, SUNContext ctx);
 void tvsim__newton_set_rhs(SUNLinearSolver ls, CVRhsFn f, void *user_data);
 /* State i is read by no equation: its column of J is zero, not computed. */
 void tvsim__newton_set_passive(SUNLinearSolver ls, int i);
+/* 1 if state i was set passive (tests). */
+int tvsim__newton_is_passive(SUNLinearSolver ls, int i);
 /* The body of a CVLsLinSysFn: J by CVODE's difference-quotient rule when
  * !jok (else the saved one), then M = I - gamma J factored. 0, > 0
  * recoverable (a right-hand side or pivot failure), < 0 unrecoverable. */

@@ -328,6 +328,9 @@ void tvsim__driver_setup(tvsim_session *s);
 void tvsim__driver_eval(const tvsim_session *s, const tvsim__driver_state *d, tvsim__inputs *in,
                         double t, const double *y);
 int tvsim__driver_holds_speed(const tvsim_session *s, double t, const double *y);
+/* 1 if the driver reads the car's position x, y (a path to follow); else no
+ * equation does, and the Newton matrix skips their columns. */
+int tvsim__driver_reads_position(const tvsim_session *s);
 int tvsim__driver_phases(const tvsim_session *s, double *times, const char **names, int max);
 
 /* controller.c */

@@ -309,20 +309,29 @@ static void compare_scenario(const char *name, const char *path)
         tvsim_scenario_free(sc);
         return;
     }
-    /* Energies: perturbing them changes no derivative (their columns are skipped). */
+    /* Passive states (the energies; the position unless a path follower
+     * drives): perturbing them changes no derivative, so skipping their
+     * columns of J is exact. */
     {
         double *y = N_VGetArrayPointer(a->y), y2[256], f1[256], f2[256];
         tvsim__eval ev;
-        int n = a->n_state;
+        int n = a->n_state, n_passive = 0;
         memcpy(y2, y, sizeof(double) * (size_t)n);
-        for (int k = 0; k < 3; k++)
-            y2[a->i_work + k] += 1e3 * (k + 1);
+        for (int k = 0; k < n; k++)
+            if (tvsim__newton_is_passive(a->ls, k)) {
+                y2[k] += 1e3 * (k + 1);
+                n_passive++;
+            }
         tvsim__model_eval(a, 0.5, y, &ev, f1);
         tvsim__model_eval(a, 0.5, y2, &ev, f2);
         int same = 1;
         for (int i = 0; i < n; i++)
             same &= f1[i] == f2[i];
-        CHECK(same, "%s: an equation reads an energy accumulator", name);
+        CHECK(same, "%s: an equation reads a state whose Jacobian column is skipped", name);
+        int follows = tvsim__driver_reads_position(a);
+        int want = 3 + (a->sc->mode == TVSIM__MODE_VEHICLE && !follows ? 2 : 0);
+        CHECK(n_passive == want, "%s: %d passive states, want %d (%s)", name, n_passive, want,
+              follows ? "a path follower reads x, y" : "no equation reads x, y");
     }
     /* b: CVODE's own difference quotients and SUNDIALS' dense LU. */
     SUNLinearSolver dense = SUNLinSol_Dense(b->y, b->jac, b->ctx);
