@@ -124,7 +124,7 @@ void tvsim__block_lu_analyze(tvsim__block_lu *f, const double *j)
     f->row_start[n_peeled] = e;
     for (int a = 0; a < nc; a++)
         for (int b = 0; b < nc; b++)
-            f->jcc[b * nc + a] = J_AT(j, n, f->core[a], f->core[b]);
+            f->jcc[a * nc + b] = J_AT(j, n, f->core[a], f->core[b]);
 }
 
 int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
@@ -135,41 +135,38 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
         f->leaf_diag[r] = 1.0 - gamma * f->leaf_jjj[r];
         if (f->leaf_diag[r] == 0.0) return 1 + f->leaf[r];
     }
-    /* LU with partial pivoting of M's core, column-major (element (i, b) at
-     * lu[b * nc + i]): the solve runs down its columns. */
+    /* LU with partial pivoting of M's core, row-major. */
     double *lu = f->lu;
     for (int a = 0; a < nc * nc; a++)
         lu[a] = -gamma * f->jcc[a];
     for (int a = 0; a < nc; a++)
         lu[a * nc + a] += 1.0;
     for (int k = 0; k < nc; k++) {
-        double *ck = &lu[k * nc];
         int p = k;
-        double best = fabs(ck[k]);
+        double best = fabs(lu[k * nc + k]);
         for (int i = k + 1; i < nc; i++)
-            if (fabs(ck[i]) > best) {
-                best = fabs(ck[i]);
+            if (fabs(lu[i * nc + k]) > best) {
+                best = fabs(lu[i * nc + k]);
                 p = i;
             }
         f->piv[k] = p;
         if (best == 0.0) return 1 + f->core[k];
         if (p != k)
             for (int b = 0; b < nc; b++) {
-                double t = lu[b * nc + k];
-                lu[b * nc + k] = lu[b * nc + p];
-                lu[b * nc + p] = t;
+                double t = lu[k * nc + b];
+                lu[k * nc + b] = lu[p * nc + b];
+                lu[p * nc + b] = t;
             }
-        double inv = 1.0 / ck[k];
+        double inv = 1.0 / lu[k * nc + k];
         f->inv_pivot[k] = inv; /* the solve multiplies: no division in its chain */
-        for (int i = k + 1; i < nc; i++)
-            ck[i] *= inv; /* L's column k */
-        /* Each entry right of and below the pivot takes its one update of
-         * this k, as row by row: the same result to the bit. */
-        for (int b = k + 1; b < nc; b++) {
-            double *cb = &lu[b * nc];
-            const double ukb = cb[k];
-            for (int i = k + 1; i < nc; i++)
-                if (ck[i] != 0.0) cb[i] -= ck[i] * ukb;
+        const double *rk = &lu[k * nc];
+        for (int i = k + 1; i < nc; i++) {
+            double *ri = &lu[i * nc];
+            double l = ri[k] * inv;
+            ri[k] = l;
+            if (l != 0.0)
+                for (int b = k + 1; b < nc; b++)
+                    ri[b] -= l * rk[b];
         }
     }
     return 0;
@@ -193,18 +190,16 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
      * the rows' updates are independent (no chain of dependent subtractions). */
     for (int k = 0; k < nc - 1; k++) {
         double zk = z[k];
-        const double *col = &lu[k * nc];
         for (int i = k + 1; i < nc; i++)
-            z[i] -= col[i] * zk;
+            z[i] -= lu[i * nc + k] * zk;
     }
     /* U by columns too, from the last: z_k is final once its own column's
      * updates are in, and the rows' updates are again independent. */
     for (int k = nc - 1; k >= 0; k--) {
         double zk = z[k] * f->inv_pivot[k];
-        const double *col = &lu[k * nc];
         z[k] = zk;
         for (int i = 0; i < k; i++)
-            z[i] -= col[i] * zk;
+            z[i] -= lu[i * nc + k] * zk;
     }
     for (int a = 0; a < nc; a++)
         x[f->core[a]] = z[a];

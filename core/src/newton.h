@@ -17,8 +17,8 @@ typedef struct tvsim__block_lu {
     int *core;         /* [n] core variables, increasing */
     int *leaf;         /* [n] peeled variables in the order they are solved */
     int *piv;          /* [n] row pivots of the core LU */
-    double *jcc;       /* [n * n] J of the core, column-major n_core x n_core */
-    double *lu;        /* [n * n] LU of M's core, column-major */
+    double *jcc;       /* [n * n] J of the core, row-major n_core x n_core */
+    double *lu;        /* [n * n] LU of M's core, row-major */
     double *leaf_jjj;  /* [n] J_jj of each peeled variable */
     double *leaf_diag; /* [n] 1 - gamma J_jj */
     double *inv_pivot; /* [n] 1 / the core LU's pivots */
