@@ -516,7 +516,7 @@ static double probed(const tvsim_kpi *k, int p, int what)
 
 /* A KPI {"value": x, "unit": u}; one that cannot be computed for this run is
  * {"value": null, "unit": u, "not_evaluated": why}, never a misleading number. */
-static void put_why(cJSON *o, const char *name, double value, const char *unit, const char *why)
+void tvsim__kpi_put_why(cJSON *o, const char *name, double value, const char *unit, const char *why)
 {
     cJSON *v = cJSON_AddObjectToObject(o, name);
     if (isfinite(value))
@@ -527,16 +527,16 @@ static void put_why(cJSON *o, const char *name, double value, const char *unit, 
     if (!isfinite(value)) cJSON_AddStringToObject(v, "not_evaluated", why);
 }
 
-static void put(cJSON *o, const char *name, double value, const char *unit)
+void tvsim__kpi_put(cJSON *o, const char *name, double value, const char *unit)
 {
-    put_why(o, name, value, unit, "not reached in this run");
+    tvsim__kpi_put_why(o, name, value, unit, "not reached in this run");
 }
 
 /* A verdict is a plain boolean; one that cannot be given is a null KPI. */
-static void put_bool(cJSON *o, const char *name, int ok, const char *why)
+void tvsim__kpi_put_bool(cJSON *o, const char *name, int ok, const char *why)
 {
     if (why)
-        put_why(o, name, NAN, "1", why);
+        tvsim__kpi_put_why(o, name, NAN, "1", why);
     else
         cJSON_AddBoolToObject(o, name, ok);
 }
@@ -555,17 +555,18 @@ static void step_kpis(const tvsim_kpi *k, cJSON *o)
             t90 = rc->t[i];
             break;
         }
-    put(o, "yaw_rate_steady", yaw_ss, "rad/s");
-    put_why(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s",
-            "the steer at the end of the run is zero");
-    put_why(o, "yaw_rate_overshoot",
-            fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN, "%",
-            "the yaw rate at the end of the run is zero");
-    put_why(o, "yaw_rate_response_time", t90 - t50, "s",
-            "the yaw rate did not reach 90 % of its final value after the steer's 50 % point");
-    put_why(o, "yaw_rate_peak_response_time", t_peak - t50, "s",
-            "no yaw-rate peak after the steer's 50 % point");
-    put(o, "lateral_acceleration_steady", k->last[K_AY], "m/s^2");
+    tvsim__kpi_put(o, "yaw_rate_steady", yaw_ss, "rad/s");
+    tvsim__kpi_put_why(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s",
+                       "the steer at the end of the run is zero");
+    tvsim__kpi_put_why(o, "yaw_rate_overshoot",
+                       fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN, "%",
+                       "the yaw rate at the end of the run is zero");
+    tvsim__kpi_put_why(
+        o, "yaw_rate_response_time", t90 - t50, "s",
+        "the yaw rate did not reach 90 % of its final value after the steer's 50 % point");
+    tvsim__kpi_put_why(o, "yaw_rate_peak_response_time", t_peak - t50, "s",
+                       "no yaw-rate peak after the steer's 50 % point");
+    tvsim__kpi_put(o, "lateral_acceleration_steady", k->last[K_AY], "m/s^2");
 }
 
 /* FMVSS 126 S5.2: yaw-rate ratios 1.0 s and 1.75 s after the completion of
@@ -584,8 +585,8 @@ static void swd_kpis(const tvsim_kpi *k, cJSON *o)
     double psi0 = probed(k, P_SWD_BOS, K_PSI);
     double dx = probed(k, P_SWD_BOS107, K_X) - x0, dy = probed(k, P_SWD_BOS107, K_Y) - y0;
     double lateral = m->direction * (-sin(psi0) * dx + cos(psi0) * dy);
-    put(o, "swd_amplitude", m->amplitude, "rad");
-    put(o, "swd_steer_at_0.3g", m->steer_03g, "rad");
+    tvsim__kpi_put(o, "swd_amplitude", m->amplitude, "rad");
+    tvsim__kpi_put(o, "swd_steer_at_0.3g", m->steer_03g, "rad");
     /* A run too short for a ratio gives no verdict at all, not a failure. */
     char short1[160], short175[160], short107[160];
     const char *no_peak = "no yaw-rate peak of the steering reversal (the yaw rate never turned)";
@@ -599,31 +600,31 @@ static void swd_kpis(const tvsim_kpi *k, cJSON *o)
     snprintf(short107, sizeof short107,
              "the run ends at %.4g s, before BOS + 1.07 s = %.4g s (FMVSS 126 S5.2.3)", t_end,
              bos + 1.07);
-    put_why(o, "swd_peak_yaw_rate", peak > 0 ? peak : NAN, "rad/s", no_peak);
-    put_why(o, "swd_yaw_rate_ratio_1s", yrr1, "%", peak > 0 ? short1 : no_peak);
-    put_why(o, "swd_yaw_rate_ratio_1_75s", yrr175, "%", peak > 0 ? short175 : no_peak);
-    put_why(o, "swd_lateral_displacement", lateral, "m", short107);
+    tvsim__kpi_put_why(o, "swd_peak_yaw_rate", peak > 0 ? peak : NAN, "rad/s", no_peak);
+    tvsim__kpi_put_why(o, "swd_yaw_rate_ratio_1s", yrr1, "%", peak > 0 ? short1 : no_peak);
+    tvsim__kpi_put_why(o, "swd_yaw_rate_ratio_1_75s", yrr175, "%", peak > 0 ? short175 : no_peak);
+    tvsim__kpi_put_why(o, "swd_lateral_displacement", lateral, "m", short107);
     const char *why_stable = !isfinite(yrr1)     ? (peak > 0 ? short1 : no_peak)
                              : !isfinite(yrr175) ? short175
                                                  : NULL;
     const char *why_resp = m->amplitude_scale < 5.0 || isfinite(lateral) ? NULL : short107;
     int stable = yrr1 <= 35.0 && yrr175 <= 20.0;
     int responsive = m->amplitude_scale < 5.0 || lateral >= 1.83;
-    put_bool(o, "swd_stability_pass", stable, why_stable);
-    put_bool(o, "swd_responsiveness_pass", responsive, why_resp);
-    put_bool(o, "swd_pass", stable && responsive, why_stable ? why_stable : why_resp);
+    tvsim__kpi_put_bool(o, "swd_stability_pass", stable, why_stable);
+    tvsim__kpi_put_bool(o, "swd_responsiveness_pass", responsive, why_resp);
+    tvsim__kpi_put_bool(o, "swd_pass", stable && responsive, why_stable ? why_stable : why_resp);
 }
 
 /* ISO 3888-2: a cone is hit when it lies inside the body outline (wheelbase
  * + 1.8 m long, the lane width's W wide) at any sample (dlc_add). */
 static void dlc_kpis(const tvsim_kpi *k, cJSON *o)
 {
-    put(o, "dlc_cones", k->n_cones, "1");
-    put(o, "dlc_cones_hit", k->n_hit, "1");
-    put(o, "dlc_max_path_deviation", k->dlc_dev, "m");
-    put(o, "dlc_entry_speed", probed(k, P_DLC_ENTRY, K_VX), "m/s");
-    put_bool(o, "dlc_completed", k->reached_end, NULL);
-    put_bool(o, "dlc_pass", k->reached_end && k->n_hit == 0, NULL);
+    tvsim__kpi_put(o, "dlc_cones", k->n_cones, "1");
+    tvsim__kpi_put(o, "dlc_cones_hit", k->n_hit, "1");
+    tvsim__kpi_put(o, "dlc_max_path_deviation", k->dlc_dev, "m");
+    tvsim__kpi_put(o, "dlc_entry_speed", probed(k, P_DLC_ENTRY, K_VX), "m/s");
+    tvsim__kpi_put_bool(o, "dlc_completed", k->reached_end, NULL);
+    tvsim__kpi_put_bool(o, "dlc_pass", k->reached_end && k->n_hit == 0, NULL);
 }
 
 /* ISO 4138 constant radius: the slope of (road-wheel steer - l/R) over the
@@ -636,10 +637,10 @@ static void circle_kpis(const tvsim_kpi *k, cJSON *o)
     int n = k->c_n;
     double slope = n > 2 ? (n * sxy - sx * sy) / (n * sxx - sx * sx) : NAN;
     const char *why = "fewer than 3 samples with 0.5 <= a_y <= 4 m/s^2 after the start of the ramp";
-    put_why(o, "understeer_gradient", slope, "rad/(m/s^2)", why);
-    put_why(o, "understeer_gradient_deg_per_g", slope * 180.0 / TVSIM__PI * TVSIM__GRAVITY, "deg/g",
-            why);
-    put(o, "understeer_fit_points", n, "1");
+    tvsim__kpi_put_why(o, "understeer_gradient", slope, "rad/(m/s^2)", why);
+    tvsim__kpi_put_why(o, "understeer_gradient_deg_per_g",
+                       slope * 180.0 / TVSIM__PI * TVSIM__GRAVITY, "deg/g", why);
+    tvsim__kpi_put(o, "understeer_fit_points", n, "1");
 }
 
 /* Tracking and control effort (docs/kpi.md): how well the yaw controller
@@ -653,25 +654,27 @@ static void tracking_kpis(const tvsim_kpi *k, cJSON *o)
                                   : "fewer than two samples";
         const tvsim__kpi_stat *e = &k->yaw_error;
         int has_e = k->controller && tvsim__kpi_stat_duration(e) > 0;
-        put_why(o, "yaw_rate_error_rms", has_e ? tvsim__kpi_stat_rms(e) : NAN, "rad/s", why_ref);
-        put_why(o, "yaw_rate_error_iae", has_e ? e->integral_abs : NAN, "rad", why_ref);
-        put_why(o, "yaw_rate_error_peak", has_e ? e->peak : NAN, "rad/s", why_ref);
+        tvsim__kpi_put_why(o, "yaw_rate_error_rms", has_e ? tvsim__kpi_stat_rms(e) : NAN, "rad/s",
+                           why_ref);
+        tvsim__kpi_put_why(o, "yaw_rate_error_iae", has_e ? e->integral_abs : NAN, "rad", why_ref);
+        tvsim__kpi_put_why(o, "yaw_rate_error_peak", has_e ? e->peak : NAN, "rad/s", why_ref);
         const tvsim__kpi_stat *b = &k->sideslip;
         int has_b = tvsim__kpi_stat_duration(b) > 0;
-        put_why(o, "sideslip_rms", has_b ? tvsim__kpi_stat_rms(b) : NAN, "rad",
-                "fewer than two samples");
-        put_why(o, "sideslip_iae", has_b ? b->integral_abs : NAN, "rad*s",
-                "fewer than two samples");
+        tvsim__kpi_put_why(o, "sideslip_rms", has_b ? tvsim__kpi_stat_rms(b) : NAN, "rad",
+                           "fewer than two samples");
+        tvsim__kpi_put_why(o, "sideslip_iae", has_b ? b->integral_abs : NAN, "rad*s",
+                           "fewer than two samples");
         const char *why_mz = k->i_yaw_moment < 0 ? "the single-track model has no wheel torques"
                                                  : "fewer than two samples";
         const tvsim__kpi_stat *m = &k->yaw_moment;
         int has_m = k->i_yaw_moment >= 0 && tvsim__kpi_stat_duration(m) > 0;
-        put_why(o, "yaw_moment_rms", has_m ? tvsim__kpi_stat_rms(m) : NAN, "N*m", why_mz);
-        put_why(o, "yaw_moment_peak", has_m ? m->peak : NAN, "N*m", why_mz);
-        put_why(o, "saturation_time",
-                k->i_saturated >= 0 && k->have_prev ? k->saturation_time : NAN, "s",
-                k->controller ? "fewer than two samples"
-                              : "no yaw controller (/controller/mode is \"off\")");
+        tvsim__kpi_put_why(o, "yaw_moment_rms", has_m ? tvsim__kpi_stat_rms(m) : NAN, "N*m",
+                           why_mz);
+        tvsim__kpi_put_why(o, "yaw_moment_peak", has_m ? m->peak : NAN, "N*m", why_mz);
+        tvsim__kpi_put_why(o, "saturation_time",
+                           k->i_saturated >= 0 && k->have_prev ? k->saturation_time : NAN, "s",
+                           k->controller ? "fewer than two samples"
+                                         : "no yaw controller (/controller/mode is \"off\")");
     }
     const char *why_act = "the driveline has no torque-vectoring actuator (clutch, brake or "
                           "control motor of its mechanism)";
@@ -682,24 +685,25 @@ static void tracking_kpis(const tvsim_kpi *k, cJSON *o)
         duration = tvsim__kpi_stat_duration(&k->act[i].stat);
     }
     int has_a = k->n_act > 0 && duration > 0;
-    put_why(o, "actuator_torque_rms", has_a ? sqrt(sq / duration) : NAN, "N*m", why_act);
-    put_why(o, "actuator_torque_peak", has_a ? peak : NAN, "N*m", why_act);
-    put_why(o, "actuator_limit_time", has_a ? k->limit_time : NAN, "s", why_act);
+    tvsim__kpi_put_why(o, "actuator_torque_rms", has_a ? sqrt(sq / duration) : NAN, "N*m", why_act);
+    tvsim__kpi_put_why(o, "actuator_torque_peak", has_a ? peak : NAN, "N*m", why_act);
+    tvsim__kpi_put_why(o, "actuator_limit_time", has_a ? k->limit_time : NAN, "s", why_act);
     double slip = k->n_friction ? k->slip_power.integral : NAN;
     double motor = k->n_motor ? k->motor_power.integral : NAN;
     const char *why_prescribed =
         "the actuator is a prescribed torque (brake_model \"prescribed\"): "
         "its work is part of drive_energy";
-    put_why(o, "tv_slip_energy", has_a ? slip : NAN, "J",
-            !k->n_act         ? why_act
-            : k->n_prescribed ? why_prescribed
-                              : "no torque-vectoring clutch or brake");
-    put_why(o, "control_motor_energy", has_a ? motor : NAN, "J",
-            k->n_act ? "no control motor" : why_act);
+    tvsim__kpi_put_why(o, "tv_slip_energy", has_a ? slip : NAN, "J",
+                       !k->n_act         ? why_act
+                       : k->n_prescribed ? why_prescribed
+                                         : "no torque-vectoring clutch or brake");
+    tvsim__kpi_put_why(o, "control_motor_energy", has_a ? motor : NAN, "J",
+                       k->n_act ? "no control motor" : why_act);
     int has_e = has_a && (k->n_friction || k->n_motor);
-    put_why(o, "tv_energy",
-            has_e ? (isfinite(slip) ? slip : 0.0) + (isfinite(motor) ? motor : 0.0) : NAN, "J",
-            !k->n_act ? why_act : why_prescribed);
+    tvsim__kpi_put_why(o, "tv_energy",
+                       has_e ? (isfinite(slip) ? slip : 0.0) + (isfinite(motor) ? motor : 0.0)
+                             : NAN,
+                       "J", !k->n_act ? why_act : why_prescribed);
 }
 
 char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
@@ -709,23 +713,24 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
     tvsim_energy e;
     tvsim_session_energy(s, &e);
     double t0 = k->n ? k->first[K_T] : 0.0, t1 = k->n ? k->last[K_T] : 0.0;
-    put(o, "duration", t1 - t0, "s");
-    put(o, "samples", (double)k->n, "1");
+    tvsim__kpi_put(o, "duration", t1 - t0, "s");
+    tvsim__kpi_put(o, "samples", (double)k->n, "1");
     if (k->index[K_YAW] >= 0 && k->n) {
         double dist = k->distance;
-        put(o, "max_yaw_rate", k->max_yaw, "rad/s");
-        put(o, "max_sideslip", k->max_beta, "rad");
-        put(o, "max_lateral_acceleration", k->max_ay, "m/s^2");
-        put(o, "initial_speed", k->first[K_VX], "m/s");
-        put(o, "final_speed", k->last[K_VX], "m/s");
-        put(o, "distance", dist, "m");
+        tvsim__kpi_put(o, "max_yaw_rate", k->max_yaw, "rad/s");
+        tvsim__kpi_put(o, "max_sideslip", k->max_beta, "rad");
+        tvsim__kpi_put(o, "max_lateral_acceleration", k->max_ay, "m/s^2");
+        tvsim__kpi_put(o, "initial_speed", k->first[K_VX], "m/s");
+        tvsim__kpi_put(o, "final_speed", k->last[K_VX], "m/s");
+        tvsim__kpi_put(o, "distance", dist, "m");
         const char *why_d = "the car moved less than 1 m";
-        put_why(o, "energy_per_distance", dist > 1.0 ? e.work / 3.6e6 / (dist / 1000.0) : NAN,
-                "kWh/km", why_d);
+        tvsim__kpi_put_why(o, "energy_per_distance",
+                           dist > 1.0 ? e.work / 3.6e6 / (dist / 1000.0) : NAN, "kWh/km", why_d);
         if (k->battery_index >= 0)
-            put_why(o, "battery_energy_per_distance",
-                    dist > 1.0 ? at_battery(k) / 3.6e6 / (dist / 1000.0) : NAN, "kWh/km", why_d);
-        if (k->battery_index >= 0) put(o, "battery_energy", at_battery(k), "J");
+            tvsim__kpi_put_why(o, "battery_energy_per_distance",
+                               dist > 1.0 ? at_battery(k) / 3.6e6 / (dist / 1000.0) : NAN, "kWh/km",
+                               why_d);
+        if (k->battery_index >= 0) tvsim__kpi_put(o, "battery_energy", at_battery(k), "J");
         switch (k->man.type) {
         case TVSIM__MANOEUVRE_STEP:
             step_kpis(k, o);
@@ -741,8 +746,8 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
                 circle_kpis(k, o);
             } else {
                 const char *why = "a constant-speed circle (speed_rate 0) sweeps no a_y";
-                put_why(o, "understeer_gradient", NAN, "rad/(m/s^2)", why);
-                put_why(o, "understeer_gradient_deg_per_g", NAN, "deg/g", why);
+                tvsim__kpi_put_why(o, "understeer_gradient", NAN, "rad/(m/s^2)", why);
+                tvsim__kpi_put_why(o, "understeer_gradient_deg_per_g", NAN, "deg/g", why);
             }
             break;
         default:
@@ -750,11 +755,12 @@ char *tvsim_kpi_json(const tvsim_kpi *k, const tvsim_session *s)
         }
     }
     tracking_kpis(k, o);
-    if (k->i_omega_l >= 0) put(o, "max_wheel_speed_difference", k->max_dw, "rad/s");
-    put(o, "drive_energy", e.work, "J");
-    put(o, "dissipated_energy", e.dissipated, "J");
+    if (k->i_omega_l >= 0) tvsim__kpi_put(o, "max_wheel_speed_difference", k->max_dw, "rad/s");
+    tvsim__kpi_put(o, "drive_energy", e.work, "J");
+    tvsim__kpi_put(o, "dissipated_energy", e.dissipated, "J");
     double scale = fmax(fabs(e.work) + fabs(e.dissipated) + fabs(e.kinetic0), 1e-9);
-    put(o, "energy_balance_error", (e.kinetic - e.kinetic0 - e.work + e.dissipated) / scale, "1");
+    tvsim__kpi_put(o, "energy_balance_error",
+                   (e.kinetic - e.kinetic0 - e.work + e.dissipated) / scale, "1");
     if (k->truncated) cJSON_AddBoolToObject(o, "kpi_samples_truncated", 1);
     char *text = tvsim_json_print(o, 0);
     cJSON_Delete(o);

@@ -32,4 +32,14 @@ double tvsim__kpi_stat_duration(const tvsim__kpi_stat *st);
 double tvsim__kpi_limit_time(double t0, double t1, int n, const double *a, const double *b,
                              const double *limit);
 
+/* The KPI object's entries (docs/kpi.md): {"value": x, "unit": u}, or, when x
+ * is not finite, {"value": null, "unit": u, "not_evaluated": why}; put uses
+ * "not reached in this run"; a verdict is a boolean, or a null KPI when why is
+ * given. */
+struct cJSON;
+void tvsim__kpi_put_why(struct cJSON *o, const char *name, double value, const char *unit,
+                        const char *why);
+void tvsim__kpi_put(struct cJSON *o, const char *name, double value, const char *unit);
+void tvsim__kpi_put_bool(struct cJSON *o, const char *name, int ok, const char *why);
+
 #endif /* TVSIM_KPI_H */

@@ -8,6 +8,7 @@
 #include <math.h>
 
 #include "internal.h"
+#include "kpi.h"
 #include "session.h"
 #include "testutil.h"
 
@@ -41,33 +42,6 @@ static double interp(const ref_kpi *k, int what, double t)
     return NAN; /* the run ended before t */
 }
 
-/* A KPI {"value": x, "unit": u}; one that cannot be computed for this run is
- * {"value": null, "unit": u, "not_evaluated": why}, never a misleading number. */
-static void put_why(cJSON *o, const char *name, double value, const char *unit, const char *why)
-{
-    cJSON *v = cJSON_AddObjectToObject(o, name);
-    if (isfinite(value))
-        cJSON_AddNumberToObject(v, "value", value);
-    else
-        cJSON_AddNullToObject(v, "value");
-    cJSON_AddStringToObject(v, "unit", unit);
-    if (!isfinite(value)) cJSON_AddStringToObject(v, "not_evaluated", why);
-}
-
-static void put(cJSON *o, const char *name, double value, const char *unit)
-{
-    put_why(o, name, value, unit, "not reached in this run");
-}
-
-/* A verdict is a plain boolean; one that cannot be given is a null KPI. */
-static void put_bool(cJSON *o, const char *name, int ok, const char *why)
-{
-    if (why)
-        put_why(o, name, NAN, "1", why);
-    else
-        cJSON_AddBoolToObject(o, name, ok);
-}
-
 /* ISO 7401: gain, overshoot, response and peak response times, all measured
  * from the instant the steer reaches half its final value. */
 static void step_kpis(const ref_kpi *k, cJSON *o)
@@ -85,17 +59,18 @@ static void step_kpis(const ref_kpi *k, cJSON *o)
             t_peak = t;
         }
     }
-    put(o, "yaw_rate_steady", yaw_ss, "rad/s");
-    put_why(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s",
-            "the steer at the end of the run is zero");
-    put_why(o, "yaw_rate_overshoot",
-            fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN, "%",
-            "the yaw rate at the end of the run is zero");
-    put_why(o, "yaw_rate_response_time", t90 - t50, "s",
-            "the yaw rate did not reach 90 % of its final value after the steer's 50 % point");
-    put_why(o, "yaw_rate_peak_response_time", t_peak - t50, "s",
-            "no yaw-rate peak after the steer's 50 % point");
-    put(o, "lateral_acceleration_steady", at(k, k->n - 1, K_AY), "m/s^2");
+    tvsim__kpi_put(o, "yaw_rate_steady", yaw_ss, "rad/s");
+    tvsim__kpi_put_why(o, "yaw_rate_gain", fabs(steer_ss) > 0 ? yaw_ss / steer_ss : NAN, "1/s",
+                       "the steer at the end of the run is zero");
+    tvsim__kpi_put_why(o, "yaw_rate_overshoot",
+                       fabs(yaw_ss) > 0 ? 100.0 * (peak - fabs(yaw_ss)) / fabs(yaw_ss) : NAN, "%",
+                       "the yaw rate at the end of the run is zero");
+    tvsim__kpi_put_why(
+        o, "yaw_rate_response_time", t90 - t50, "s",
+        "the yaw rate did not reach 90 % of its final value after the steer's 50 % point");
+    tvsim__kpi_put_why(o, "yaw_rate_peak_response_time", t_peak - t50, "s",
+                       "no yaw-rate peak after the steer's 50 % point");
+    tvsim__kpi_put(o, "lateral_acceleration_steady", at(k, k->n - 1, K_AY), "m/s^2");
 }
 
 /* FMVSS 126 S5.2: yaw-rate ratios 1.0 s and 1.75 s after the completion of
@@ -118,8 +93,8 @@ static void swd_kpis(const ref_kpi *k, cJSON *o)
     double y0 = interp(k, K_Y, bos), x0 = interp(k, K_X, bos), psi0 = interp(k, K_PSI, bos);
     double dx = interp(k, K_X, bos + 1.07) - x0, dy = interp(k, K_Y, bos + 1.07) - y0;
     double lateral = m->direction * (-sin(psi0) * dx + cos(psi0) * dy);
-    put(o, "swd_amplitude", m->amplitude, "rad");
-    put(o, "swd_steer_at_0.3g", m->steer_03g, "rad");
+    tvsim__kpi_put(o, "swd_amplitude", m->amplitude, "rad");
+    tvsim__kpi_put(o, "swd_steer_at_0.3g", m->steer_03g, "rad");
     /* A run too short for a ratio gives no verdict at all, not a failure. */
     char short1[160], short175[160], short107[160];
     const char *no_peak = "no yaw-rate peak of the steering reversal (the yaw rate never turned)";
@@ -133,19 +108,19 @@ static void swd_kpis(const ref_kpi *k, cJSON *o)
     snprintf(short107, sizeof short107,
              "the run ends at %.4g s, before BOS + 1.07 s = %.4g s (FMVSS 126 S5.2.3)", t_end,
              bos + 1.07);
-    put_why(o, "swd_peak_yaw_rate", peak > 0 ? peak : NAN, "rad/s", no_peak);
-    put_why(o, "swd_yaw_rate_ratio_1s", yrr1, "%", peak > 0 ? short1 : no_peak);
-    put_why(o, "swd_yaw_rate_ratio_1_75s", yrr175, "%", peak > 0 ? short175 : no_peak);
-    put_why(o, "swd_lateral_displacement", lateral, "m", short107);
+    tvsim__kpi_put_why(o, "swd_peak_yaw_rate", peak > 0 ? peak : NAN, "rad/s", no_peak);
+    tvsim__kpi_put_why(o, "swd_yaw_rate_ratio_1s", yrr1, "%", peak > 0 ? short1 : no_peak);
+    tvsim__kpi_put_why(o, "swd_yaw_rate_ratio_1_75s", yrr175, "%", peak > 0 ? short175 : no_peak);
+    tvsim__kpi_put_why(o, "swd_lateral_displacement", lateral, "m", short107);
     const char *why_stable = !isfinite(yrr1)     ? (peak > 0 ? short1 : no_peak)
                              : !isfinite(yrr175) ? short175
                                                  : NULL;
     const char *why_resp = m->amplitude_scale < 5.0 || isfinite(lateral) ? NULL : short107;
     int stable = yrr1 <= 35.0 && yrr175 <= 20.0;
     int responsive = m->amplitude_scale < 5.0 || lateral >= 1.83;
-    put_bool(o, "swd_stability_pass", stable, why_stable);
-    put_bool(o, "swd_responsiveness_pass", responsive, why_resp);
-    put_bool(o, "swd_pass", stable && responsive, why_stable ? why_stable : why_resp);
+    tvsim__kpi_put_bool(o, "swd_stability_pass", stable, why_stable);
+    tvsim__kpi_put_bool(o, "swd_responsiveness_pass", responsive, why_resp);
+    tvsim__kpi_put_bool(o, "swd_pass", stable && responsive, why_stable ? why_stable : why_resp);
 }
 
 /* ISO 3888-2: cones on the lane edges of sections 1, 3 and 5, every 2 m or
@@ -184,12 +159,12 @@ static void dlc_kpis(const ref_kpi *k, cJSON *o)
             }
         }
     }
-    put(o, "dlc_cones", n_cones, "1");
-    put(o, "dlc_cones_hit", n_hit, "1");
-    put(o, "dlc_max_path_deviation", dev, "m");
-    put(o, "dlc_entry_speed", interp(k, K_VX, 0.0), "m/s");
-    put_bool(o, "dlc_completed", reached_end, NULL);
-    put_bool(o, "dlc_pass", reached_end && n_hit == 0, NULL);
+    tvsim__kpi_put(o, "dlc_cones", n_cones, "1");
+    tvsim__kpi_put(o, "dlc_cones_hit", n_hit, "1");
+    tvsim__kpi_put(o, "dlc_max_path_deviation", dev, "m");
+    tvsim__kpi_put(o, "dlc_entry_speed", interp(k, K_VX, 0.0), "m/s");
+    tvsim__kpi_put_bool(o, "dlc_completed", reached_end, NULL);
+    tvsim__kpi_put_bool(o, "dlc_pass", reached_end && n_hit == 0, NULL);
 }
 
 /* ISO 4138 constant radius: the slope of (road-wheel steer - l/R) over the
@@ -212,10 +187,10 @@ static void circle_kpis(const ref_kpi *k, cJSON *o)
     }
     double slope = n > 2 ? (n * sxy - sx * sy) / (n * sxx - sx * sx) : NAN;
     const char *why = "fewer than 3 samples with 0.5 <= a_y <= 4 m/s^2 after the start of the ramp";
-    put_why(o, "understeer_gradient", slope, "rad/(m/s^2)", why);
-    put_why(o, "understeer_gradient_deg_per_g", slope * 180.0 / TVSIM__PI * TVSIM__GRAVITY, "deg/g",
-            why);
-    put(o, "understeer_fit_points", n, "1");
+    tvsim__kpi_put_why(o, "understeer_gradient", slope, "rad/(m/s^2)", why);
+    tvsim__kpi_put_why(o, "understeer_gradient_deg_per_g",
+                       slope * 180.0 / TVSIM__PI * TVSIM__GRAVITY, "deg/g", why);
+    tvsim__kpi_put(o, "understeer_fit_points", n, "1");
 }
 
 /* The reference's figures of every run and of the run's manoeuvre. */
@@ -236,8 +211,8 @@ static cJSON *reference(const tu_run *r)
             rk.series[i * K_SERIES + c] = idx >= 0 ? r->data[i * r->width + (size_t)idx] : 0.0;
         }
     cJSON *o = cJSON_CreateObject();
-    put(o, "duration", at(k, k->n - 1, K_T) - at(k, 0, K_T), "s");
-    put(o, "samples", (double)k->n, "1");
+    tvsim__kpi_put(o, "duration", at(k, k->n - 1, K_T) - at(k, 0, K_T), "s");
+    tvsim__kpi_put(o, "samples", (double)k->n, "1");
     double max_yaw = 0, max_beta = 0, max_ay = 0, dist = 0;
     for (size_t i = 0; i < k->n; i++) {
         max_yaw = fmax(max_yaw, fabs(at(k, i, K_YAW)));
@@ -245,12 +220,12 @@ static cJSON *reference(const tu_run *r)
         max_ay = fmax(max_ay, fabs(at(k, i, K_AY)));
         if (i) dist += hypot(at(k, i, K_X) - at(k, i - 1, K_X), at(k, i, K_Y) - at(k, i - 1, K_Y));
     }
-    put(o, "max_yaw_rate", max_yaw, "rad/s");
-    put(o, "max_sideslip", max_beta, "rad");
-    put(o, "max_lateral_acceleration", max_ay, "m/s^2");
-    put(o, "initial_speed", at(k, 0, K_VX), "m/s");
-    put(o, "final_speed", at(k, k->n - 1, K_VX), "m/s");
-    put(o, "distance", dist, "m");
+    tvsim__kpi_put(o, "max_yaw_rate", max_yaw, "rad/s");
+    tvsim__kpi_put(o, "max_sideslip", max_beta, "rad");
+    tvsim__kpi_put(o, "max_lateral_acceleration", max_ay, "m/s^2");
+    tvsim__kpi_put(o, "initial_speed", at(k, 0, K_VX), "m/s");
+    tvsim__kpi_put(o, "final_speed", at(k, k->n - 1, K_VX), "m/s");
+    tvsim__kpi_put(o, "distance", dist, "m");
     switch (k->man.type) {
     case TVSIM__MANOEUVRE_STEP:
         step_kpis(k, o);
