@@ -8,6 +8,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "newton.h"
 #include "session.h"
 
 /* Hysteresis of a lossy mesh's power-flow branch, W. */
@@ -182,6 +183,51 @@ int tvsim__model_resolve_friction(tvsim_session *s, double t, double *y, int at_
         resolve_saturation(s, t, y,
                            at_root && roots_found && roots_found[s->dl.n_friction + s->dl.n_lossy]);
     return changed_any;
+}
+
+/* ------------------------------------------------------------------------- */
+/* The Jacobian's structure, from the model's (newton.c; docs/scenario.md    */
+/* "Newton matrix"): which states no equation reads.                         */
+
+/* 1 if an equation other than the energy integrals' can read link k's
+ * speed: the tyres read the wheels' (body.c), a motor its own link's (its
+ * power and speed limits, elements.c), a continuous yaw controller the slips
+ * of the clutches and brakes it allocates to (controller.c). The meshes read
+ * no speed (they enter through the torques), nor do a slipping element's
+ * torque (its sign is the discrete state), a prescribed torque, the mesh loss
+ * (a power) or an ECU (it reads the state at its ticks, outside the step). */
+static int link_read(const tvsim_session *s, int k)
+{
+    const tvsim__driveline_def *def = &s->sc->driveline;
+    if (s->sc->mode == TVSIM__MODE_VEHICLE && s->sc->body == TVSIM__BODY_TWO_TRACK)
+        for (int i = 0; i < 4; i++)
+            if (def->wheel_link[i] == k) return 1;
+    for (int e = 0; e < def->n_elements; e++) {
+        const tvsim__element_def *el = &def->elements[e];
+        if (el->kind == TVSIM__ELEM_MOTOR && el->link_a == k) return 1;
+    }
+    if (!s->n_ctrl || s->ctrl.ecu_mode || s->sc->controller.mode == TVSIM__CTRL_OFF) return 0;
+    for (int a = 0; a < 2; a++)
+        for (int i = 0; i < 4; i++) {
+            int e = s->ctrl.element[a][i];
+            if (e < 0 || def->elements[e].kind != TVSIM__ELEM_FRICTION) continue;
+            if (def->elements[e].link_a == k || def->elements[e].link_b == k) return 1;
+        }
+    return 0;
+}
+
+void tvsim__model_jacobian_structure(const tvsim_session *s, SUNLinearSolver ls)
+{
+    for (int k = 0; k < 3; k++) /* the energies integrate powers no equation reads */
+        tvsim__newton_set_passive(ls, s->i_work + k);
+    /* Nor the position, but a path follower; then only the position reads
+     * the heading: their Newton corrections miss its part. */
+    if (s->sc->mode == TVSIM__MODE_VEHICLE && !tvsim__driver_reads_position(s))
+        for (int k = 0; k < 3; k++)
+            tvsim__newton_set_passive(ls, s->i_body + k);
+    /* A link only the energies read: their corrections miss its part. */
+    for (int k = 0; k < s->dl.n; k++)
+        if (!link_read(s, k)) tvsim__newton_set_passive(ls, s->i_omega + k);
 }
 
 /* ------------------------------------------------------------------------- */

@@ -7,7 +7,8 @@
  * states; only that is LU-factored, and the peeled states follow by
  * substitution: the same solution as a dense LU up to round-off. The
  * Jacobian is CVODE's own difference-quotient rule, without the columns of
- * states no equation reads (docs/scenario.md "Newton matrix"). */
+ * the passive states: those only passive states read (docs/scenario.md
+ * "Newton matrix"). */
 #include "newton.h"
 
 #include <float.h>
@@ -386,7 +387,7 @@ int tvsim__newton_linsys(SUNLinearSolver ls, void *cvode_mem, double t, N_Vector
         c->n_jac++;
         for (int k = 0; k < n; k++) {
             double *col = &c->jac[(size_t)k * (size_t)n];
-            if (c->passive[k]) { /* no equation reads this state */
+            if (c->passive[k]) { /* only passive states read this one */
                 memset(col, 0, sizeof(double) * (size_t)n);
                 continue;
             }

@@ -1,5 +1,5 @@
 /* The linear algebra of CVODE's Newton iteration (newton.c): the Jacobian by
- * difference quotients, skipping the columns of states no equation reads,
+ * difference quotients, skipping the columns of the passive states,
  * and a direct solver for M = I - gamma J that first peels off the states no
  * other state's equation reads (positions, heading, energy accumulators, link
  * speeds the constraints fix) and LU-factors only the coupled core
@@ -48,7 +48,8 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x);
 SUNLinearSolver tvsim__newton_solver(int n, SUNContext ctx);
 /* The right-hand side the difference quotients call. */
 void tvsim__newton_set_rhs(SUNLinearSolver ls, CVRhsFn f, void *user_data);
-/* State i is read by no equation: its column of J is zero, not computed. */
+/* State i is read by no equation but the passive states' own: its column of
+ * J is taken as zero, not computed (docs/scenario.md "Newton matrix"). */
 void tvsim__newton_set_passive(SUNLinearSolver ls, int i);
 /* 1 if state i was set passive (tests). */
 int tvsim__newton_is_passive(SUNLinearSolver ls, int i);

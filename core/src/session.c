@@ -400,11 +400,7 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         s->ls = tvsim__newton_solver(s->n_state, s->ctx); /* newton.c */
         if (s->ls) {
             tvsim__newton_set_rhs(s->ls, rhs_fn, s);
-            for (int k = 0; k < 3; k++) /* no equation reads an energy (model.c) */
-                tvsim__newton_set_passive(s->ls, s->i_work + k);
-            if (s->sc->mode == TVSIM__MODE_VEHICLE && !tvsim__driver_reads_position(s))
-                for (int k = 0; k < 2; k++) /* nor the position, but a path follower */
-                    tvsim__newton_set_passive(s->ls, s->i_body + k);
+            tvsim__model_jacobian_structure(s, s->ls);
         }
         s->cvode = CVodeCreate(s->sc->solver.adams ? CV_ADAMS : CV_BDF, s->ctx);
         if (!s->ls || !s->cvode) rc = TVSIM_ENOMEM;

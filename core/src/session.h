@@ -254,6 +254,10 @@ int tvsim__model_setup(tvsim_session *s, tvsim_error *err);
 void tvsim__model_initial_state(tvsim_session *s, double *y);
 void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval *ev, double *ydot);
 double tvsim__model_kinetic_energy(const tvsim_session *s, const double *y);
+/* Set passive in newton.c's solver the states only passive states read (the
+ * energies, the position and heading, links only the energies read): their
+ * Jacobian columns are not computed (docs/scenario.md "Newton matrix"). */
+void tvsim__model_jacobian_structure(const tvsim_session *s, SUNLinearSolver ls);
 /* Every output channel at (t, y) (outputs.c names them). Also keeps the
  * largest friction_excess and, in debug builds, asserts it within 1e-6. */
 void tvsim__model_outputs(tvsim_session *s, double t, const double *y, double *out);

@@ -4,8 +4,9 @@
  *   gamma, aliasing x == b), peels exactly the planted states, and reports a
  *   zero pivot;
  * - as a SUNLinearSolver on a dense M it agrees with SUNDIALS' dense solver;
- * - no equation reads an energy accumulator (their Jacobian columns are
- *   skipped): perturbing them changes no derivative, on every bundled scenario;
+ * - only passive states (Jacobian columns skipped: the energies, the position
+ *   and heading, links model.c finds unread) read passive states, at states
+ *   along every bundled scenario's run, and the wheels and motors are read;
  * - every bundled scenario run with newton.c's Jacobian and solver gives the
  *   trajectory of CVODE's own difference quotients and dense LU, every state
  *   within 1e-6 of its range at tight tolerances, where round-off of the linear
@@ -287,6 +288,77 @@ static int state_channel(const char *name)
     return strncmp(name, "omega", 5) == 0;
 }
 
+/* At (t, y), perturb state k by small and large steps either way (the large
+ * ones reach a motor's power limit, a slip's other sign): 1 if the
+ * derivative of a state that is not passive changes. */
+static int read_at(tvsim_session *s, double t, const double *y, int k)
+{
+    int n = s->n_state;
+    double y2[256], f1[256], f2[256];
+    tvsim__eval ev;
+    tvsim__model_eval(s, t, y, &ev, f1);
+    static const double steps[] = {1e-3, -1e-3, 1.0, -1.0, 1e3, -1e3};
+    for (size_t q = 0; q < sizeof steps / sizeof steps[0]; q++) {
+        memcpy(y2, y, sizeof(double) * (size_t)n);
+        y2[k] += steps[q] * (1.0 + fabs(y[k]));
+        tvsim__model_eval(s, t, y2, &ev, f2);
+        for (int i = 0; i < n; i++)
+            if (!tvsim__newton_is_passive(s->ls, i) && f1[i] != f2[i]) return 1;
+    }
+    return 0;
+}
+
+/* The passive states' Jacobian columns are not computed (newton.c): no
+ * equation but the passive states' own may read them, at any state a run
+ * passes through; and the wheels' and motors' links are seen read, so that this
+ * check would catch them marked passive. */
+static void check_structure(const char *name, const tvsim_scenario *sc, double t_end)
+{
+    tvsim_session *s = NULL;
+    tvsim_error err;
+    if (tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
+        CHECK(0, "%s: session: %s", name, err.message);
+        return;
+    }
+    int n = s->n_state, read[256] = {0}, bad[256] = {0}, points = 0;
+    size_t width = tvsim_session_channel_count(s);
+    double *chunk = malloc(sizeof(double) * width * TVSIM_SAMPLE_BUFFER);
+    for (double t = 0.0;; t += 0.125 * t_end) {
+        int rc = TVSIM_OK;
+        while (rc == TVSIM_OK && (tvsim_session_time(s) < t || tvsim_session_pending(s))) {
+            rc = tvsim_session_advance(s, t);
+            tvsim_session_read(s, chunk, TVSIM_SAMPLE_BUFFER);
+        }
+        if (rc != TVSIM_OK) break;
+        const double *y = N_VGetArrayPointer(s->y);
+        double ts = tvsim_session_time(s);
+        points++;
+        for (int k = 0; k < n; k++) {
+            int r = read_at(s, ts, y, k);
+            read[k] |= r;
+            bad[k] |= r && tvsim__newton_is_passive(s->ls, k);
+        }
+        if (t >= t_end) break;
+    }
+    CHECK(points == 9, "%s: %d states checked", name, points);
+    /* The tyres read every wheel's speed, a motor its own link's: seen read,
+     * so marked passive they would fail the check above. */
+    const tvsim__driveline_def *def = &s->sc->driveline;
+    int must[256] = {0};
+    if (s->sc->mode == TVSIM__MODE_VEHICLE && s->sc->body == TVSIM__BODY_TWO_TRACK)
+        for (int i = 0; i < 4; i++)
+            must[s->i_omega + def->wheel_link[i]] = 1;
+    for (int e = 0; e < def->n_elements; e++)
+        if (def->elements[e].kind == TVSIM__ELEM_MOTOR)
+            must[s->i_omega + def->elements[e].link_a] = 1;
+    for (int k = 0; k < n; k++) {
+        CHECK(!bad[k], "%s: an equation reads state %d, whose Jacobian column is skipped", name, k);
+        CHECK(read[k] || !must[k], "%s: no equation was seen to read link %d", name, k);
+    }
+    free(chunk);
+    tvsim_session_free(s);
+}
+
 static void compare_scenario(const char *name, const char *path)
 {
     tvsim_scenario *sc = load(path);
@@ -309,30 +381,22 @@ static void compare_scenario(const char *name, const char *path)
         tvsim_scenario_free(sc);
         return;
     }
-    /* Passive states (the energies; the position unless a path follower
-     * drives): perturbing them changes no derivative, so skipping their
-     * columns of J is exact. */
     {
-        double *y = N_VGetArrayPointer(a->y), y2[256], f1[256], f2[256];
-        tvsim__eval ev;
-        int n = a->n_state, n_passive = 0;
-        memcpy(y2, y, sizeof(double) * (size_t)n);
-        for (int k = 0; k < n; k++)
-            if (tvsim__newton_is_passive(a->ls, k)) {
-                y2[k] += 1e3 * (k + 1);
-                n_passive++;
-            }
-        tvsim__model_eval(a, 0.5, y, &ev, f1);
-        tvsim__model_eval(a, 0.5, y2, &ev, f2);
-        int same = 1;
-        for (int i = 0; i < n; i++)
-            same &= f1[i] == f2[i];
-        CHECK(same, "%s: an equation reads a state whose Jacobian column is skipped", name);
         int follows = tvsim__driver_reads_position(a);
-        int want = 3 + (a->sc->mode == TVSIM__MODE_VEHICLE && !follows ? 2 : 0);
-        CHECK(n_passive == want, "%s: %d passive states, want %d (%s)", name, n_passive, want,
-              follows ? "a path follower reads x, y" : "no equation reads x, y");
+        int x_y = a->sc->mode == TVSIM__MODE_VEHICLE && !follows;
+        for (int k = 0; k < 3; k++)
+            CHECK(tvsim__newton_is_passive(a->ls, a->i_work + k), "%s: energy %d not passive", name,
+                  k);
+        for (int k = 0; k < 3 && a->sc->mode == TVSIM__MODE_VEHICLE; k++)
+            CHECK(tvsim__newton_is_passive(a->ls, a->i_body + k) == x_y, "%s: %s is %spassive (%s)",
+                  name,
+                  k == 2 ? "psi"
+                  : k    ? "y"
+                         : "x",
+                  x_y ? "not " : "",
+                  follows ? "a path follower reads x, y" : "no equation reads x, y");
     }
+    check_structure(name, sc, t_end);
     /* b: CVODE's own difference quotients and SUNDIALS' dense LU. */
     SUNLinearSolver dense = SUNLinSol_Dense(b->y, b->jac, b->ctx);
     CHECK(dense && CVodeSetLinearSolver(b->cvode, dense, b->jac) == CV_SUCCESS,
