@@ -665,6 +665,18 @@ static long step_samples(const tvsim_session *s)
     return k - s->next_sample;
 }
 
+/* y(t) from the open step's polynomial. A sample up to in_step's e1 past the
+ * step's end counts as the step's, but CVODE interpolates only to its own
+ * rounding past it (CV_BAD_T, y left as it was): from the end on, the end's
+ * state (the difference is below 1e-11 s of motion). */
+static void step_state(tvsim_session *s, double t, N_Vector y)
+{
+    if (t >= s->step_t1)
+        N_VScale(1.0, s->y_end, y);
+    else
+        CVodeGetDky(s->cvode, t, 0, y);
+}
+
 /* Nodes for the open step, or step_nodes = 0 when its samples are better
  * evaluated one by one: few of them, a flag that changes inside the step, or
  * a kink (a clamp or saturation) that the check point shows. A step that
@@ -742,7 +754,7 @@ static void step_prepare(tvsim_session *s)
             continue;
         }
         double t = j < m ? s->node_t[j] : t_check;
-        CVodeGetDky(s->cvode, t, 0, s->y_tmp);
+        step_state(s, t, s->y_tmp);
         tvsim__model_outputs(s, t, N_VGetArrayPointer(s->y_tmp), &s->node_out[(size_t)j * nc]);
         sat[j] = s->sample_saturated;
     }
@@ -822,7 +834,7 @@ static void emit_step_sample(tvsim_session *s, double ts)
         interpolate(s, ts, out);
         s->sample_saturated = s->node_saturated;
     } else {
-        CVodeGetDky(s->cvode, ts, 0, s->y_tmp);
+        step_state(s, ts, s->y_tmp);
         tvsim__model_outputs(s, ts, N_VGetArrayPointer(s->y_tmp), out);
         s->stats_done.output_evals++;
         keep_range(s, out);
@@ -834,10 +846,7 @@ static void emit_step_sample(tvsim_session *s, double ts)
 static void sync_state(tvsim_session *s)
 {
     if (!s->y_stale) return;
-    if (s->t >= s->step_t1)
-        N_VScale(1.0, s->y_end, s->y);
-    else
-        CVodeGetDky(s->cvode, s->t, 0, s->y);
+    step_state(s, s->t, s->y);
     s->y_stale = 0;
 }
 

@@ -359,6 +359,27 @@ static void check_structure(const char *name, const tvsim_scenario *sc, double t
     tvsim_session_free(s);
 }
 
+/* Samples of a moving car: each one has moved (x, y) from the one before
+ * while vx > 0.1 m/s; -1 or the first sample that has not (a row repeating
+ * its predecessor's state: a sample just past a step's end read from a
+ * polynomial CVODE no longer interpolates, session.c step_state). */
+static long first_stale_sample(const tu_run *r)
+{
+    size_t cx = r->width, cy = r->width, cvx = r->width;
+    for (size_t c = 0; c < r->width; c++) {
+        const char *ch = tvsim_session_channel_name(r->session, c);
+        if (!strcmp(ch, "x")) cx = c;
+        if (!strcmp(ch, "y")) cy = c;
+        if (!strcmp(ch, "vx")) cvx = c;
+    }
+    if (cx == r->width || cy == r->width || cvx == r->width) return -1;
+    for (size_t i = 1; i < r->n; i++) {
+        const double *row = &r->data[i * r->width], *before = row - r->width;
+        if (row[cvx] > 0.1 && row[cx] == before[cx] && row[cy] == before[cy]) return (long)i;
+    }
+    return -1;
+}
+
 static void compare_scenario(const char *name, const char *path)
 {
     tvsim_scenario *sc = load(path);
@@ -404,6 +425,9 @@ static void compare_scenario(const char *name, const char *path)
     tu_run ra = run_to(a, t_end), rb = run_to(b, t_end);
     CHECK(ra.status == rb.status, "%s: status %d vs %d", name, ra.status, rb.status);
     CHECK(ra.n == rb.n && ra.width == rb.width, "%s: %zu vs %zu samples", name, ra.n, rb.n);
+    CHECK(first_stale_sample(&ra) < 0 && first_stale_sample(&rb) < 0,
+          "%s: the moving car moves at every sample (not at sample %ld / %ld)", name,
+          first_stale_sample(&ra), first_stale_sample(&rb));
     if (ra.n == rb.n && ra.width == rb.width && ra.n > 0) {
         int worst_c = 0;
         double worst = 0.0;
