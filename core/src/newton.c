@@ -28,18 +28,21 @@ int tvsim__block_lu_init(tvsim__block_lu *f, int n)
     f->core = malloc(sizeof(int) * un);
     f->leaf = malloc(sizeof(int) * un);
     f->piv = malloc(sizeof(int) * un);
+    f->src = malloc(sizeof(int) * un);
     f->jcc = malloc(sizeof(double) * un * un);
     f->lu = malloc(sizeof(double) * un * un);
+    f->luc = malloc(sizeof(double) * un * un);
     f->leaf_jjj = malloc(sizeof(double) * un);
     f->leaf_diag = malloc(sizeof(double) * un);
     f->inv_pivot = malloc(sizeof(double) * un);
     f->row_start = malloc(sizeof(int) * (un + 1));
     f->row_col = malloc(sizeof(int) * un * un);
     f->row_val = malloc(sizeof(double) * un * un);
-    f->work = malloc(sizeof(double) * 2 * un);
+    f->work = malloc(sizeof(double) * un);
     f->active = malloc(un);
-    if (!f->core || !f->leaf || !f->piv || !f->jcc || !f->lu || !f->leaf_jjj || !f->leaf_diag ||
-        !f->inv_pivot || !f->row_start || !f->row_col || !f->row_val || !f->work || !f->active) {
+    if (!f->core || !f->leaf || !f->piv || !f->src || !f->jcc || !f->lu || !f->luc ||
+        !f->leaf_jjj || !f->leaf_diag || !f->inv_pivot || !f->row_start || !f->row_col ||
+        !f->row_val || !f->work || !f->active) {
         tvsim__block_lu_release(f);
         return -1;
     }
@@ -57,8 +60,10 @@ void tvsim__block_lu_release(tvsim__block_lu *f)
     free(f->core);
     free(f->leaf);
     free(f->piv);
+    free(f->src);
     free(f->jcc);
     free(f->lu);
+    free(f->luc);
     free(f->leaf_jjj);
     free(f->leaf_diag);
     free(f->inv_pivot);
@@ -142,6 +147,8 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
         lu[a] = -gamma * f->jcc[a];
     for (int a = 0; a < nc; a++)
         lu[a * nc + a] += 1.0;
+    for (int a = 0; a < nc; a++)
+        f->src[a] = f->core[a];
     for (int k = 0; k < nc; k++) {
         int p = k;
         double best = fabs(lu[k * nc + k]);
@@ -152,12 +159,16 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
             }
         f->piv[k] = p;
         if (best == 0.0) return 1 + f->core[k];
-        if (p != k)
+        if (p != k) {
             for (int b = 0; b < nc; b++) {
                 double t = lu[k * nc + b];
                 lu[k * nc + b] = lu[p * nc + b];
                 lu[p * nc + b] = t;
             }
+            int t = f->src[k]; /* the solve gathers b in the swapped order */
+            f->src[k] = f->src[p];
+            f->src[p] = t;
+        }
         double inv = 1.0 / lu[k * nc + k];
         f->inv_pivot[k] = inv; /* the solve multiplies: no division in its chain */
         const double *rk = &lu[k * nc];
@@ -170,37 +181,39 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
                     ri[b] -= l * rk[b];
         }
     }
+    /* The solve runs down columns: it reads them contiguously. */
+    for (int a = 0; a < nc; a++)
+        for (int b = 0; b < nc; b++)
+            f->luc[b * nc + a] = lu[a * nc + b];
     return 0;
 }
 
 void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
 {
-    int n = f->n, nc = f->n_core;
-    double *rhs = f->work, *z = f->work + n;
-    memcpy(rhs, b, sizeof(double) * (size_t)n); /* x may alias b */
+    int nc = f->n_core;
+    double *restrict z = f->work;
+    const double *restrict luc = f->luc;
+    /* b's core entries in the pivots' order: the factor swapped whole rows.
+     * x may alias b: the peeled rows read their own b after the core's x is
+     * written, and no core entry is one of them. */
     for (int a = 0; a < nc; a++)
-        z[a] = rhs[f->core[a]];
-    const double *lu = f->lu;
-    for (int k = 0; k < nc; k++) { /* the factor swapped whole rows: permute first */
-        int p = f->piv[k];
-        double t = z[k];
-        z[k] = z[p];
-        z[p] = t;
-    }
+        z[a] = b[f->src[a]];
     /* L by columns: each z_i takes l_ik z_k in increasing k, as by rows, but
      * the rows' updates are independent (no chain of dependent subtractions). */
     for (int k = 0; k < nc - 1; k++) {
         double zk = z[k];
+        const double *restrict lk = &luc[k * nc];
         for (int i = k + 1; i < nc; i++)
-            z[i] -= lu[i * nc + k] * zk;
+            z[i] -= lk[i] * zk;
     }
     /* U by columns too, from the last: z_k is final once its own column's
      * updates are in, and the rows' updates are again independent. */
     for (int k = nc - 1; k >= 0; k--) {
         double zk = z[k] * f->inv_pivot[k];
         z[k] = zk;
+        const double *restrict uk = &luc[k * nc];
         for (int i = 0; i < k; i++)
-            z[i] -= lu[i * nc + k] * zk;
+            z[i] -= uk[i] * zk;
     }
     for (int a = 0; a < nc; a++)
         x[f->core[a]] = z[a];
@@ -209,7 +222,8 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
         double acc = 0.0;
         for (int e = f->row_start[r]; e < f->row_start[r + 1]; e++)
             acc += f->row_val[e] * x[f->row_col[e]];
-        x[f->leaf[r]] = (rhs[f->leaf[r]] + f->gamma * acc) / f->leaf_diag[r];
+        int v = f->leaf[r];
+        x[v] = (b[v] + f->gamma * acc) / f->leaf_diag[r];
     }
 }
 
@@ -221,11 +235,11 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
 
 typedef struct newton_content {
     tvsim__block_lu f;
-    double *jac;            /* [n * n] column-major: the saved J */
     unsigned char *passive; /* [n] columns known zero */
     CVRhsFn rhs;
     void *rhs_data;
     int have_gamma; /* the linsys function ran: setup factors I - gamma J */
+    int factored;   /* f.luc holds a factorisation, not J's columns */
     double gamma;
     long n_jac, n_rhs;
     sunindextype last_flag;
@@ -267,15 +281,17 @@ static int ls_setup(SUNLinearSolver ls, SUNMatrix a)
             return SUNLS_ILL_INPUT;
         }
         const double *m = SUNDenseMatrix_Data(a);
+        double *jac = c->f.luc; /* scratch until the factorisation */
         for (size_t i = 0; i < (size_t)n * (size_t)n; i++)
-            c->jac[i] = -m[i];
+            jac[i] = -m[i];
         for (int i = 0; i < n; i++)
-            c->jac[(size_t)i * (size_t)n + (size_t)i] += 1.0;
-        tvsim__block_lu_analyze(&c->f, c->jac);
+            jac[(size_t)i * (size_t)n + (size_t)i] += 1.0;
+        tvsim__block_lu_analyze(&c->f, jac);
         gamma = 1.0;
     }
     c->have_gamma = 0;
     c->last_flag = tvsim__block_lu_factor(&c->f, gamma);
+    c->factored = c->last_flag == 0;
     /* A zero pivot is recoverable: CVODE retries with a smaller step. */
     return c->last_flag ? SUNLS_LUFACT_FAIL : SUNLS_SUCCESS;
 }
@@ -285,6 +301,10 @@ static int ls_solve(SUNLinearSolver ls, SUNMatrix a, N_Vector x, N_Vector b, sun
     (void)a;
     (void)tol;
     newton_content *c = content(ls);
+    if (!c->factored) { /* J's columns overwrote the LU, and no factor followed */
+        c->last_flag = SUNLS_PACKAGE_FAIL_REC;
+        return SUNLS_PACKAGE_FAIL_REC;
+    }
     tvsim__block_lu_solve(&c->f, N_VGetArrayPointer(b), N_VGetArrayPointer(x));
     c->last_flag = SUNLS_SUCCESS;
     return SUNLS_SUCCESS;
@@ -298,8 +318,8 @@ static sunindextype ls_last_flag(SUNLinearSolver ls)
 static int ls_space(SUNLinearSolver ls, long *lenrw, long *leniw)
 {
     long n = content(ls)->f.n;
-    *lenrw = 4 * n * n + 6 * n;
-    *leniw = n * n + 4 * n + 1;
+    *lenrw = 4 * n * n + 4 * n;
+    *leniw = n * n + 5 * n + 1;
     return SUNLS_SUCCESS;
 }
 
@@ -309,7 +329,6 @@ static int ls_free(SUNLinearSolver ls)
     newton_content *c = ls->content;
     if (c) {
         tvsim__block_lu_release(&c->f);
-        free(c->jac);
         free(c->passive);
         free(c);
         ls->content = NULL;
@@ -325,14 +344,10 @@ SUNLinearSolver tvsim__newton_solver(int n, SUNContext ctx)
     if (!ls) return NULL;
     newton_content *c = calloc(1, sizeof *c);
     if (c) {
-        c->jac = calloc((size_t)n * (size_t)n, sizeof(double));
         c->passive = calloc((size_t)n, 1);
     }
-    if (!c || !c->jac || !c->passive || tvsim__block_lu_init(&c->f, n) != 0) {
-        if (c) {
-            free(c->jac);
-            free(c->passive);
-        }
+    if (!c || !c->passive || tvsim__block_lu_init(&c->f, n) != 0) {
+        if (c) free(c->passive);
         free(c);
         SUNLinSolFreeEmpty(ls);
         return NULL;
@@ -385,9 +400,10 @@ int tvsim__newton_linsys(SUNLinearSolver ls, void *cvode_mem, double t, N_Vector
         double min_inc =
             fnorm != 0.0 ? TVSIM__DQ_MIN_INC_MULT * fabs(h) * DBL_EPSILON * n * fnorm : 1.0;
         c->n_jac++;
+        c->factored = 0;
         for (int k = 0; k < n; k++) {
-            double *col = &c->jac[(size_t)k * (size_t)n];
-            if (c->passive[k]) { /* only passive states read this one */
+            double *col = &c->f.luc[(size_t)k * (size_t)n]; /* J: scratch until factored */
+            if (c->passive[k]) {                            /* only passive states read this one */
                 memset(col, 0, sizeof(double) * (size_t)n);
                 continue;
             }
@@ -402,7 +418,7 @@ int tvsim__newton_linsys(SUNLinearSolver ls, void *cvode_mem, double t, N_Vector
             for (int i = 0; i < n; i++)
                 col[i] = inv * (f1[i] - f0[i]); /* N_VLinearSum(a, x, -a, y) */
         }
-        tvsim__block_lu_analyze(&c->f, c->jac);
+        tvsim__block_lu_analyze(&c->f, c->f.luc);
     }
     *jcur = !jok;
     c->gamma = gamma;

@@ -17,8 +17,10 @@ typedef struct tvsim__block_lu {
     int *core;         /* [n] core variables, increasing */
     int *leaf;         /* [n] peeled variables in the order they are solved */
     int *piv;          /* [n] row pivots of the core LU */
+    int *src;          /* [n] the solve's z_a = b[src[a]]: core and pivots' order */
     double *jcc;       /* [n * n] J of the core, row-major n_core x n_core */
     double *lu;        /* [n * n] LU of M's core, row-major */
+    double *luc;       /* [n * n] the same LU column-major, for the solve */
     double *leaf_jjj;  /* [n] J_jj of each peeled variable */
     double *leaf_diag; /* [n] 1 - gamma J_jj */
     double *inv_pivot; /* [n] 1 / the core LU's pivots */
@@ -26,14 +28,15 @@ typedef struct tvsim__block_lu {
     int *row_col;      /* [n * n] ... row_col / row_val */
     double *row_val;   /* [n * n] */
     double gamma;
-    double *work;          /* [2 n] */
+    double *work;          /* [n] */
     unsigned char *active; /* [n] */
 } tvsim__block_lu;
 
 int tvsim__block_lu_init(tvsim__block_lu *f, int n);
 void tvsim__block_lu_release(tvsim__block_lu *f);
 /* Find the core and the peel order from J's off-diagonal zeros (j column-major,
- * leading dimension n, as SUNDIALS stores it) and keep the entries needed. */
+ * leading dimension n, as SUNDIALS stores it) and keep the entries needed.
+ * j may be f->luc, which the next factorisation overwrites. */
 void tvsim__block_lu_analyze(tvsim__block_lu *f, const double *j);
 /* Factor M = I - gamma J for the J last analysed; 0, or 1 + the index of
  * the variable whose pivot is zero (M singular). */

@@ -219,6 +219,8 @@ static void test_against_sundials_dense(void)
     CHECK(ours && theirs, "solvers created");
     CHECK(SUNLinSolGetType(ours) == SUNLINEARSOLVER_DIRECT, "direct solver");
     CHECK(SUNLinSolInitialize(ours) == 0 && SUNLinSolInitialize(theirs) == 0, "initialised");
+    /* No factorisation yet (or J's columns in its place): recoverable, not garbage. */
+    CHECK(SUNLinSolSolve(ours, a, x1, b, 0.0) == SUNLS_PACKAGE_FAIL_REC, "solve before a setup");
     for (int trial = 0; trial < 50; trial++) {
         double j[23 * 23];
         planted_jacobian(n, trial % 12, 0.3, j);
