@@ -71,5 +71,9 @@ int tvsim__newton_core_size(SUNLinearSolver ls);
  * optimised copies of the serial operations CVODE uses, same arithmetic
  * (nvector.c). */
 void tvsim__nvector_fast_ops(N_Vector v);
+/* The same with the element-by-element operations compiled for instruction
+ * set isa (TVSIM__ISA_*, session.h; < 0: the widest the CPU has), for tests:
+ * every one gives the same bits. Returns the set, or -1 if the CPU lacks it. */
+int tvsim__nvector_fast_ops_isa(N_Vector v, int isa);
 
 #endif

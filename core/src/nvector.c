@@ -7,6 +7,7 @@
  * the integration is unchanged to the last bit (docs/scenario.md "Newton
  * matrix"). */
 #include "newton.h"
+#include "session.h"
 
 #include <math.h>
 
@@ -15,7 +16,12 @@
 #define LEN(v)  ((int)NV_LENGTH_S(v))
 #define DATA(v) NV_DATA_S(v)
 
-static void linear_sum(double a, N_Vector x, double b, N_Vector y, N_Vector z)
+/* The element-by-element operations are compiled once per instruction set
+ * (below); the reductions (dot, norms, min) stay as they are: a wider sum
+ * would add in another order. */
+#define ELEMENTWISE static inline __attribute__((always_inline))
+
+ELEMENTWISE void linear_sum_body(double a, N_Vector x, double b, N_Vector y, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x), *yd = DATA(y);
@@ -40,7 +46,7 @@ static void linear_sum(double a, N_Vector x, double b, N_Vector y, N_Vector z)
     }
 }
 
-static void set_const(double c, N_Vector z)
+ELEMENTWISE void set_const_body(double c, N_Vector z)
 {
     int n = LEN(z);
     double *zd = DATA(z);
@@ -48,7 +54,7 @@ static void set_const(double c, N_Vector z)
         zd[i] = c;
 }
 
-static void prod(N_Vector x, N_Vector y, N_Vector z)
+ELEMENTWISE void prod_body(N_Vector x, N_Vector y, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x), *yd = DATA(y);
@@ -57,7 +63,7 @@ static void prod(N_Vector x, N_Vector y, N_Vector z)
         zd[i] = xd[i] * yd[i];
 }
 
-static void quotient(N_Vector x, N_Vector y, N_Vector z)
+ELEMENTWISE void quotient_body(N_Vector x, N_Vector y, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x), *yd = DATA(y);
@@ -66,7 +72,7 @@ static void quotient(N_Vector x, N_Vector y, N_Vector z)
         zd[i] = xd[i] / yd[i];
 }
 
-static void scale(double c, N_Vector x, N_Vector z)
+ELEMENTWISE void scale_body(double c, N_Vector x, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x);
@@ -75,7 +81,7 @@ static void scale(double c, N_Vector x, N_Vector z)
         zd[i] = c * xd[i];
 }
 
-static void absolute(N_Vector x, N_Vector z)
+ELEMENTWISE void absolute_body(N_Vector x, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x);
@@ -84,7 +90,7 @@ static void absolute(N_Vector x, N_Vector z)
         zd[i] = fabs(xd[i]);
 }
 
-static void inverse(N_Vector x, N_Vector z)
+ELEMENTWISE void inverse_body(N_Vector x, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x);
@@ -93,7 +99,7 @@ static void inverse(N_Vector x, N_Vector z)
         zd[i] = 1.0 / xd[i];
 }
 
-static void add_const(N_Vector x, double b, N_Vector z)
+ELEMENTWISE void add_const_body(N_Vector x, double b, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x);
@@ -150,7 +156,7 @@ static double min_value(N_Vector x)
     return m;
 }
 
-static void compare(double c, N_Vector x, N_Vector z)
+ELEMENTWISE void compare_body(double c, N_Vector x, N_Vector z)
 {
     int n = LEN(z);
     const double *xd = DATA(x);
@@ -175,7 +181,7 @@ static sunbooleantype inv_test(N_Vector x, N_Vector z)
 }
 
 /* z = sum c_i X_i, as SUNDIALS' fallback: c_0 X_0, then z += c_i X_i. */
-static int linear_combination(int nvec, double *c, N_Vector *x, N_Vector z)
+ELEMENTWISE int linear_combination_body(int nvec, double *c, N_Vector *x, N_Vector z)
 {
     int n = LEN(z);
     double *zd = DATA(z);
@@ -192,7 +198,7 @@ static int linear_combination(int nvec, double *c, N_Vector *x, N_Vector z)
 }
 
 /* Z_i = a_i x + Y_i. */
-static int scale_add_multi(int nvec, double *a, N_Vector x, N_Vector *y, N_Vector *z)
+ELEMENTWISE int scale_add_multi_body(int nvec, double *a, N_Vector x, N_Vector *y, N_Vector *z)
 {
     int n = LEN(x);
     const double *xd = DATA(x);
@@ -205,25 +211,111 @@ static int scale_add_multi(int nvec, double *a, N_Vector x, N_Vector *y, N_Vecto
     return 0;
 }
 
-static int scale_array(int nvec, double *c, N_Vector *x, N_Vector *z)
+ELEMENTWISE int scale_array_body(int nvec, double *c, N_Vector *x, N_Vector *z)
 {
     for (int i = 0; i < nvec; i++)
-        scale(c[i], x[i], z[i]);
+        scale_body(c[i], x[i], z[i]);
     return 0;
 }
 
-void tvsim__nvector_fast_ops(N_Vector v)
+/* Each element-by-element operation for the baseline x86-64, AVX2 and
+ * AVX-512: element i of the result is the same expression of element i of
+ * the operands in every clone, and without FMA (the build is ISO C17, so
+ * -ffp-contract=off) each rounds alike, so every clone gives the same bits
+ * (tests/unit/test_nvector.c checks each against SUNDIALS'). */
+#define CLONES(SUFFIX, ATTR)                                                                       \
+    ATTR static void linear_sum##SUFFIX(double a, N_Vector x, double b, N_Vector y, N_Vector z)    \
+    {                                                                                              \
+        linear_sum_body(a, x, b, y, z);                                                            \
+    }                                                                                              \
+    ATTR static void set_const##SUFFIX(double c, N_Vector z)                                       \
+    {                                                                                              \
+        set_const_body(c, z);                                                                      \
+    }                                                                                              \
+    ATTR static void prod##SUFFIX(N_Vector x, N_Vector y, N_Vector z)                              \
+    {                                                                                              \
+        prod_body(x, y, z);                                                                        \
+    }                                                                                              \
+    ATTR static void quotient##SUFFIX(N_Vector x, N_Vector y, N_Vector z)                          \
+    {                                                                                              \
+        quotient_body(x, y, z);                                                                    \
+    }                                                                                              \
+    ATTR static void scale##SUFFIX(double c, N_Vector x, N_Vector z)                               \
+    {                                                                                              \
+        scale_body(c, x, z);                                                                       \
+    }                                                                                              \
+    ATTR static void absolute##SUFFIX(N_Vector x, N_Vector z)                                      \
+    {                                                                                              \
+        absolute_body(x, z);                                                                       \
+    }                                                                                              \
+    ATTR static void inverse##SUFFIX(N_Vector x, N_Vector z)                                       \
+    {                                                                                              \
+        inverse_body(x, z);                                                                        \
+    }                                                                                              \
+    ATTR static void add_const##SUFFIX(N_Vector x, double b, N_Vector z)                           \
+    {                                                                                              \
+        add_const_body(x, b, z);                                                                   \
+    }                                                                                              \
+    ATTR static void compare##SUFFIX(double c, N_Vector x, N_Vector z)                             \
+    {                                                                                              \
+        compare_body(c, x, z);                                                                     \
+    }                                                                                              \
+    ATTR static int linear_combination##SUFFIX(int nvec, double *c, N_Vector *x, N_Vector z)       \
+    {                                                                                              \
+        return linear_combination_body(nvec, c, x, z);                                             \
+    }                                                                                              \
+    ATTR static int scale_add_multi##SUFFIX(int nvec, double *a, N_Vector x, N_Vector *y,          \
+                                            N_Vector *z)                                           \
+    {                                                                                              \
+        return scale_add_multi_body(nvec, a, x, y, z);                                             \
+    }                                                                                              \
+    ATTR static int scale_array##SUFFIX(int nvec, double *c, N_Vector *x, N_Vector *z)             \
+    {                                                                                              \
+        return scale_array_body(nvec, c, x, z);                                                    \
+    }                                                                                              \
+    static void set_elementwise##SUFFIX(N_Vector_Ops o)                                            \
+    {                                                                                              \
+        o->nvlinearsum = linear_sum##SUFFIX;                                                       \
+        o->nvconst = set_const##SUFFIX;                                                            \
+        o->nvprod = prod##SUFFIX;                                                                  \
+        o->nvdiv = quotient##SUFFIX;                                                               \
+        o->nvscale = scale##SUFFIX;                                                                \
+        o->nvabs = absolute##SUFFIX;                                                               \
+        o->nvinv = inverse##SUFFIX;                                                                \
+        o->nvaddconst = add_const##SUFFIX;                                                         \
+        o->nvcompare = compare##SUFFIX;                                                            \
+        o->nvlinearcombination = linear_combination##SUFFIX;                                       \
+        o->nvscaleaddmulti = scale_add_multi##SUFFIX;                                              \
+        o->nvscalevectorarray = scale_array##SUFFIX;                                               \
+    }
+
+CLONES(_baseline, )
+/* Chosen by a plain branch, not an ifunc (ThreadSanitizer, see session.c). */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define TVSIM__NV_WIDE 1
+CLONES(_avx2, __attribute__((target("avx2"))))
+CLONES(_avx512f, __attribute__((target("avx512f,prefer-vector-width=512"))))
+#else
+#define TVSIM__NV_WIDE 0
+#endif
+
+int tvsim__nvector_fast_ops_isa(N_Vector v, int isa)
 {
-    if (!v || N_VGetVectorID(v) != SUNDIALS_NVEC_SERIAL) return;
+    if (!v || N_VGetVectorID(v) != SUNDIALS_NVEC_SERIAL) return -1;
+    if (isa < 0) /* the widest this CPU has */
+        isa = tvsim__output_isa_supported(TVSIM__ISA_AVX512F) ? TVSIM__ISA_AVX512F
+              : tvsim__output_isa_supported(TVSIM__ISA_AVX2)  ? TVSIM__ISA_AVX2
+                                                              : TVSIM__ISA_BASELINE;
+    if (!tvsim__output_isa_supported(isa)) return -1;
     N_Vector_Ops o = v->ops;
-    o->nvlinearsum = linear_sum;
-    o->nvconst = set_const;
-    o->nvprod = prod;
-    o->nvdiv = quotient;
-    o->nvscale = scale;
-    o->nvabs = absolute;
-    o->nvinv = inverse;
-    o->nvaddconst = add_const;
+#if TVSIM__NV_WIDE
+    if (isa == TVSIM__ISA_AVX512F)
+        set_elementwise_avx512f(o);
+    else if (isa == TVSIM__ISA_AVX2)
+        set_elementwise_avx2(o);
+    else
+#endif
+        set_elementwise_baseline(o);
     o->nvdotprod = dot;
     o->nvdotprodlocal = dot;
     o->nvmaxnorm = max_norm;
@@ -232,10 +324,12 @@ void tvsim__nvector_fast_ops(N_Vector v)
     o->nvwsqrsumlocal = wsqr_sum;
     o->nvmin = min_value;
     o->nvminlocal = min_value;
-    o->nvcompare = compare;
     o->nvinvtest = inv_test;
     o->nvinvtestlocal = inv_test;
-    o->nvlinearcombination = linear_combination;
-    o->nvscaleaddmulti = scale_add_multi;
-    o->nvscalevectorarray = scale_array;
+    return isa;
+}
+
+void tvsim__nvector_fast_ops(N_Vector v)
+{
+    tvsim__nvector_fast_ops_isa(v, -1);
 }

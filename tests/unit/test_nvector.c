@@ -3,14 +3,21 @@
  * ones CVODE calls), so the integration is unchanged: every operation on
  * random vectors with zeros, signs and magnitudes mixed, every pair of the
  * coefficients SUNDIALS treats specially (±1, 0, a == ±b) and the aliasings
- * CVODE uses (z == x, z == y); and a clone keeps the optimised operations. */
+ * CVODE uses (z == x, z == y); and a clone keeps the optimised operations.
+ * For each instruction set the CPU has (the element-by-element operations
+ * are compiled for each), at lengths around their vector widths. */
 #include <nvector/nvector_serial.h>
 
 #include "newton.h"
+#include "session.h"
 #include "testutil.h"
 
-#define N    23
-#define NVEC 5
+#define N_MAX 64
+#define NVEC  5
+
+/* The vectors' length and the instruction set of the optimised operations:
+ * every set the CPU has, at lengths around its vector widths. */
+static int N = 23, isa = TVSIM__ISA_BASELINE;
 
 static unsigned long long rng_state = 0x2545f4914f6cdd1dull;
 
@@ -40,7 +47,7 @@ typedef struct {
 static pair new_pair(void)
 {
     pair p = {N_VNew_Serial(N, ctx), N_VNew_Serial(N, ctx)};
-    tvsim__nvector_fast_ops(p.fast);
+    if (tvsim__nvector_fast_ops_isa(p.fast, isa) != isa) CHECK(0, "instruction set %d", isa);
     for (int i = 0; i < N; i++)
         NV_Ith_S(p.lib, i) = NV_Ith_S(p.fast, i) = random_value();
     return p;
@@ -230,10 +237,34 @@ static void check_clone(void)
 int main(void)
 {
     if (SUNContext_Create(NULL, &ctx) != 0) return 1;
-    check_linear_sum();
-    check_elementwise();
-    check_fused();
-    check_clone();
+    static const int lengths[] = {1, 2, 3, 7, 8, 9, 13, 16, 19, 23, 31, 33, N_MAX};
+    int sets = 0;
+    for (isa = 0; isa < TVSIM__ISA_COUNT; isa++) {
+        if (!tvsim__output_isa_supported(isa)) continue;
+        sets++;
+        for (size_t l = 0; l < sizeof lengths / sizeof lengths[0]; l++) {
+            N = lengths[l];
+            int failed = tu_failed;
+            check_linear_sum();
+            check_elementwise();
+            check_fused();
+            check_clone();
+            CHECK(tu_failed == failed, "instruction set %d, length %d: the bits differ", isa, N);
+        }
+    }
+    CHECK(sets >= 1, "instruction sets checked: %d", sets);
+    /* The default is the widest the CPU has. */
+    N_Vector v = N_VNew_Serial(3, ctx), w = N_VNew_Serial(3, ctx);
+    tvsim__nvector_fast_ops(v);
+    int widest = tvsim__nvector_fast_ops_isa(w, -1);
+    CHECK(widest >= 0 && tvsim__output_isa_supported(widest) &&
+              v->ops->nvlinearsum == w->ops->nvlinearsum,
+          "default operations: the widest set (%d)", widest);
+    for (int i = widest + 1; i < TVSIM__ISA_COUNT; i++)
+        CHECK(!tvsim__output_isa_supported(i), "set %d is wider than the default", i);
+    CHECK(tvsim__nvector_fast_ops_isa(NULL, 0) == -1, "no vector: -1");
+    N_VDestroy(v);
+    N_VDestroy(w);
     SUNContext_Free(&ctx);
     return tu_finish();
 }
