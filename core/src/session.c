@@ -123,29 +123,52 @@ static void keep_range(tvsim_session *s, const double *v)
     }
 }
 
+/* The manoeuvre's phases that began by ts, looked up only when one is due. */
+static void phases_due(tvsim_session *s, double ts)
+{
+    if (s->next_phase_t > ts + 1e-9) return;
+    double phase_t[8];
+    const char *phase_name[8];
+    int n_phase = tvsim__driver_phases(s, phase_t, phase_name, 8);
+    while (s->driver.next_phase < n_phase && phase_t[s->driver.next_phase] <= ts + 1e-9) {
+        tvsim__session_event(s, phase_t[s->driver.next_phase], TVSIM_EVENT_PHASE, "%s",
+                             phase_name[s->driver.next_phase]);
+        s->driver.next_phase++;
+    }
+    s->next_phase_t = s->driver.next_phase < n_phase ? phase_t[s->driver.next_phase] : INFINITY;
+}
+
+/* A saturation event when the sample at ts has the flag the last one had not. */
+static void saturation_due(tvsim_session *s, double ts)
+{
+    if (s->sample_saturated == s->last_saturated) return;
+    tvsim__session_event(s, ts, TVSIM_EVENT_SATURATION,
+                         s->sample_saturated ? "torque vectoring saturated"
+                                             : "torque vectoring within limits");
+    s->last_saturated = s->sample_saturated;
+}
+
 /* The sample at ts is in its ring slot: count it and announce what happened by ts. */
 static void sample_done(tvsim_session *s, double ts)
 {
     s->sample_count++;
     s->next_sample++;
     s->steps_since_sample = 0;
-    if (s->next_phase_t <= ts + 1e-9) { /* the manoeuvre's phases, looked up only when one is due */
-        double phase_t[8];
-        const char *phase_name[8];
-        int n_phase = tvsim__driver_phases(s, phase_t, phase_name, 8);
-        while (s->driver.next_phase < n_phase && phase_t[s->driver.next_phase] <= ts + 1e-9) {
-            tvsim__session_event(s, phase_t[s->driver.next_phase], TVSIM_EVENT_PHASE, "%s",
-                                 phase_name[s->driver.next_phase]);
-            s->driver.next_phase++;
-        }
-        s->next_phase_t = s->driver.next_phase < n_phase ? phase_t[s->driver.next_phase] : INFINITY;
-    }
-    if (s->sample_saturated != s->last_saturated) {
-        tvsim__session_event(s, ts, TVSIM_EVENT_SATURATION,
-                             s->sample_saturated ? "torque vectoring saturated"
-                                                 : "torque vectoring within limits");
-        s->last_saturated = s->sample_saturated;
-    }
+    phases_due(s, ts);
+    saturation_due(s, ts);
+}
+
+/* n samples from ts_first to ts_last, all with the flag sample_saturated, are
+ * in their slots: the events sample_done would announce sample by sample, in
+ * the same order (the flag can only change at the first). */
+static void samples_done(tvsim_session *s, long n, double ts_first, double ts_last)
+{
+    s->sample_count += (size_t)n;
+    s->next_sample += n;
+    s->steps_since_sample = 0;
+    phases_due(s, ts_first);
+    saturation_due(s, ts_first);
+    phases_due(s, ts_last);
 }
 
 /* The sample at s->t from the model at (s->t, s->y). */
@@ -504,77 +527,172 @@ static inline __attribute__((always_inline)) void node_coefficients(const tvsim_
     }
 }
 
-/* Channels per block of the interpolation: the block's sums stay in registers
- * over every node, and each sample is written once, straight into its slot. */
+/* Channels per block of the interpolation: a block's node rows stay in
+ * registers while it is written into every sample of a run. */
 #define TVSIM__INTERP_BLOCK 8
+/* Samples per pass over the blocks: their rows (about 600 bytes each for a
+ * vehicle) stay in the L1 cache while every block is written into them. */
+#define TVSIM__INTERP_RUN 32
 
 /* A block as one vector (GCC's vector extension): four xmm registers on the
  * baseline, two ymm with AVX2, one zmm with AVX-512; element by element the
  * same operations, whatever the registers. */
 typedef double tvsim__block_v __attribute__((vector_size(8 * TVSIM__INTERP_BLOCK)));
+typedef long long tvsim__mask_v __attribute__((vector_size(8 * TVSIM__INTERP_BLOCK)));
 
-/* One block of channels from k: the same operations in the same order
- * wherever the block starts, so blocks may overlap. */
-static inline __attribute__((always_inline)) void interp_block(const double *f, size_t nc, size_t k,
-                                                               const double *c, int m, double *out)
+/* The lanes of an 8-bit mask as a vector mask (all ones where set). */
+static inline __attribute__((always_inline)) void lanes(unsigned bits, tvsim__mask_v *v)
 {
-    tvsim__block_v a, row;
-    memcpy(&row, &f[k], sizeof row); /* unaligned loads and stores */
-    a = c[0] * row;
-    for (int j = 1; j < m; j++) {
-        memcpy(&row, &f[(size_t)j * nc + k], sizeof row);
-        a += c[j] * row;
-    }
-    memcpy(&out[k], &a, sizeof a);
+    for (int e = 0; e < TVSIM__INTERP_BLOCK; e++)
+        (*v)[e] = bits >> e & 1 ? -1LL : 0;
 }
 
-/* Every channel that is not copied from m nodes, in the step's blocks
- * (step_prepare); m a constant where inlined, so the loop over the nodes
- * unrolls and the coefficients stay in registers. */
+/* a's lanes of mask taken from v: a bitwise select, exact. */
 static inline __attribute__((always_inline)) void
-interp_channels(const tvsim_session *s, const double *c, int m, double *out)
+select_lanes(tvsim__block_v *a, const tvsim__block_v *v, const tvsim__mask_v *mask)
+{
+    *a = (tvsim__block_v)(((tvsim__mask_v)*a & ~*mask) | ((tvsim__mask_v)*v & *mask));
+}
+
+/* One block with copied or time lanes at n samples: interpolated (when
+ * interp), the copied lanes node 0's value, the time lanes (when time) the
+ * sample time. interp and time constants where inlined. */
+static inline __attribute__((always_inline)) void
+interp_samples(const double (*c)[TVSIM__INTERP_RUN], const double *ts, int n, int m,
+               const tvsim__block_v *row, const tvsim__mask_v *copy_mask,
+               const tvsim__mask_v *time_mask, int interp, int time, double *o, size_t nc)
+{
+    for (int i = 0; i < n; i++, o += nc) {
+        tvsim__block_v a = row[0];
+        if (interp) {
+            a = c[0][i] * row[0];
+            for (int j = 1; j < m; j++)
+                a += c[j][i] * row[j];
+            select_lanes(&a, &row[0], copy_mask);
+        }
+        if (time) {
+            tvsim__block_v t = {0};
+            t += ts[i];
+            select_lanes(&a, &t, time_mask);
+        }
+        memcpy(o, &a, sizeof a);
+    }
+}
+
+/* Every channel at n samples (rows out, n_channels apart) with coefficients
+ * c[j][i] of node j at sample i from m nodes: block by block, each block's m
+ * node rows loaded once and the samples walked. An interpolated channel is
+ * c_0 f_0 + c_1 f_1 + ... in that order, as for one sample alone, so a run
+ * gives the bits that sample by sample would, and blocks may overlap. The
+ * copied lanes take node 0's value, the time lanes the sample time. m a
+ * constant where inlined, so the loops over the nodes unroll. */
+static inline __attribute__((always_inline)) void
+interp_channels(const tvsim_session *s, const double (*c)[TVSIM__INTERP_RUN], const double *ts,
+                int n, int m, double *out)
 {
     const double *f = s->node_out;
     const size_t nc = (size_t)s->n_channels;
     if (nc < TVSIM__INTERP_BLOCK) {
-        for (size_t k = 0; k < nc; k++) {
-            double a = c[0] * f[k];
-            for (int j = 1; j < m; j++)
-                a += c[j] * f[(size_t)j * nc + k];
-            out[k] = a;
+        for (int i = 0; i < n; i++) {
+            double *o = &out[(size_t)i * nc];
+            for (size_t k = 0; k < nc; k++) {
+                double a = c[0][i] * f[k];
+                for (int j = 1; j < m; j++)
+                    a += c[j][i] * f[(size_t)j * nc + k];
+                o[k] = a;
+            }
+            for (int j = 0; j < s->n_copied;
+                 j++) /* held exactly: a sum of equal values may not be */
+                o[s->copied[j]] = f[s->copied[j]];
+            for (int j = 0; j < s->n_time_channels; j++)
+                o[s->time_channel[j]] = ts[i];
         }
         return;
     }
-    const short *block = s->block;
-    const int n_blocks = s->n_blocks;
-    for (int b = 0; b < n_blocks; b++)
-        interp_block(f, nc, (size_t)block[b], c, m, out);
+    for (int b = 0; b < s->n_blocks; b++) {
+        const size_t k = (size_t)s->block[b];
+        tvsim__block_v row[TVSIM__OUT_NODES_MAX];
+        for (int j = 0; j < m; j++)
+            memcpy(&row[j], &f[(size_t)j * nc + k], sizeof row[j]); /* unaligned loads */
+        double *o = &out[k];
+        const unsigned copy = s->block_copy[b], time = s->block_time[b];
+        if (!copy && !time) { /* every lane interpolated: most blocks */
+            for (int i = 0; i < n; i++, o += nc) {
+                tvsim__block_v a = c[0][i] * row[0];
+                for (int j = 1; j < m; j++)
+                    a += c[j][i] * row[j];
+                memcpy(o, &a, sizeof a); /* and stores */
+            }
+            continue;
+        }
+        /* Copied lanes held exactly (a sum of equal values may not be), time
+         * lanes the sample time. */
+        tvsim__mask_v copy_mask = {0}, time_mask = {0};
+        lanes(copy, &copy_mask);
+        lanes(time, &time_mask);
+        if ((copy | time) == (1u << TVSIM__INTERP_BLOCK) - 1) /* nothing to interpolate */
+            interp_samples(c, ts, n, m, row, &copy_mask, &time_mask, 0, time != 0, o, nc);
+        else if (!time)
+            interp_samples(c, ts, n, m, row, &copy_mask, &time_mask, 1, 0, o, nc);
+        else
+            interp_samples(c, ts, n, m, row, &copy_mask, &time_mask, 1, 1, o, nc);
+    }
 }
 
-static inline __attribute__((always_inline)) void interpolate_body(const tvsim_session *s, double t,
-                                                                   double *out)
+/* Lagrange coefficients (node_coefficients) of r samples' times ts, as
+ * c[j][i]: the same operations in the same order, the samples side by side. */
+static inline __attribute__((always_inline)) void run_coefficients(const tvsim_session *s,
+                                                                   const double *ts, int r, int m,
+                                                                   double (*c)[TVSIM__INTERP_RUN])
 {
-    double c[TVSIM__OUT_NODES];
-    const double *f = s->node_out;
-    node_coefficients(s, t, c);
+    double before[TVSIM__INTERP_RUN], after[TVSIM__INTERP_RUN],
+        d[TVSIM__OUT_NODES_MAX][TVSIM__INTERP_RUN];
+    for (int i = 0; i < r; i++)
+        before[i] = after[i] = 1.0;
+    for (int j = 0; j < m; j++)
+        for (int i = 0; i < r; i++) {
+            d[j][i] = ts[i] - s->node_t[j];
+            c[j][i] = before[i];
+            before[i] *= d[j][i];
+        }
+    for (int j = m - 1; j >= 0; j--)
+        for (int i = 0; i < r; i++) {
+            c[j][i] *= after[i] * s->node_w[j];
+            after[i] *= d[j][i];
+        }
+}
+
+/* The samples k0 .. k0 + n - 1 of the open step, interpolated into rows out
+ * (n_channels apart): TVSIM__INTERP_RUN samples a pass. */
+static inline __attribute__((always_inline)) void interpolate_m(const tvsim_session *s, long k0,
+                                                                long n, int m, double *out)
+{
+    const size_t nc = (size_t)s->n_channels;
+    double c[TVSIM__OUT_NODES_MAX][TVSIM__INTERP_RUN], ts[TVSIM__INTERP_RUN];
+    for (long i0 = 0; i0 < n; i0 += TVSIM__INTERP_RUN) {
+        const int r = n - i0 < TVSIM__INTERP_RUN ? (int)(n - i0) : TVSIM__INTERP_RUN;
+        for (int i = 0; i < r; i++)
+            ts[i] = sample_time(s, k0 + i0 + i);
+        run_coefficients(s, ts, r, m, c);
+        interp_channels(s, c, ts, r, m, &out[(size_t)i0 * nc]);
+    }
+}
+
+static inline __attribute__((always_inline)) void interpolate_body(const tvsim_session *s, long k0,
+                                                                   long n, double *out)
+{
     switch (s->step_nodes) { /* TVSIM__OUT_NODES_MIN to _MAX (step_prepare) */
     case 3:
-        interp_channels(s, c, 3, out);
+        interpolate_m(s, k0, n, 3, out);
         break;
     case 4:
-        interp_channels(s, c, 4, out);
-        break;
-    case 5:
-        interp_channels(s, c, 5, out);
+        interpolate_m(s, k0, n, 4, out);
         break;
     default:
-        interp_channels(s, c, s->step_nodes, out);
+        assert(s->step_nodes == 5);
+        interpolate_m(s, k0, n, 5, out);
         break;
     }
-    for (int i = 0; i < s->n_copied; i++) /* held exactly: a sum of equal values may not be */
-        out[s->copied[i]] = f[s->copied[i]];
-    for (int i = 0; i < s->n_time_channels; i++)
-        out[s->time_channel[i]] = t;
 }
 
 /* The same interpolation for the baseline x86-64, AVX2 (a block is two ymm
@@ -586,38 +704,38 @@ static inline __attribute__((always_inline)) void interpolate_body(const tvsim_s
  * program is relocated, before ThreadSanitizer's runtime is up, and crashes it. */
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #define TVSIM__OUT_WIDE 1
-__attribute__((target("avx2"))) static void interpolate_avx2(const tvsim_session *s, double t,
-                                                             double *out)
+__attribute__((target("avx2"))) static void interpolate_avx2(const tvsim_session *s, long k0,
+                                                             long n, double *out)
 {
-    interpolate_body(s, t, out);
+    interpolate_body(s, k0, n, out);
 }
 __attribute__((target("avx512f,prefer-vector-width=512"))) static void
-interpolate_avx512f(const tvsim_session *s, double t, double *out)
+interpolate_avx512f(const tvsim_session *s, long k0, long n, double *out)
 {
-    interpolate_body(s, t, out);
+    interpolate_body(s, k0, n, out);
 }
 #else
 #define TVSIM__OUT_WIDE 0
 #endif
 
-static void interpolate_baseline(const tvsim_session *s, double t, double *out)
+static void interpolate_baseline(const tvsim_session *s, long k0, long n, double *out)
 {
-    interpolate_body(s, t, out);
+    interpolate_body(s, k0, n, out);
 }
 
-static void interpolate(const tvsim_session *s, double t, double *out)
+static void interpolate(const tvsim_session *s, long k0, long n, double *out)
 {
 #if TVSIM__OUT_WIDE
     if (s->out_isa == TVSIM__ISA_AVX512F) {
-        interpolate_avx512f(s, t, out);
+        interpolate_avx512f(s, k0, n, out);
         return;
     }
     if (s->out_isa == TVSIM__ISA_AVX2) {
-        interpolate_avx2(s, t, out);
+        interpolate_avx2(s, k0, n, out);
         return;
     }
 #endif
-    interpolate_baseline(s, t, out);
+    interpolate_baseline(s, k0, n, out);
 }
 
 int tvsim__output_isa_supported(int isa)
@@ -697,6 +815,7 @@ static void step_prepare(tvsim_session *s)
                   : q + 1 > TVSIM__OUT_NODES_MAX ? TVSIM__OUT_NODES_MAX
                                                  : q + 1;
     long n = step_samples(s);
+    s->step_k_end = s->next_sample + n;
     const int lobatto = !s->step_stop && s->start_smooth;
     const int shared = lobatto && s->end_row >= 0; /* node 0: the last step's end node */
     const int prev_end = s->end_row, prev_sat = s->end_sat;
@@ -797,19 +916,27 @@ static void step_prepare(tvsim_session *s)
                      8 * DBL_EPSILON * fmax(fabs(lo), fabs(hi)) + TVSIM__OUT_FLOOR;
         if (!(fabs(p - f_check[k]) <= tol)) goto exact;
     }
-    /* Blocks of 8 channels over the interpolated ones: each starts at the
-     * first channel not yet covered (at most nc - 8, so it may overlap the
-     * one before); a run of copied channels between them is skipped. */
+    /* Blocks of 8 channels over every channel, the last at nc - 8 (it may
+     * overlap the one before), each with its copied and time lanes. */
     s->n_blocks = 0;
-    for (int k = 0, i = 0; k < (int)nc; k++) {
-        while (i < s->n_copied && s->copied[i] < k)
-            i++;
-        int copied =
-            (i < s->n_copied && s->copied[i] == k) || s->channels[k].interp == TVSIM__INTERP_TIME;
-        if (copied) continue;
-        int at = k + TVSIM__INTERP_BLOCK <= (int)nc ? k : (int)nc - TVSIM__INTERP_BLOCK;
-        s->block[s->n_blocks++] = (short)at;
-        k = at + TVSIM__INTERP_BLOCK - 1;
+    if (nc >= TVSIM__INTERP_BLOCK) {
+        unsigned char kind[TVSIM__MAX_CHANNELS]; /* 0 interpolated, 1 copied, 2 time */
+        memset(kind, 0, nc);
+        for (int i = 0; i < s->n_copied; i++)
+            kind[s->copied[i]] = 1;
+        for (int i = 0; i < s->n_time_channels; i++)
+            kind[s->time_channel[i]] = 2;
+        for (size_t k = 0; k < nc; k += TVSIM__INTERP_BLOCK) {
+            size_t at = k + TVSIM__INTERP_BLOCK <= nc ? k : nc - TVSIM__INTERP_BLOCK;
+            unsigned copy = 0, time = 0;
+            for (int e = 0; e < TVSIM__INTERP_BLOCK; e++) {
+                copy |= (unsigned)(kind[at + (size_t)e] == 1) << e;
+                time |= (unsigned)(kind[at + (size_t)e] == 2) << e;
+            }
+            s->block[s->n_blocks] = (short)at;
+            s->block_copy[s->n_blocks] = (unsigned char)copy;
+            s->block_time[s->n_blocks++] = (unsigned char)time;
+        }
     }
     s->node_saturated = sat[0];
     s->out_failed = 0;
@@ -820,19 +947,51 @@ exact:
     s->stats_done.exact_steps++;
 }
 
-/* The sample at ts inside the open step. */
-static void emit_step_sample(tvsim_session *s, double ts)
+/* How many of the open step's samples from next_sample (at ts <= t_lim) on
+ * can be interpolated in one run: up to the step's last sample, the check
+ * sample (the model's own), the last sample at or before t_lim and the end of
+ * the ring's free slots (contiguous: up to the ring's last slot). */
+static long run_length(const tvsim_session *s, double t_lim)
 {
-    assert(s->sample_count < s->sample_cap);
+    const long k0 = s->next_sample;
+    long k1 = s->step_k_end; /* the first sample past the step */
+    if (s->check_sample >= k0 && s->check_sample < k1) k1 = s->check_sample;
+    /* The first sample after t_lim from k = t_lim * rate, moved to the exact
+     * boundary of the test the advance makes sample by sample. */
+    double guess = floor(t_lim * s->sc->sample_rate) + 1.0;
+    long k = guess <= (double)k0 ? k0 : guess >= (double)k1 ? k1 : (long)guess;
+    while (k > k0 + 1 && sample_time(s, k - 1) > t_lim)
+        k--;
+    while (k < k1 && sample_time(s, k) <= t_lim)
+        k++;
+    const size_t slot = (s->sample_head + s->sample_count) % s->sample_cap;
+    const size_t room = s->sample_cap - s->sample_count, to_end = s->sample_cap - slot;
+    const size_t fit = room < to_end ? room : to_end;
+    long n = k - k0;
+    return (size_t)n > fit ? (long)fit : n;
+}
+
+/* The samples inside the open step from ts (the next, at or before t_lim):
+ * the check sample, one sample from the model in a step that is not
+ * interpolated, or a run of interpolated ones. Returns the last one's time. */
+static double emit_step_samples(tvsim_session *s, double ts, double t_lim)
+{
+    assert(s->sample_count < s->sample_cap && ts <= t_lim);
     double *out = ring_slot(s, s->sample_count);
+    if (s->step_nodes && s->next_sample != s->check_sample) {
+        const long n = run_length(s, t_lim);
+        assert(n >= 1);
+        interpolate(s, s->next_sample, n, out);
+        s->sample_saturated = s->node_saturated;
+        const double ts_last = sample_time(s, s->next_sample + n - 1);
+        samples_done(s, n, ts, ts_last);
+        return ts_last;
+    }
     if (s->next_sample == s->check_sample) { /* evaluated as the check point */
         memcpy(out, &s->node_out[(size_t)s->check_row * (size_t)s->n_channels],
                sizeof(double) * (size_t)s->n_channels);
         s->sample_saturated = s->check_sat;
         if (!s->step_nodes) keep_range(s, out);
-    } else if (s->step_nodes) {
-        interpolate(s, ts, out);
-        s->sample_saturated = s->node_saturated;
     } else {
         step_state(s, ts, s->y_tmp);
         tvsim__model_outputs(s, ts, N_VGetArrayPointer(s->y_tmp), out);
@@ -840,6 +999,7 @@ static void emit_step_sample(tvsim_session *s, double ts)
         keep_range(s, out);
     }
     sample_done(s, ts);
+    return ts;
 }
 
 /* s->y = y(s->t) from the open step's polynomial. */
@@ -872,8 +1032,7 @@ static int advance_interpolated(tvsim_session *s, double t_end)
             int at_stop = s->step_stop && ts >= s->step_t1 - e1;
             if (ts <= s->step_t1 + e1 && !at_stop) {
                 if (ts > t_end + eps) break; /* the next advance makes it */
-                emit_step_sample(s, ts);
-                s->t = ts;
+                s->t = emit_step_samples(s, ts, t_end + eps);
                 s->y_stale = 1;
                 continue;
             }

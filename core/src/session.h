@@ -205,6 +205,7 @@ struct tvsim_session {
     int node_saturated;              /* the allocation's flag, the same at every node */
     int start_smooth;                /* the open step starts where the last ended, no stop */
     int end_row, end_sat; /* node_out's row of the channels at step_t1 and its flag, or -1 */
+    long step_k_end;      /* the first sample after the open step's */
     long check_sample;    /* the sample evaluated as the check point (row check_row), or -1 */
     int check_row, check_sat;
     int out_failed; /* the last interpolated step failed its check: exact instead */
@@ -212,8 +213,11 @@ struct tvsim_session {
     short copied[TVSIM__MAX_CHANNELS];
     int n_time_channels; /* channels that are t itself */
     short time_channel[TVSIM__MAX_CHANNELS];
-    int n_blocks; /* blocks of 8 interpolated channels, each from channel block[b] */
+    int n_blocks; /* blocks of 8 channels, each from channel block[b] */
     short block[TVSIM__MAX_CHANNELS / 8 + 1];
+    /* Each block's lanes (bit e: channel block[b] + e) that are copied, and
+     * those that are t itself; the others are interpolated. */
+    unsigned char block_copy[TVSIM__MAX_CHANNELS / 8 + 1], block_time[TVSIM__MAX_CHANNELS / 8 + 1];
     int out_isa;           /* TVSIM__ISA_*: the interpolation's instruction set */
     double *node_out;      /* TVSIM__OUT_NODES * n_channels */
     double *ch_lo, *ch_hi; /* each channel's range so far */
