@@ -430,6 +430,91 @@ static void isa_bundled(void)
     CHECK(tu_each_bundled(isa_both_rates, NULL) >= 20, "bundled scenarios found");
 }
 
+/* Reads of any size: a step's samples are made in runs, cut at the ring's
+ * end, at t_end and at the check sample, so a ring of 7 samples advanced to
+ * sample times mid-step (3, 3 and 17 samples on) and read 3 at a time must
+ * give the samples, events and statistics of one advance into the full ring,
+ * bit for bit. Every bundled scenario at 1 kHz (steps of many samples), its
+ * first 8 s. An advance to a time between samples may change CVODE's steps
+ * (its first step after a restart is sized from min(t_end, the next sample)):
+ * test_advance_read and "live" here cover those. */
+static void read_sizes(const char *path, const char *name, void *ctx)
+{
+    (void)ctx;
+    tvsim_scenario *sc = NULL;
+    tvsim_error err = {0};
+    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", path, err.message);
+        return;
+    }
+    const double rate = 1000;
+    tvsim_scenario_set_sample_rate(sc, rate);
+    if (sc->duration > 8.0) sc->duration = 8.0; /* the long steady runs: their first 8 s */
+    run big, small;
+    run_scenario(sc, 0, &big, NULL);
+    memset(&small, 0, sizeof small);
+    tvsim_session *s = NULL;
+    CHECK(tvsim_session_create(sc, &s, &err) == TVSIM_OK, "%s: session", name);
+    if (!s) {
+        free(big.data);
+        tvsim_scenario_free(sc);
+        return;
+    }
+    CHECK(tvsim_session_set_sample_capacity(s, 7) == TVSIM_OK, "%s: capacity 7", name);
+    small.width = tvsim_session_channel_count(s);
+    double *chunk = malloc(sizeof(double) * small.width * 3);
+    const long k_end = lround(tvsim_scenario_duration(sc) * rate);
+    long ring_full = 0, ticks = 0;
+    size_t cap = 0;
+    for (long k = 3; small.status == TVSIM_OK; k += ++ticks % 3 ? 3 : 17) {
+        const double to = (double)(k < k_end ? k : k_end) / rate; /* a sample's time */
+        for (;;) {
+            small.status = tvsim_session_advance(s, to);
+            ring_full += tvsim_session_pending(s) == 7;
+            size_t got;
+            while ((got = tvsim_session_read(s, chunk, 3)) > 0) {
+                if (small.n + got > cap) { /* doubling: a copy a read is quadratic */
+                    cap = 2 * (small.n + got);
+                    small.data = realloc(small.data, sizeof(double) * small.width * cap);
+                }
+                memcpy(&small.data[small.n * small.width], chunk,
+                       sizeof(double) * small.width * got);
+                small.n += got;
+            }
+            if (small.n_ev < MAX_EVENTS)
+                small.n_ev +=
+                    tvsim_session_read_events(s, &small.ev[small.n_ev], MAX_EVENTS - small.n_ev);
+            if (small.status != TVSIM_OK || tvsim_session_time(s) >= to) break;
+        }
+        if (k >= k_end) break;
+    }
+    tvsim_session_stats(s, &small.stats);
+    int same = big.n == small.n && big.width == small.width &&
+               memcmp(big.data, small.data, sizeof(double) * big.n * big.width) == 0;
+    CHECK(same, "%s: %zu samples in 3-sample reads of a 7-sample ring vs %zu in one: differ", name,
+          small.n, big.n);
+    int same_ev = big.n_ev == small.n_ev;
+    for (size_t i = 0; same_ev && i < big.n_ev; i++)
+        same_ev = big.ev[i].kind == small.ev[i].kind && big.ev[i].t == small.ev[i].t &&
+                  strcmp(big.ev[i].text, small.ev[i].text) == 0;
+    CHECK(same_ev, "%s: events differ (%zu vs %zu)", name, small.n_ev, big.n_ev);
+    CHECK(big.stats.output_evals == small.stats.output_evals &&
+              big.stats.steps == small.stats.steps,
+          "%s: statistics differ (output evals %ld vs %ld)", name, small.stats.output_evals,
+          big.stats.output_evals);
+    CHECK(ring_full > 0, "%s: the 7-sample ring never filled up", name);
+    free(chunk);
+    free(big.data);
+    free(small.data);
+    tvsim_session_free(s);
+    tvsim_scenario_free(sc);
+}
+
+static void read_sizes_bundled(void)
+{
+    CHECK(tu_each_bundled(read_sizes, NULL) >= 20, "bundled scenarios found");
+}
+
 /* The check point is one of the step's samples, off every node: that sample is
  * the model's own evaluation (the check's row, bit for bit), and a step is
  * interpolated as soon as that saves an evaluation (m + 1 - shared < n). Seen
@@ -519,6 +604,7 @@ int main(void)
     check_sample("check sample: in-wheel step steer, 1 kHz", steer, 1000, 1);
     check_sample("check sample: in-wheel step steer, 100 Hz", steer, 100, 0);
     isa_bundled();
+    read_sizes_bundled();
     between_samples();
     shared_nodes();
     live_inputs("live: 20 ms ticks, inputs between them", 0.02, 0.0037, 6.0);
