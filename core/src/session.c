@@ -113,14 +113,17 @@ static double *ring_slot(tvsim_session *s, size_t i)
     return &s->samples[((s->sample_head + i) % s->sample_cap) * (size_t)s->n_channels];
 }
 
+/* Relative check of the interpolant against the model at the check point, per
+ * channel range: 10x under the accuracy guard's bounds (tests/unit/test_output.c). */
+static const double check_rel[] = {[TVSIM__INTERP_SMOOTH] = 1e-6, [TVSIM__INTERP_TIGHT] = 1e-7};
+
 /* Each channel's range over the model's evaluations so far (interpolated
- * output checks against it). */
+ * output checks against it): rows rows of channels at v (session.c's
+ * instruction-set versions, below). */
+static void keep_ranges(tvsim_session *s, const double *v, int rows);
 static void keep_range(tvsim_session *s, const double *v)
 {
-    for (int c = 0; c < s->n_channels; c++) {
-        s->ch_lo[c] = v[c] < s->ch_lo[c] ? v[c] : s->ch_lo[c];
-        s->ch_hi[c] = v[c] > s->ch_hi[c] ? v[c] : s->ch_hi[c];
-    }
+    keep_ranges(s, v, 1);
 }
 
 /* The manoeuvre's phases that began by ts, looked up only when one is due. */
@@ -406,8 +409,17 @@ int tvsim_session_create(const tvsim_scenario *scenario, tvsim_session **out, tv
         s->y_end = N_VNew_Serial(s->n_state, s->ctx);
         s->y_tmp = N_VNew_Serial(s->n_state, s->ctx);
         s->node_out = malloc(sizeof(double) * TVSIM__OUT_NODES * (size_t)s->n_channels);
-        s->ch_lo = malloc(sizeof(double) * 2 * (size_t)s->n_channels);
-        if (s->ch_lo) s->ch_hi = s->ch_lo + s->n_channels;
+        s->ch_lo = malloc(sizeof(double) * 3 * (size_t)s->n_channels);
+        if (s->ch_lo) {
+            s->ch_hi = s->ch_lo + s->n_channels;
+            s->ch_rel = s->ch_hi + s->n_channels;
+            for (int c = 0; c < s->n_channels; c++) { /* time and flags are never checked */
+                const int interp = s->channels[c].interp;
+                s->ch_rel[c] = interp == TVSIM__INTERP_SMOOTH || interp == TVSIM__INTERP_TIGHT
+                                   ? check_rel[interp]
+                                   : 0.0;
+            }
+        }
         if (!s->samples || !s->y || !s->abstol || !s->jac || !s->y_end || !s->y_tmp ||
             !s->node_out || !s->ch_lo)
             rc = TVSIM_ENOMEM;
@@ -503,10 +515,6 @@ int tvsim_session_reset(tvsim_session *s)
  * CVODE's own polynomial of the states) and interpolated at the samples in
  * it. A check point, the flags and the step's length decide when a step's
  * samples are evaluated from the model instead. */
-
-/* Relative check of the interpolant against the model at the check point, per
- * channel range: 10x under the accuracy guard's bounds (tests/unit/test_output.c). */
-static const double check_rel[] = {[TVSIM__INTERP_SMOOTH] = 1e-6, [TVSIM__INTERP_TIGHT] = 1e-7};
 
 /* Lagrange coefficients of the step's interpolant at t, in the first form
  * l_j(t) = w_j prod_{i != j} (t - t_i) with w_j = 1 / prod_{i != j} (t_j - t_i)
@@ -639,27 +647,34 @@ interp_channels(const tvsim_session *s, const double (*c)[TVSIM__INTERP_RUN], co
     }
 }
 
-/* Lagrange coefficients (node_coefficients) of r samples' times ts, as
- * c[j][i]: the same operations in the same order, the samples side by side. */
-static inline __attribute__((always_inline)) void run_coefficients(const tvsim_session *s,
-                                                                   const double *ts, int r, int m,
+/* The times ts and Lagrange coefficients c[j][i] (node_coefficients) of the r
+ * samples from k, 8 side by side: in each lane the operations of
+ * sample_time and node_coefficients for that sample, in the same order
+ * ((double)k + i is exact below 2^53, so the times are those of sample_time). */
+static inline __attribute__((always_inline)) void run_coefficients(const tvsim_session *s, long k,
+                                                                   int r, int m, double *ts,
                                                                    double (*c)[TVSIM__INTERP_RUN])
 {
-    double before[TVSIM__INTERP_RUN], after[TVSIM__INTERP_RUN],
-        d[TVSIM__OUT_NODES_MAX][TVSIM__INTERP_RUN];
-    for (int i = 0; i < r; i++)
-        before[i] = after[i] = 1.0;
-    for (int j = 0; j < m; j++)
-        for (int i = 0; i < r; i++) {
-            d[j][i] = ts[i] - s->node_t[j];
-            c[j][i] = before[i];
-            before[i] *= d[j][i];
+    const tvsim__block_v lane = {0, 1, 2, 3, 4, 5, 6, 7};
+    for (int i = 0; i < r; i += TVSIM__INTERP_BLOCK) {
+        tvsim__block_v t = lane + (double)(k + i), d[TVSIM__OUT_NODES_MAX], before = {0}, after;
+        t /= s->sc->sample_rate;
+        memcpy(&ts[i], &t, sizeof t);
+        before += 1.0;
+        after = before;
+        for (int j = 0; j < m; j++) {
+            d[j] = t - s->node_t[j];
+            memcpy(&c[j][i], &before, sizeof before);
+            before *= d[j];
         }
-    for (int j = m - 1; j >= 0; j--)
-        for (int i = 0; i < r; i++) {
-            c[j][i] *= after[i] * s->node_w[j];
-            after[i] *= d[j][i];
+        for (int j = m - 1; j >= 0; j--) {
+            tvsim__block_v cj;
+            memcpy(&cj, &c[j][i], sizeof cj);
+            cj *= after * s->node_w[j];
+            memcpy(&c[j][i], &cj, sizeof cj);
+            after *= d[j];
         }
+    }
 }
 
 /* The samples k0 .. k0 + n - 1 of the open step, interpolated into rows out
@@ -671,9 +686,7 @@ static inline __attribute__((always_inline)) void interpolate_m(const tvsim_sess
     double c[TVSIM__OUT_NODES_MAX][TVSIM__INTERP_RUN], ts[TVSIM__INTERP_RUN];
     for (long i0 = 0; i0 < n; i0 += TVSIM__INTERP_RUN) {
         const int r = n - i0 < TVSIM__INTERP_RUN ? (int)(n - i0) : TVSIM__INTERP_RUN;
-        for (int i = 0; i < r; i++)
-            ts[i] = sample_time(s, k0 + i0 + i);
-        run_coefficients(s, ts, r, m, c);
+        run_coefficients(s, k0 + i0, r, m, ts, c);
         interp_channels(s, c, ts, r, m, &out[(size_t)i0 * nc]);
     }
 }
@@ -695,7 +708,66 @@ static inline __attribute__((always_inline)) void interpolate_body(const tvsim_s
     }
 }
 
-/* The same interpolation for the baseline x86-64, AVX2 (a block is two ymm
+static inline __attribute__((always_inline)) void keep_ranges_body(tvsim_session *s,
+                                                                   const double *v, int rows)
+{
+    const int nc = s->n_channels;
+    double *lo = s->ch_lo, *hi = s->ch_hi;
+    for (int r = 0; r < rows; r++, v += nc)
+        for (int c = 0; c < nc; c++) {
+            lo[c] = v[c] < lo[c] ? v[c] : lo[c];
+            hi[c] = v[c] > hi[c] ? v[c] : hi[c];
+        }
+}
+
+/* Each channel of the open step against its check (step_prepare), m nodes
+ * with the check point's coefficients c: bit 0 when it is the same at every
+ * node and the check point, bit 1 when the interpolant is within the check's
+ * bound there (ch_rel of its range, 8 ulp of its size and the floor). m a
+ * constant where inlined. */
+static inline __attribute__((always_inline)) void
+check_channels_m(const tvsim_session *s, int m, const double *c, unsigned char *cls)
+{
+    const double *f = s->node_out, *ch_lo = s->ch_lo, *ch_hi = s->ch_hi, *rel = s->ch_rel;
+    const size_t nc = (size_t)s->n_channels;
+    const double *f_check = &f[(size_t)m * nc];
+    for (size_t k = 0; k < nc; k++) {
+        int constant = 1;
+        for (int j = 1; j <= m && constant; j++)
+            constant = f[(size_t)j * nc + k] == f[k];
+        if (constant) {
+            cls[k] = 1;
+            continue;
+        }
+        double p = 0.0;
+        for (int j = 0; j < m; j++)
+            p += c[j] * f[(size_t)j * nc + k];
+        const double lo = ch_lo[k], hi = ch_hi[k], a_lo = fabs(lo), a_hi = fabs(hi);
+        /* a_lo > a_hi ? : is fmax here: neither is NaN (keep_ranges takes none) */
+        const double tol =
+            rel[k] * (hi - lo) + 8 * DBL_EPSILON * (a_lo > a_hi ? a_lo : a_hi) + TVSIM__OUT_FLOOR;
+        cls[k] = fabs(p - f_check[k]) <= tol ? 2 : 0;
+    }
+}
+
+static inline __attribute__((always_inline)) void
+check_channels_body(const tvsim_session *s, int m, const double *c, unsigned char *cls)
+{
+    switch (m) { /* TVSIM__OUT_NODES_MIN to _MAX (step_prepare) */
+    case 3:
+        check_channels_m(s, 3, c, cls);
+        break;
+    case 4:
+        check_channels_m(s, 4, c, cls);
+        break;
+    default:
+        assert(m == 5);
+        check_channels_m(s, 5, c, cls);
+        break;
+    }
+}
+
+/* The output path's loops for the baseline x86-64, AVX2 (a block is two ymm
  * registers) and AVX-512 (one zmm), chosen per session from the CPU
  * (tvsim__session_set_output_isa). Without FMA (the build is ISO C17, so
  * -ffp-contract=off): every clone rounds every product and every sum alike, so
@@ -704,39 +776,43 @@ static inline __attribute__((always_inline)) void interpolate_body(const tvsim_s
  * program is relocated, before ThreadSanitizer's runtime is up, and crashes it. */
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #define TVSIM__OUT_WIDE 1
-__attribute__((target("avx2"))) static void interpolate_avx2(const tvsim_session *s, long k0,
-                                                             long n, double *out)
-{
-    interpolate_body(s, k0, n, out);
-}
-__attribute__((target("avx512f,prefer-vector-width=512"))) static void
-interpolate_avx512f(const tvsim_session *s, long k0, long n, double *out)
-{
-    interpolate_body(s, k0, n, out);
-}
+#define TVSIM__OUT_CLONES(name, params, args)                                                      \
+    __attribute__((target("avx2"))) static void name##_avx2 params                                 \
+    {                                                                                              \
+        name##_body args;                                                                          \
+    }                                                                                              \
+    __attribute__((target("avx512f,prefer-vector-width=512"))) static void name##_avx512f params   \
+    {                                                                                              \
+        name##_body args;                                                                          \
+    }                                                                                              \
+    static void name##_baseline params                                                             \
+    {                                                                                              \
+        name##_body args;                                                                          \
+    }                                                                                              \
+    static void name params                                                                        \
+    {                                                                                              \
+        if (s->out_isa == TVSIM__ISA_AVX512F)                                                      \
+            name##_avx512f args;                                                                   \
+        else if (s->out_isa == TVSIM__ISA_AVX2)                                                    \
+            name##_avx2 args;                                                                      \
+        else                                                                                       \
+            name##_baseline args;                                                                  \
+    }
 #else
 #define TVSIM__OUT_WIDE 0
-#endif
-
-static void interpolate_baseline(const tvsim_session *s, long k0, long n, double *out)
-{
-    interpolate_body(s, k0, n, out);
-}
-
-static void interpolate(const tvsim_session *s, long k0, long n, double *out)
-{
-#if TVSIM__OUT_WIDE
-    if (s->out_isa == TVSIM__ISA_AVX512F) {
-        interpolate_avx512f(s, k0, n, out);
-        return;
-    }
-    if (s->out_isa == TVSIM__ISA_AVX2) {
-        interpolate_avx2(s, k0, n, out);
-        return;
+#define TVSIM__OUT_CLONES(name, params, args)                                                      \
+    static void name params                                                                        \
+    {                                                                                              \
+        name##_body args;                                                                          \
     }
 #endif
-    interpolate_baseline(s, k0, n, out);
-}
+
+TVSIM__OUT_CLONES(interpolate, (const tvsim_session *s, long k0, long n, double *out),
+                  (s, k0, n, out))
+TVSIM__OUT_CLONES(keep_ranges, (tvsim_session * s, const double *v, int rows), (s, v, rows))
+TVSIM__OUT_CLONES(check_channels,
+                  (const tvsim_session *s, int m, const double *c, unsigned char *cls),
+                  (s, m, c, cls))
 
 int tvsim__output_isa_supported(int isa)
 {
@@ -888,33 +964,25 @@ static void step_prepare(tvsim_session *s)
     s->stats_done.shared_nodes += shared;
     for (int j = 1; j <= m; j++)
         if (sat[j] != sat[0]) goto exact;
-    for (int j = 0; j <= m; j++)
-        keep_range(s, &s->node_out[(size_t)j * nc]);
+    keep_ranges(s, s->node_out, m + 1);
     s->step_nodes = m;
     double c[TVSIM__OUT_NODES];
     node_coefficients(s, t_check, c);
-    const double *f_check = &s->node_out[(size_t)m * nc];
+    unsigned char cls[TVSIM__MAX_CHANNELS];
+    check_channels(s, m, c, cls);
     s->n_copied = s->n_time_channels = 0;
     for (size_t k = 0; k < nc; k++) {
-        const tvsim__channel *ch = &s->channels[k];
-        if (ch->interp == TVSIM__INTERP_TIME) {
+        const int interp = s->channels[k].interp;
+        if (interp == TVSIM__INTERP_TIME) {
             s->time_channel[s->n_time_channels++] = (short)k;
             continue;
         }
-        int constant = 1; /* the same at every node and the check point */
-        for (int j = 1; j <= m && constant; j++)
-            constant = s->node_out[(size_t)j * nc + k] == s->node_out[k];
-        if (constant) {
+        if (cls[k] & 1) { /* the same at every node and the check point */
             s->copied[s->n_copied++] = (short)k;
             continue;
         }
-        double lo = s->ch_lo[k], hi = s->ch_hi[k], p = 0.0;
-        for (int j = 0; j < m; j++)
-            p += c[j] * s->node_out[(size_t)j * nc + k];
-        if (ch->interp == TVSIM__INTERP_HELD) goto exact; /* a flag that changes */
-        double tol = check_rel[ch->interp] * (hi - lo) +
-                     8 * DBL_EPSILON * fmax(fabs(lo), fabs(hi)) + TVSIM__OUT_FLOOR;
-        if (!(fabs(p - f_check[k]) <= tol)) goto exact;
+        if (interp == TVSIM__INTERP_HELD) goto exact; /* a flag that changes */
+        if (!(cls[k] & 2)) goto exact;                /* the check failed */
     }
     /* Blocks of 8 channels over every channel, the last at nc - 8 (it may
      * overlap the one before), each with its copied and time lanes. */

@@ -221,6 +221,7 @@ struct tvsim_session {
     int out_isa;           /* TVSIM__ISA_*: the interpolation's instruction set */
     double *node_out;      /* TVSIM__OUT_NODES * n_channels */
     double *ch_lo, *ch_hi; /* each channel's range so far */
+    double *ch_rel;        /* each channel's check bound, of its range (step_prepare) */
     int y_stale;           /* s->y is not yet y(s->t) */
     long steps_since_sample;
     N_Vector y_end, y_tmp;
