@@ -128,45 +128,6 @@ static int build_rows(const tvsim__driveline *dl, uint32_t mask, uint32_t branch
     return m;
 }
 
-/* Solve the square system k x = rhs (nrhs columns) by LU with partial pivoting. */
-static int lu_solve(double *k, int n, double *rhs, int nrhs)
-{
-    for (int c = 0; c < n; c++) {
-        int p = c;
-        for (int r = c + 1; r < n; r++)
-            if (fabs(k[r * n + c]) > fabs(k[p * n + c])) p = r;
-        if (fabs(k[p * n + c]) < 1e-300) return -1;
-        if (p != c) {
-            for (int j = 0; j < n; j++) {
-                double t = k[c * n + j];
-                k[c * n + j] = k[p * n + j];
-                k[p * n + j] = t;
-            }
-            for (int j = 0; j < nrhs; j++) {
-                double t = rhs[c * nrhs + j];
-                rhs[c * nrhs + j] = rhs[p * nrhs + j];
-                rhs[p * nrhs + j] = t;
-            }
-        }
-        for (int r = c + 1; r < n; r++) {
-            double f = k[r * n + c] / k[c * n + c];
-            if (f == 0.0) continue;
-            for (int j = c; j < n; j++)
-                k[r * n + j] -= f * k[c * n + j];
-            for (int j = 0; j < nrhs; j++)
-                rhs[r * nrhs + j] -= f * rhs[c * nrhs + j];
-        }
-    }
-    for (int c = n - 1; c >= 0; c--)
-        for (int j = 0; j < nrhs; j++) {
-            double t = rhs[c * nrhs + j];
-            for (int q = c + 1; q < n; q++)
-                t -= k[c * n + q] * rhs[q * nrhs + j];
-            rhs[c * nrhs + j] = t / k[c * n + c];
-        }
-    return 0;
-}
-
 /* Lossy meshes: omega_dot = G tau from the saddle-point system
  * [J -B_i^T; A_i 0][w'; lambda] = [tau; 0] over the independent rows (§1). */
 static int saddle_point_accel(const tvsim__driveline *dl, const double *a, const double *b,
@@ -189,7 +150,7 @@ static int saddle_point_accel(const tvsim__driveline *dl, const double *a, const
             k[i * sz + n + q] = -b[idx[q] * n + i];
             k[(n + q) * sz + i] = a[idx[q] * n + i];
         }
-    int rc = lu_solve(k, sz, rhs, n);
+    int rc = tvsim__lu_solve(k, sz, rhs, n);
     if (rc == 0) memcpy(accel, rhs, sizeof(double) * (size_t)(n * n));
     free(k);
     free(rhs);

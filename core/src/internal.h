@@ -462,6 +462,9 @@ int tvsim__nullspace(const double *a, int m, int n, double *nullspace, int *row_
 int tvsim__cholesky_solve(double *a, int n, double *b, int nrhs);
 /* Invert the n x n SPD matrix a in place; returns -1 if not PD. */
 int tvsim__spd_inverse(double *a, int n);
+/* Solve the square system k x = rhs (nrhs columns, row-major n x nrhs) by LU
+ * with partial pivoting, in place; returns -1 if k is singular. */
+int tvsim__lu_solve(double *k, int n, double *rhs, int nrhs);
 
 /* Error helper: fill err with code, path and printf-style message. */
 int tvsim__fail(tvsim_error *err, int code, const char *path, const char *fmt, ...)

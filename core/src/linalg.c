@@ -118,3 +118,41 @@ int tvsim__spd_inverse(double *a, int n)
     memcpy(a, id, sizeof(double) * (size_t)(n * n));
     return 0;
 }
+
+int tvsim__lu_solve(double *k, int n, double *rhs, int nrhs)
+{
+    for (int c = 0; c < n; c++) {
+        int p = c;
+        for (int r = c + 1; r < n; r++)
+            if (fabs(k[r * n + c]) > fabs(k[p * n + c])) p = r;
+        if (fabs(k[p * n + c]) < 1e-300) return -1;
+        if (p != c) {
+            for (int j = 0; j < n; j++) {
+                double t = k[c * n + j];
+                k[c * n + j] = k[p * n + j];
+                k[p * n + j] = t;
+            }
+            for (int j = 0; j < nrhs; j++) {
+                double t = rhs[c * nrhs + j];
+                rhs[c * nrhs + j] = rhs[p * nrhs + j];
+                rhs[p * nrhs + j] = t;
+            }
+        }
+        for (int r = c + 1; r < n; r++) {
+            double f = k[r * n + c] / k[c * n + c];
+            if (f == 0.0) continue;
+            for (int j = c; j < n; j++)
+                k[r * n + j] -= f * k[c * n + j];
+            for (int j = 0; j < nrhs; j++)
+                rhs[r * nrhs + j] -= f * rhs[c * nrhs + j];
+        }
+    }
+    for (int c = n - 1; c >= 0; c--)
+        for (int j = 0; j < nrhs; j++) {
+            double t = rhs[c * nrhs + j];
+            for (int q = c + 1; q < n; q++)
+                t -= k[c * n + q] * rhs[q * nrhs + j];
+            rhs[c * nrhs + j] = t / k[c * n + c];
+        }
+    return 0;
+}
