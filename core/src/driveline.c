@@ -252,6 +252,16 @@ static int compute_mode(const tvsim__driveline *dl, tvsim__dl_mode *mode, tvsim_
     return TVSIM_OK;
 }
 
+int tvsim__driveline_null_space(const tvsim__driveline *dl, double *nullspace)
+{
+    double a[TVSIM__MAX_ACTIVE_ROWS * TVSIM__MAX_LINKS];
+    double bt[TVSIM__MAX_ACTIVE_ROWS * TVSIM__MAX_LINKS] = {0}; /* build_rows adds to it */
+    int lossy = 0;
+    if (!dl->current || dl->n == 0) return 0;
+    int m = build_rows(dl, dl->current->stuck_mask, dl->current->branch_mask, a, bt, &lossy);
+    return tvsim__nullspace(a, m, dl->n, nullspace, NULL);
+}
+
 tvsim__dl_mode *tvsim__driveline_mode(tvsim__driveline *dl, tvsim_error *err)
 {
     uint32_t mask = tvsim__driveline_stuck_mask(dl), branches = tvsim__driveline_branch_mask(dl);

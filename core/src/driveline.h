@@ -51,6 +51,9 @@ void tvsim__driveline_release(tvsim__driveline *dl);
 /* The mode with the stuck set given by dl->state, computed on first use.
  * Returns NULL (and fills err) when that mode's inertia matrix is singular. */
 tvsim__dl_mode *tvsim__driveline_mode(tvsim__driveline *dl, tvsim_error *err);
+/* The speeds the current mode's constraints allow: an n x d basis, row-major
+ * (n links, d independent speeds); returns d (linalg.c tvsim__nullspace). */
+int tvsim__driveline_null_space(const tvsim__driveline *dl, double *nullspace);
 
 uint32_t tvsim__driveline_stuck_mask(const tvsim__driveline *dl);
 uint32_t tvsim__driveline_branch_mask(const tvsim__driveline *dl);

@@ -393,6 +393,7 @@ struct tvsim_scenario {
     tvsim__vehicle_def vehicle;
     double road_mu[4];           /* per wheel fl, fr, rl, rr */
     double initial_speed;        /* m/s, vehicle */
+    int initial_trim;            /* 1: trimmed start (docs/scenario.md "Initial state") */
     double initial_case_speed;   /* rad/s, rig */
     double rig_wheel_inertia[2]; /* rig: left, right wheel inertia, kg*m^2 */
     tvsim__mechanism mechanism;  /* single-axle form ("mechanism", "axle") */

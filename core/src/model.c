@@ -5,6 +5,7 @@
  * body.c, elements.c, friction.c, controller.c and driver.c; the channels in
  * outputs.c, the signals in inputs.c. */
 #include <assert.h>
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -335,6 +336,128 @@ void tvsim__model_initial_state(tvsim_session *s, double *y)
         weight[def->case_link] = 1.0;
     }
     consistent_speeds(s, target, weight, &y[s->i_omega]);
+}
+
+/* ------------------------------------------------------------------------- */
+/* The trimmed start (docs/scenario.md "Initial state").                     */
+
+/* Unknowns at most: the driveline's independent speeds, the two filtered
+ * accelerations, eight relaxed slips. */
+#define TVSIM__TRIM_MAX (TVSIM__MAX_LINKS + 2 + 8)
+/* States at most: links, body, relaxed slips, controller, energies (model_setup). */
+#define TVSIM__TRIM_STATES (TVSIM__MAX_LINKS + 8 + 8 + TVSIM__CX_COUNT + 3)
+/* Newton iterations at most: from free rolling the trim takes 3 to 5. */
+#define TVSIM__TRIM_ITERATIONS 12
+/* Converged when every update is below this, relative to 1 + |unknown|. */
+#define TVSIM__TRIM_TOL 1e-10
+/* Trimmed link speeds stay within this share of the wheels' rolling speed
+ * v/r of free rolling (slips of a few per cent at most); else no trim. */
+#define TVSIM__TRIM_MAX_SLIP 0.1
+
+static int trim_relaxed(const tvsim_session *s)
+{
+    return 4 * (s->relax_long + s->relax_lat);
+}
+
+/* The state at the trim's unknowns z: link speeds y0 + N z[0 .. d), then the
+ * filtered accelerations a_x, a_y and the relaxed slips. */
+static void trim_state(const tvsim_session *s, const double *y0, const double *basis, int d,
+                       const double *z, double *y)
+{
+    memcpy(y, y0, sizeof(double) * (size_t)s->n_state);
+    for (int i = 0; i < s->dl.n; i++) {
+        double w = y0[s->i_omega + i];
+        for (int j = 0; j < d; j++)
+            w += basis[i * d + j] * z[j];
+        y[s->i_omega + i] = w;
+    }
+    y[s->i_body + 6] = z[d];
+    y[s->i_body + 7] = z[d + 1];
+    for (int k = 0; k < trim_relaxed(s); k++)
+        y[s->i_relax + k] = z[d + 2 + k];
+}
+
+/* Residuals at y: each independent speed's share of w' - w vx'/vx (every link
+ * speed keeps its ratio to the car's speed, so no slip changes), then the
+ * filters' and the relaxed slips' own rates. -1 if one is not finite. */
+static int trim_residual(tvsim_session *s, const double *y, const double *basis, int d, double *r)
+{
+    double ydot[TVSIM__TRIM_STATES];
+    tvsim__eval ev;
+    tvsim__model_eval(s, 0.0, y, &ev, ydot);
+    double growth = ydot[s->i_body + 3] / y[s->i_body + 3]; /* vx' / vx, 1/s */
+    int nz = d + 2 + trim_relaxed(s);
+    for (int j = 0; j < d; j++) {
+        double acc = 0.0;
+        for (int i = 0; i < s->dl.n; i++)
+            acc += basis[i * d + j] * (ydot[s->i_omega + i] - y[s->i_omega + i] * growth);
+        r[j] = acc;
+    }
+    r[d] = ydot[s->i_body + 6];
+    r[d + 1] = ydot[s->i_body + 7];
+    for (int k = 0; k < trim_relaxed(s); k++)
+        r[d + 2 + k] = ydot[s->i_relax + k];
+    for (int j = 0; j < nz; j++)
+        if (!isfinite(r[j])) return -1;
+    return 0;
+}
+
+int tvsim__model_trim(tvsim_session *s, double *y)
+{
+    if (s->sc->mode != TVSIM__MODE_VEHICLE || s->sc->body != TVSIM__BODY_TWO_TRACK ||
+        !s->sc->initial_trim || y[s->i_body + 3] < 2.0 * TVSIM__V_LOW)
+        return 0;
+    /* Straight running only: a car steered at t = 0 is not at rest laterally
+     * either, and its lateral start stays as it was (free rolling). */
+    tvsim__eval ev;
+    tvsim__model_eval(s, 0.0, y, &ev, NULL);
+    for (int i = 0; i < 4; i++)
+        if (ev.steer[i] != 0.0) return 0;
+    assert(s->n_state <= TVSIM__TRIM_STATES);
+    double basis[TVSIM__MAX_LINKS * TVSIM__MAX_LINKS];
+    int d = tvsim__driveline_null_space(&s->dl, basis);
+    int nz = d + 2 + trim_relaxed(s);
+    double y0[TVSIM__TRIM_STATES], yt[TVSIM__TRIM_STATES];
+    double z[TVSIM__TRIM_MAX], r[TVSIM__TRIM_MAX], r1[TVSIM__TRIM_MAX];
+    double jac[TVSIM__TRIM_MAX * TVSIM__TRIM_MAX], typical[TVSIM__TRIM_MAX];
+    memcpy(y0, y, sizeof(double) * (size_t)s->n_state);
+    const double rolling = y[s->i_body + 3] / s->sc->vehicle.tire_rear.radius; /* rad/s */
+    for (int j = 0; j < nz; j++) {
+        z[j] = j < d ? 0.0 : j < d + 2 ? y0[s->i_body + 6 + j - d] : y0[s->i_relax + j - d - 2];
+        typical[j] = j < d ? rolling : j < d + 2 ? 1.0 : 0.01; /* rad/s, m/s^2, 1 */
+    }
+    const double h_rel = sqrt(DBL_EPSILON);
+    for (int it = 1; it <= TVSIM__TRIM_ITERATIONS; it++) {
+        trim_state(s, y0, basis, d, z, yt);
+        if (trim_residual(s, yt, basis, d, r) != 0) break;
+        for (int j = 0; j < nz; j++) { /* difference quotients, column by column */
+            double saved = z[j], h = h_rel * fmax(fabs(saved), typical[j]);
+            z[j] = saved + h;
+            trim_state(s, y0, basis, d, z, yt);
+            int bad = trim_residual(s, yt, basis, d, r1);
+            z[j] = saved;
+            if (bad) goto fail;
+            for (int i = 0; i < nz; i++)
+                jac[i * nz + j] = (r1[i] - r[i]) / h;
+        }
+        for (int i = 0; i < nz; i++)
+            r[i] = -r[i];
+        if (tvsim__lu_solve(jac, nz, r, 1) != 0) break;
+        int converged = 1;
+        for (int j = 0; j < nz; j++) {
+            z[j] += r[j];
+            converged &= fabs(r[j]) <= TVSIM__TRIM_TOL * (1.0 + fabs(z[j]));
+        }
+        if (!converged) continue;
+        trim_state(s, y0, basis, d, z, yt);
+        for (int i = 0; i < s->dl.n; i++)
+            if (!(fabs(yt[s->i_omega + i] - y0[s->i_omega + i]) <= TVSIM__TRIM_MAX_SLIP * rolling))
+                goto fail;
+        memcpy(y, yt, sizeof(double) * (size_t)s->n_state);
+        return it;
+    }
+fail:
+    return -1; /* y is as it came: free rolling */
 }
 
 /* ------------------------------------------------------------------------- */

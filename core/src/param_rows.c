@@ -651,9 +651,13 @@ static const tvsim__param mechanism_rows[] = {
 
 static const tvsim__param driver_rows[] = {
     NUM("initial_speed", sc_t, initial_speed, 0, 100, 0, "m/s", 20,
-        "forward speed at t = 0; every wheel starts rolling at v/r, the driveline speeds "
-        "consistent with its constraints. The single-track model keeps this speed for the whole "
-        "run and needs > 0.5 m/s"),
+        "forward speed at t = 0, the driveline speeds consistent with its constraints (every "
+        "wheel at v/r, or trimmed: `initial_trim`). The single-track model keeps this speed for "
+        "the whole run and needs > 0.5 m/s"),
+    BOOL("initial_trim", sc_t, initial_trim, 1,
+         "true: a car that starts straight, unsteered and at >= 1 m/s starts trimmed: its wheel "
+         "slips, filtered accelerations and relaxed slips where the inputs at t = 0 hold them "
+         "([Initial state](#initial-state)); false: every wheel rolling at v/r, no slip"),
     TABLE("steer", TVSIM__SIG_STEER, -1.0, 1.0, "rad", 0,
           "front road-wheel angle (not the steering-wheel angle), limited to "
           "±`vehicle.max_steer`; + turns left"),

@@ -362,6 +362,16 @@ static int start_state(tvsim_session *s, tvsim_error *err)
         if (err) *err = s->rhs_error;
         return TVSIM_ESCENARIO;
     }
+    /* The trimmed start; then the ECU's commands and the friction elements
+     * again, at the trimmed speeds (docs/scenario.md "Initial state"). */
+    s->trim_iterations = tvsim__model_trim(s, y);
+    if (s->trim_iterations > 0) {
+        if (s->ctrl.ecu_mode) ecu_sample(s);
+        if (tvsim__model_resolve_friction(s, 0.0, y, 0, NULL) < 0) {
+            if (err) *err = s->rhs_error;
+            return TVSIM_ESCENARIO;
+        }
+    }
     s->kinetic0 = tvsim__model_kinetic_energy(s, y);
     s->next_breakpoint = 0;
     s->need_reinit = 0;

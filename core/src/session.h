@@ -192,6 +192,7 @@ struct tvsim_session {
     double pending_stop; /* the stop time CVODE was given, s */
     long next_sample;    /* index k of the next sample at t = k / rate */
     double kinetic0;
+    int trim_iterations; /* the start's trim (model.c): Newton iterations, 0 none, -1 failed */
 
     /* Interpolated output (session.c, docs/scenario.md "Solver"): the last
      * one-step solver step [step_t0, step_t1] while its samples are made. */
@@ -257,6 +258,12 @@ struct tvsim_session {
 /* model.c: state layout, initial state, and the right-hand side's orchestration. */
 int tvsim__model_setup(tvsim_session *s, tvsim_error *err);
 void tvsim__model_initial_state(tvsim_session *s, double *y);
+/* The trimmed start: y's fast states (link speeds, filtered accelerations,
+ * relaxed slips) where straight running at t = 0 holds them (docs/scenario.md
+ * "Initial state"). Newton iterations taken; 0 where no trim applies (not a
+ * two-track car, driver.initial_trim false, slower than 1 m/s, steered at
+ * t = 0); -1 if it did not converge, y unchanged. */
+int tvsim__model_trim(tvsim_session *s, double *y);
 void tvsim__model_eval(tvsim_session *s, double t, const double *y, tvsim__eval *ev, double *ydot);
 double tvsim__model_kinetic_energy(const tvsim_session *s, const double *y);
 /* Set passive in newton.c's solver the states only passive states read (the

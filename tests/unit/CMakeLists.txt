@@ -1,7 +1,7 @@
 # C unit tests, one executable per tests/unit/test_*.c, all labelled unit. Those
 # that check the model against closed forms, the papers or the energy balance
 # are labelled physics as well (CONTRIBUTING.md says which and why).
-set(TVSIM_PHYSICS_TESTS test_controller test_driveline test_energy test_manoeuvres test_motor
+set(TVSIM_PHYSICS_TESTS test_controller test_driveline test_energy test_manoeuvres test_motor test_trim
     test_single_track test_tir test_tire)
 file(GLOB TVSIM_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.c)
 foreach(src ${TVSIM_UNIT_TESTS})

@@ -327,8 +327,9 @@ static void pressure_and_versions(void)
 }
 
 /* A scenario document with the passenger tyre's text inline; the caller frees it. */
+/* trim: driver.initial_trim (docs/scenario.md "Initial state"). */
 static char *scenario_with_tir(const char *tir, const char *extra_tire_key, double speed,
-                               double steer, double drag)
+                               double steer, double drag, int trim)
 {
     cJSON *doc = cJSON_CreateObject();
     cJSON_AddNumberToObject(doc, "duration", 2);
@@ -346,6 +347,7 @@ static char *scenario_with_tir(const char *tir, const char *extra_tire_key, doub
     if (extra_tire_key) cJSON_AddStringToObject(t, extra_tire_key, "x.tir");
     cJSON *d = cJSON_AddObjectToObject(doc, "driver");
     cJSON_AddNumberToObject(d, "initial_speed", speed);
+    cJSON_AddBoolToObject(d, "initial_trim", trim);
     cJSON *st = cJSON_AddArrayToObject(d, "steer");
     double pts[3][2] = {{0, 0}, {0.5, 0}, {0.6, steer}};
     for (int i = 0; i < 3; i++)
@@ -362,7 +364,7 @@ static void in_a_scenario(void)
     tvsim_mf_tire mf;
     if (!tir || !load_ok(PASSENGER, &mf)) return;
     /* Runs, turns left for a left steer, energy balance closes. */
-    char *json = scenario_with_tir(tir, NULL, 20.0, 0.04, 0.6);
+    char *json = scenario_with_tir(tir, NULL, 20.0, 0.04, 0.6, 1);
     tu_run r = tu_run_json(json);
     free(json);
     CHECK(r.status == TVSIM_OK, "mf_tir scenario runs");
@@ -375,8 +377,9 @@ static void in_a_scenario(void)
     double err = (e.kinetic - e.kinetic0) - (e.work - e.dissipated);
     CHECK(fabs(err) <= 1e-5 * scale, "energy balance with .tir tyres: %g J of %g J", err, scale);
     tu_free(&r);
-    /* Radius and rolling moment from the file: straight, no drag, at t = 0. */
-    json = scenario_with_tir(tir, NULL, 10.0, 0.0, 0.0);
+    /* Radius and rolling moment from the file: straight, no drag, at t = 0,
+     * free rolling (a trimmed wheel has the slip that carries M_y). */
+    json = scenario_with_tir(tir, NULL, 10.0, 0.0, 0.0, 0);
     r = tu_run_json(json);
     free(json);
     double omega = 10.0 / mf.unloaded_radius;
@@ -403,7 +406,7 @@ static void in_a_scenario(void)
         {NULL, "tir_file", "/vehicle/tire/tir_file", "read only by the command line"},
     };
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
-        json = scenario_with_tir(bad[i].tir, bad[i].extra, 10.0, 0.0, 0.0);
+        json = scenario_with_tir(bad[i].tir, bad[i].extra, 10.0, 0.0, 0.0, 1);
         tvsim_error e2;
         tvsim_scenario *s2 = NULL;
         int rc = tvsim_scenario_parse(json, strlen(json), &s2, &e2);
