@@ -4,8 +4,11 @@
  * figures and optionally writes them as JSON (bench/README.md); asserts nothing.
  *
  * usage: tvsim_bench [--runs N] [--duration S] [--json FILE] [--label L]
- *                    [--case ID] [--rate HZ] [RUNS]
- * --case and --rate keep one driveline or one output rate (to profile one). */
+ *                    [--case ID] [--rate HZ] [--free-rolling] [RUNS]
+ * --case and --rate keep one driveline or one output rate (to profile one);
+ * --free-rolling starts every case free rolling instead of trimmed
+ * (driver.initial_trim false, docs/scenario.md "Initial state"), as every
+ * run started before the trim. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,18 +16,18 @@
 
 #include "tvsim/tvsim.h"
 
-/* %g is replaced by the run's duration (s). */
+/* %g is replaced by the run's duration (s), %s by the driver's initial_trim member. */
 static const struct {
     const char *id, *name, *json;
 } cases[] = {
     {"in_wheel", "in-wheel, generic sedan",
      "{\"vehicle\":\"generic_sedan\",\"duration\":%g,\"driveline\":{\"mechanism\":\"in_wheel\"},"
-     "\"driver\":{\"initial_speed\":22.2,\"steer\":[[0,0],[1,0],[1.1,0.03]],\"drive_torque\":200}"
+     "\"driver\":{%s\"initial_speed\":22.2,\"steer\":[[0,0],[1,0],[1.1,0.03]],\"drive_torque\":200}"
      "}"},
     {"ntu", "NTU (friction brake), Toyota New EV",
      "{\"vehicle\":\"toyota_new_ev\",\"duration\":%g,\"driveline\":{\"mechanism\":\"ntu\","
      "\"params\":{\"brake_model\":\"friction\",\"case_inertia\":0.1}},"
-     "\"driver\":{\"initial_speed\":16.7,\"steer\":[[0,0],[1,0],[1.1,0.03]],\"drive_torque\":8},"
+     "\"driver\":{%s\"initial_speed\":16.7,\"steer\":[[0,0],[1,0],[1.1,0.03]],\"drive_torque\":8},"
      "\"actuators\":{\"tv_brake\":[[0,0],[2,0],[2.1,20]]}}"},
 };
 
@@ -60,6 +63,7 @@ int main(int argc, char **argv)
     char label[128] = "unlabelled";
     const char *only_case = NULL;
     double only_rate = 0.0;
+    const char *trim = "";
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--runs") && i + 1 < argc)
             reps = atoi(argv[++i]);
@@ -73,12 +77,14 @@ int main(int argc, char **argv)
             only_case = argv[++i];
         else if (!strcmp(argv[i], "--rate") && i + 1 < argc)
             only_rate = strtod(argv[++i], NULL);
+        else if (!strcmp(argv[i], "--free-rolling"))
+            trim = "\"initial_trim\":false,";
         else if (argv[i][0] != '-')
             reps = atoi(argv[i]);
         else {
             fprintf(stderr,
                     "usage: tvsim_bench [--runs N] [--duration S] [--json FILE] [--label L] "
-                    "[--case in_wheel|ntu] [--rate HZ]\n");
+                    "[--case in_wheel|ntu] [--rate HZ] [--free-rolling]\n");
             return 2;
         }
     }
@@ -99,7 +105,8 @@ int main(int argc, char **argv)
                 "  \"cases\": [",
                 label, duration_s, reps);
     }
-    printf("tvsim core benchmark: %g s step steer, %d runs each, one core\n", duration_s, reps);
+    printf("tvsim core benchmark: %g s step steer, %d runs each, one core%s\n", duration_s, reps,
+           trim[0] ? ", free rolling at t = 0" : "");
     printf("%-36s %7s %10s %9s %9s %9s %7s %8s %5s %7s %8s %7s %6s\n", "driveline", "rate Hz",
            "RT factor", "RT (CPU)", "ms/run", "us/sample", "steps", "rhs", "jac", "reinits",
            "switches", "out ev", "exact");
@@ -110,7 +117,7 @@ int main(int argc, char **argv)
                 (only_rate > 0 && only_rate != rates_hz[r]))
                 continue;
             char text[1024];
-            snprintf(text, sizeof text, cases[c].json, duration_s);
+            snprintf(text, sizeof text, cases[c].json, duration_s, trim);
             tvsim_scenario *sc;
             tvsim_error err;
             if (tvsim_scenario_parse(text, strlen(text), &sc, &err) != TVSIM_OK) {

@@ -58,6 +58,19 @@ with open(one) as f:
     kept = sorted((c.get("driveline"), c.get("rate_hz")) for c in json.load(f).get("cases", []))
 check(kept == [("ntu", 1000)], f"--case ntu --rate 1000: got {kept}")
 
+# --free-rolling starts the cases untrimmed: the start-up transient costs steps.
+def steps(*extra):
+    path = os.path.join(out_dir, "bench_shape_start.json")
+    subprocess.run([bench, "--runs", "1", "--duration", "0.2", "--case", "in_wheel", "--rate",
+                    "100", "--json", path, *extra], check=True, timeout=120,
+                   stdout=subprocess.DEVNULL)
+    with open(path) as f:
+        return json.load(f)["cases"][0]["cvode"]["steps"]
+
+
+trimmed, free_rolling = steps(), steps("--free-rolling")
+check(free_rolling > trimmed, f"--free-rolling: {free_rolling} steps, trimmed {trimmed}")
+
 for p in problems:
     print("FAIL:", p)
 print(f"{len(cases)} cases, {len(problems)} problem(s)")
