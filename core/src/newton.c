@@ -188,6 +188,60 @@ int tvsim__block_lu_factor(tvsim__block_lu *f, double gamma)
     return 0;
 }
 
+/* The core's substitutions, z = U^-1 L^-1 z: L by columns (each z_i takes
+ * l_ik z_k in increasing k, as by rows, but the rows' updates are
+ * independent: no chain of dependent subtractions), then U by columns from
+ * the last (z_k is final once its own column's updates are in). With nc a
+ * constant the loops unroll and z lives in registers. */
+static inline __attribute__((always_inline)) void core_substitute(const double *restrict luc,
+                                                                  const double *restrict inv_pivot,
+                                                                  double *restrict z, int nc)
+{
+#pragma GCC unroll 18
+    for (int k = 0; k < nc - 1; k++) {
+        double zk = z[k];
+        const double *lk = &luc[k * nc];
+#pragma GCC unroll 18
+        for (int i = k + 1; i < nc; i++)
+            z[i] -= lk[i] * zk;
+    }
+#pragma GCC unroll 18
+    for (int k = nc - 1; k >= 0; k--) {
+        double zk = z[k] * inv_pivot[k];
+        z[k] = zk;
+        const double *uk = &luc[k * nc];
+#pragma GCC unroll 18
+        for (int i = 0; i < k; i++)
+            z[i] -= uk[i] * zk;
+    }
+}
+
+#define CORE_FIXED(NC)                                                                             \
+    static void core_substitute_##NC(const double *luc, const double *inv_pivot, double *z)        \
+    {                                                                                              \
+        double r[NC];                                                                              \
+        for (int i = 0; i < NC; i++)                                                               \
+            r[i] = z[i];                                                                           \
+        core_substitute(luc, inv_pivot, r, NC);                                                    \
+        for (int i = 0; i < NC; i++)                                                               \
+            z[i] = r[i];                                                                           \
+    }
+CORE_FIXED(4)
+CORE_FIXED(5)
+CORE_FIXED(6)
+CORE_FIXED(7)
+CORE_FIXED(8)
+CORE_FIXED(9)
+CORE_FIXED(10)
+CORE_FIXED(11)
+CORE_FIXED(12)
+CORE_FIXED(13)
+CORE_FIXED(14)
+CORE_FIXED(15)
+CORE_FIXED(16)
+CORE_FIXED(17)
+CORE_FIXED(18)
+
 void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
 {
     int nc = f->n_core;
@@ -198,22 +252,55 @@ void tvsim__block_lu_solve(tvsim__block_lu *f, const double *b, double *x)
      * written, and no core entry is one of them. */
     for (int a = 0; a < nc; a++)
         z[a] = b[f->src[a]];
-    /* L by columns: each z_i takes l_ik z_k in increasing k, as by rows, but
-     * the rows' updates are independent (no chain of dependent subtractions). */
-    for (int k = 0; k < nc - 1; k++) {
-        double zk = z[k];
-        const double *restrict lk = &luc[k * nc];
-        for (int i = k + 1; i < nc; i++)
-            z[i] -= lk[i] * zk;
-    }
-    /* U by columns too, from the last: z_k is final once its own column's
-     * updates are in, and the rows' updates are again independent. */
-    for (int k = nc - 1; k >= 0; k--) {
-        double zk = z[k] * f->inv_pivot[k];
-        z[k] = zk;
-        const double *restrict uk = &luc[k * nc];
-        for (int i = 0; i < k; i++)
-            z[i] -= uk[i] * zk;
+    switch (nc) { /* the bundled scenarios' cores have 5 to 18 states */
+    case 4:
+        core_substitute_4(luc, f->inv_pivot, z);
+        break;
+    case 5:
+        core_substitute_5(luc, f->inv_pivot, z);
+        break;
+    case 6:
+        core_substitute_6(luc, f->inv_pivot, z);
+        break;
+    case 7:
+        core_substitute_7(luc, f->inv_pivot, z);
+        break;
+    case 8:
+        core_substitute_8(luc, f->inv_pivot, z);
+        break;
+    case 9:
+        core_substitute_9(luc, f->inv_pivot, z);
+        break;
+    case 10:
+        core_substitute_10(luc, f->inv_pivot, z);
+        break;
+    case 11:
+        core_substitute_11(luc, f->inv_pivot, z);
+        break;
+    case 12:
+        core_substitute_12(luc, f->inv_pivot, z);
+        break;
+    case 13:
+        core_substitute_13(luc, f->inv_pivot, z);
+        break;
+    case 14:
+        core_substitute_14(luc, f->inv_pivot, z);
+        break;
+    case 15:
+        core_substitute_15(luc, f->inv_pivot, z);
+        break;
+    case 16:
+        core_substitute_16(luc, f->inv_pivot, z);
+        break;
+    case 17:
+        core_substitute_17(luc, f->inv_pivot, z);
+        break;
+    case 18:
+        core_substitute_18(luc, f->inv_pivot, z);
+        break;
+    default:
+        core_substitute(luc, f->inv_pivot, z, nc);
+        break;
     }
     for (int a = 0; a < nc; a++)
         x[f->core[a]] = z[a];

@@ -2,7 +2,8 @@
  * - the block-triangular factorisation solves (I - gamma J) x = b like a dense
  *   LU, on random matrices with planted peelable states (every size, density,
  *   gamma, aliasing x == b), peels exactly the planted states, and reports a
- *   zero pivot;
+ *   zero pivot; its core substitution, unrolled per core size, gives the bits
+ *   of plain loops;
  * - as a SUNLinearSolver on a dense M it agrees with SUNDIALS' dense solver;
  * - only passive states (Jacobian columns skipped: the energies, the position
  *   and heading, links model.c finds unread) read passive states, at states
@@ -99,7 +100,7 @@ static int planted_jacobian(int n, int n_leaf, double density, double *j)
 
 static void test_block_lu_random(void)
 {
-    int trials = 0, peeled_right = 0, bad = 0;
+    int trials = 0, peeled_right = 0, bad = 0, same_bits = 1;
     double worst = 0.0;
     for (int trial = 0; trial < 3000; trial++) {
         int n = 1 + (int)(uniform() * 40);
@@ -149,6 +150,24 @@ static void test_block_lu_random(void)
             res = fmax(res, fabs(acc));
             bnorm = fmax(bnorm, fabs(b[i]));
         }
+        /* The core's substitutions, unrolled for its size or not, give the
+         * bits of the plain column loops on the factor's own LU. */
+        {
+            int nc = f.n_core;
+            double z[64];
+            for (int a = 0; a < nc; a++)
+                z[a] = b[f.src[a]];
+            for (int k = 0; k < nc - 1; k++)
+                for (int i = k + 1; i < nc; i++)
+                    z[i] -= f.luc[k * nc + i] * z[k];
+            for (int k = nc - 1; k >= 0; k--) {
+                z[k] *= f.inv_pivot[k];
+                for (int i = 0; i < k; i++)
+                    z[i] -= f.luc[k * nc + i] * z[k];
+            }
+            for (int a = 0; a < nc; a++)
+                same_bits &= memcmp(&z[a], &x[f.core[a]], sizeof(double)) == 0;
+        }
         double d = res / (mnorm * scale + bnorm);
         if (d > worst) worst = d;
         if (d > 1e-13) bad++;
@@ -157,6 +176,7 @@ static void test_block_lu_random(void)
     CHECK(trials > 2500, "random trials run: %d", trials);
     CHECK(peeled_right == trials, "planted core found in %d of %d", peeled_right, trials);
     CHECK(bad == 0, "%d solves with a backward error above 1e-13 (worst %.3g)", bad, worst);
+    CHECK(same_bits, "a core's substitution differs from the plain loops' bits");
 }
 
 static void test_block_lu_structure(void)
