@@ -114,7 +114,12 @@ async def main(a):
     # The queue of bodies waiting for a worker is bounded by --max-pending-runs.
     srv = Server(a.tvsim, a.source, "--workers", "1", "--max-pending-runs", "1").start()
     try:
-        long_run = json.dumps({"scenario": vehicle_scenario(duration=3600)}).encode()
+        # Long enough to hold the worker through the checks on a loaded machine
+        # (about 6 s on a quiet one; a straight hour took 0.08 s): ten hours at
+        # 500 Hz with the steer creeping, under --max-run-samples.
+        long_run = json.dumps({"scenario": vehicle_scenario(
+            duration=36000, output={"rate": 500},
+            driver={"initial_speed": 16.7, "steer": [[0, 0], [36000, 0.01]]})}).encode()
         results = {}
         busy = threading.Thread(target=post, args=(srv, "/api/v1/runs", long_run, results, 0))
         busy.start()
