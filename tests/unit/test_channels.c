@@ -92,15 +92,9 @@ static double reference(const tvsim_session *s, const tvsim__channel *ch, const 
 
 static void check_scenario(const char *path, const char *name)
 {
-    tvsim_scenario *sc = NULL;
-    tvsim_session *s = NULL;
-    tvsim_error err = {0};
-    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK ||
-        tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
-        CHECK(0, "%s: %s", name, err.message);
-        tvsim_scenario_free(sc);
-        return;
-    }
+    tvsim_scenario *sc;
+    tvsim_session *s;
+    if (tu_open_file(path, name, &sc, &s) != 0) return;
     const int nc = s->n_channels;
     /* Every channel once: copied or computed. */
     int *seen = calloc((size_t)nc, sizeof *seen);

@@ -23,15 +23,9 @@ typedef struct bundled_counts {
 static void check_bundled(const char *path, const char *name, void *ctx)
 {
     bundled_counts *count = ctx;
-    tvsim_scenario *sc = NULL;
-    tvsim_session *s = NULL;
-    tvsim_error err = {0};
-    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK ||
-        tvsim_session_create(sc, &s, &err) != TVSIM_OK) {
-        CHECK(0, "%s: %s", name, err.message);
-        tvsim_scenario_free(sc);
-        return;
-    }
+    tvsim_scenario *sc;
+    tvsim_session *s;
+    if (tu_open_file(path, name, &sc, &s) != 0) return;
     const double *y = N_VGetArrayPointer(s->y);
     double ydot[128];
     tvsim__eval ev;

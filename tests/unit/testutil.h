@@ -41,6 +41,24 @@ static inline int tu_finish(void)
     return tu_failed ? 1 : 0;
 }
 
+/* The scenario file at path and a session of it: 0, or -1 with a failed check
+ * naming it (nothing left to free). */
+static inline int tu_open_file(const char *path, const char *name, tvsim_scenario **sc,
+                               tvsim_session **s)
+{
+    tvsim_error err = {0};
+    *sc = NULL;
+    *s = NULL;
+    if (tvsim_scenario_load(path, sc, &err) != TVSIM_OK ||
+        tvsim_session_create(*sc, s, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", name, err.message);
+        tvsim_scenario_free(*sc);
+        *sc = NULL;
+        return -1;
+    }
+    return 0;
+}
+
 #ifdef TVSIM_SOURCE_DIR
 #include <dirent.h>
 
