@@ -175,13 +175,8 @@ static void guard(const char *what, tvsim_scenario *sc, double min_saving, int s
 /* A bundled scenario at its own output rate (rate 0) or at another one. */
 static void guard_file(const char *path, const char *name, double rate)
 {
-    tvsim_scenario *sc = NULL;
-    tvsim_error err = {0};
-    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK) {
-        CHECK(0, "%s: %s", path, err.message);
-        return;
-    }
-    if (rate > 0) tvsim_scenario_set_sample_rate(sc, rate);
+    tvsim_scenario *sc = tu_load_file(path, path, rate);
+    if (!sc) return;
     guard(name, sc, 0, 1);
     tvsim_scenario_free(sc);
 }
@@ -380,13 +375,8 @@ static void live_inputs(const char *what, double tick, double jitter, double t_s
  * scenario at its own rate and at 1 kHz. */
 static void isa_identical(const char *path, const char *name, double rate)
 {
-    tvsim_scenario *sc = NULL;
-    tvsim_error err = {0};
-    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK) {
-        CHECK(0, "%s: %s", path, err.message);
-        return;
-    }
-    if (rate > 0) tvsim_scenario_set_sample_rate(sc, rate);
+    tvsim_scenario *sc = tu_load_file(path, path, rate);
+    if (!sc) return;
     run base;
     g_isa = TVSIM__ISA_BASELINE;
     run_scenario(sc, 0, &base, NULL);
@@ -441,20 +431,16 @@ static void isa_bundled(void)
 static void read_sizes(const char *path, const char *name, void *ctx)
 {
     (void)ctx;
-    tvsim_scenario *sc = NULL;
-    tvsim_error err = {0};
-    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK) {
-        CHECK(0, "%s: %s", path, err.message);
-        return;
-    }
     const double rate = 1000;
-    tvsim_scenario_set_sample_rate(sc, rate);
+    tvsim_scenario *sc = tu_load_file(path, path, rate);
+    if (!sc) return;
     if (sc->duration > 8.0) sc->duration = 8.0; /* the long steady runs: their first 8 s */
     run big, small;
     run_scenario(sc, 0, &big, NULL);
     memset(&small, 0, sizeof small);
     tvsim_session *s = NULL;
-    CHECK(tvsim_session_create(sc, &s, &err) == TVSIM_OK, "%s: session", name);
+    tvsim_error err = {0};
+    CHECK(tvsim_session_create(sc, &s, &err) == TVSIM_OK, "%s: session: %s", name, err.message);
     if (!s) {
         free(big.data);
         tvsim_scenario_free(sc);

@@ -41,16 +41,29 @@ static inline int tu_finish(void)
     return tu_failed ? 1 : 0;
 }
 
+/* The scenario file at path, at another output rate if rate > 0: the
+ * scenario, or NULL with a failed check naming it. */
+static inline tvsim_scenario *tu_load_file(const char *path, const char *name, double rate)
+{
+    tvsim_scenario *sc = NULL;
+    tvsim_error err = {0};
+    if (tvsim_scenario_load(path, &sc, &err) != TVSIM_OK) {
+        CHECK(0, "%s: %s", name, err.message);
+        return NULL;
+    }
+    if (rate > 0) tvsim_scenario_set_sample_rate(sc, rate);
+    return sc;
+}
+
 /* The scenario file at path and a session of it: 0, or -1 with a failed check
  * naming it (nothing left to free). */
 static inline int tu_open_file(const char *path, const char *name, tvsim_scenario **sc,
                                tvsim_session **s)
 {
     tvsim_error err = {0};
-    *sc = NULL;
     *s = NULL;
-    if (tvsim_scenario_load(path, sc, &err) != TVSIM_OK ||
-        tvsim_session_create(*sc, s, &err) != TVSIM_OK) {
+    if (!(*sc = tu_load_file(path, name, 0))) return -1;
+    if (tvsim_session_create(*sc, s, &err) != TVSIM_OK) {
         CHECK(0, "%s: %s", name, err.message);
         tvsim_scenario_free(*sc);
         *sc = NULL;
